@@ -67,6 +67,20 @@ def _evaluate(args) -> None:
     runs.evaluate_run(args.run, n_episodes=args.episodes, fidelity=args.fidelity)
 
 
+def _reproduce(args) -> None:
+    import torch
+
+    from prcg_minimal import reproduce
+
+    torch.set_num_threads(1)
+    figs = sorted(reproduce.FIGURES) if args.figure == "all" else [args.figure]
+    tasks = args.tasks.split(",") if args.tasks else None
+    for fig in figs:
+        reproduce.reproduce(fig, seeds=args.seeds, tasks=tasks, train_runs=not args.no_train, runs_root=args.runs,
+                            results_root=args.results, episodes=args.episodes, physics_episodes=args.physics_episodes,
+                            iterations=args.iterations, tiny=args.tiny)
+
+
 def _positive(text: str) -> int:
     v = int(text)
     if v < 1:
@@ -122,6 +136,20 @@ def main(argv=None) -> None:
     e.add_argument("--episodes", type=_positive, default=100)
     e.add_argument("--fidelity", choices=["kinematic", "physics"], default=None, help="default: the run's")
     e.set_defaults(fn=_evaluate)
+    r = sub.add_parser("reproduce", help="train/resume, evaluate and plot the runs of one figure (notebooks 03-07)")
+    r.add_argument("figure", choices=["rcg_bias", "initial_positions", "learning_curves", "parameter_search",
+                                      "training_strategies", "all"])
+    r.add_argument("--seeds", type=_positive, default=3, help="seeds 0..N-1 (default 3)")
+    r.add_argument("--tasks", default=None, help="comma-separated subset of the figure's tasks (default: all)")
+    r.add_argument("--no-train", action="store_true", help="only aggregate the runs already exported to results/")
+    r.add_argument("--runs", default="runs/full", help="where run folders (checkpoints) live")
+    r.add_argument("--results", default="results", help="where the small CSVs and PNGs go")
+    r.add_argument("--episodes", type=_positive, default=100, help="final test episodes per experiment (kinematic)")
+    r.add_argument("--physics-episodes", type=_nonneg, default=20,
+                   help="final test episodes per experiment in physics fidelity for the main methods (0: skip)")
+    r.add_argument("--iterations", type=_positive, default=None, help="override the paper's iteration counts")
+    r.add_argument("--tiny", action="store_true", help="tiny networks and curriculum (smoke tests)")
+    r.set_defaults(fn=_reproduce)
     args = ap.parse_args(argv)
     try:
         args.fn(args)

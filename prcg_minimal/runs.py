@@ -69,15 +69,38 @@ def _policies(method: str, agents: list, exchange) -> dict:
     return out
 
 
+def reported_policy(method: str, names: list, selection: list | None) -> str:
+    """The one policy a method is reported by: the ensemble's combined policy, ARCG's global model, the
+    single RCG model, or else the best of the m models on the selection set (PRCG Sec. 4.2)."""
+    if method == "ensemble":
+        return "ens"
+    if method == "arcg":
+        return "global"
+    if len(names) == 1 or selection is None:
+        return names[0]
+    return names[int(np.argmax(selection))]  # ties: the lowest index
+
+
 def make_evaluate_fn(method: str, env_fn, n_episodes: int, exchange=None):
-    """A swap.train hook: success rate of every policy on Experiments 1-6 -> columns exp{e}_{policy}."""
+    """A swap.train hook: success rate of every policy on Experiments 1-6 (test seeds) -> columns exp{e}_{policy};
+    where a best-of-m choice is needed, each model's mean success on the selection set -> sel_{policy}; and
+    the reported policy's rates -> exp{e}_rep, its name -> chosen. The curves of the figures use exp{e}_rep:
+    taking the max over models on the test set itself would favour large m (the max of m noisy rates)."""
     env = env_fn()
 
     def fn(learners) -> dict:
         row = {}
-        for name, pol in _policies(method, [ln.agent for ln in learners], exchange).items():
+        pols = _policies(method, [ln.agent for ln in learners], exchange)
+        for name, pol in pols.items():
             for e, rate in evaluate.evaluate_policy(pol, env, n_episodes).items():
                 row[f"exp{e}_{name}"] = rate
+        names, sel = list(pols), None
+        if method not in ("ensemble", "arcg") and len(names) > 1:
+            _, sel = evaluate.select_best([pols[n] for n in names], env, n_episodes)
+            row.update({f"sel_{n}": s for n, s in zip(names, sel)})
+        chosen = reported_policy(method, names, sel)
+        row["chosen"] = chosen
+        row.update({f"exp{e}_rep": row[f"exp{e}_{chosen}"] for e in evaluate.EXPERIMENTS})
         return row
     return fn
 
@@ -130,26 +153,36 @@ def _load(run: Path, fidelity: str | None):
     return info, ck, env, agents, exchange
 
 
-def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = None, verbose: bool = True) -> list:
-    """Evaluate a run folder's final models on Experiments 1-6 (test seeds) and pick the best on the
-    selection set. Writes evaluation_{fidelity}.csv there; returns its rows."""
+def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = None, verbose: bool = True,
+                 only: str | None = None) -> list:
+    """Evaluate a run folder's final models on Experiments 1-6 (test seeds) and mark the reported policy
+    (`reported_policy`: best of m on the selection set, or the ensemble / ARCG global policy). Writes
+    evaluation_{fidelity}.csv there; returns its rows. only: evaluate just this policy, no selection (e.g.
+    the policy a kinematic evaluation chose, again in physics fidelity)."""
     run = Path(run)
     if not (run / "checkpoint.pt").exists():
         raise FileNotFoundError(f"evaluate: no checkpoint.pt in {run}")
     info, ck, env, agents, exchange = _load(run, fidelity)
     pols = _policies(info["method"], agents, exchange)
+    if only is not None:
+        if only not in pols:
+            raise ValueError(f"evaluate: policy must be one of {list(pols)}; got {only!r}")
+        pols = {only: pols[only]}
     names = list(pols)
-    best_i, sel = evaluate.select_best([pols[n] for n in names], env, max(1, n_episodes // 2))
+    sel = [float("nan")] * len(names)
+    if only is None:
+        _, sel = evaluate.select_best([pols[n] for n in names], env, max(1, n_episodes // 2))
+    best = only or reported_policy(info["method"], names, sel)
     rows = []
-    for name in names:
+    for name, s in zip(names, sel):
         rates = evaluate.evaluate_policy(pols[name], env, n_episodes)
         rows.append({"task": info["task"], "method": info["method"], "seed": ck["meta"]["seed"],
                      "iteration": ck["iteration"], "fidelity": fidelity or info["fidelity"], "policy": name,
-                     "selected": name == names[best_i], "selection_score": sel[names.index(name)],
+                     "selected": name == best, "selection_score": s,
                      "episodes": n_episodes, **{f"exp{e}": r for e, r in rates.items()}})
         if verbose:
-            mark = "  <- best" if name == names[best_i] else ""
-            print(f"policy {name:6s} selection {sel[names.index(name)]:.2f} "
+            mark = "  <- reported" if name == best else ""
+            print(f"policy {name:6s} selection {s:.2f} "
                   + " ".join(f"exp{e} {r:.2f}" for e, r in rates.items()) + mark)
     evaluate.write_rows(run / f"evaluation_{fidelity or info['fidelity']}.csv", rows)
     env.close()

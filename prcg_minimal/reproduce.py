@@ -1,0 +1,311 @@
+"""`python -m prcg_minimal reproduce FIGURE`: train (or resume) the runs behind one figure, evaluate them, and
+write the figure's small tables and PNGs to results/.
+
+Project dependencies: prcg_minimal.runs, .evaluate, .plots; envs (through runs).
+
+    FIGURE               runs, per task and seed                                           notebook
+    rcg_bias             RCG (grasp only)                                                  03
+    initial_positions    RCG, PRCG(2,20), PRCG(4,20)                                       04
+    learning_curves      RCG, PRCG(2,20), PRCG(4,20), ensemble of 2 RCG, ARCG(2,10)         05
+    parameter_search     RCG and PRCG(4,K), K in 5, 10, 20, 50; 100 iterations             06
+    training_strategies  PRCG(4,20), PRCG(4,20)-i, PRCG(4,20)-ci, RCG(4)-ci               07
+
+Iterations are the paper's (grasp 500, door and key 200) unless the figure fixes them. Figures share runs:
+a run is identified by its task, method, m, K, iterations and seed, and lives in two places:
+    runs/full/NAME/       config.json, progress.csv, checkpoint.pt: everything needed to resume (not committed)
+    results/runs/NAME/    curves.csv (reported policy's success every 10 iterations), pool.csv (good starts:
+                          gripper position, iteration found, model), final.csv (100 test episodes per
+                          experiment, kinematic; for the main methods also physics), summary.json (wall time,
+                          env steps, coverage)
+and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% stratified-bootstrap interval over
+seeds) and PNGs. A reproduction can span sessions: kill it at any time; the next call resumes each run from
+its last checkpoint (every 25 iterations) and skips what is finished.
+
+Reported policy (the curves and tables): best of the m models on the selection set for RCG/PRCG and its
+variants, the combined policy for the ensemble, the global model for ARCG (runs.reported_policy).
+
+Coverage (Q1, "learned initial positions are more uniform and expand further"), per run, from its final pools:
+    reference set  the gripper positions of 600 test-like starts: 200 variable starts (eval_start) at each of
+                   near, mid, far, drawn from a fixed seed (the region the six experiments start from)
+    coverage       share of the reference set within COVER_RADIUS of the gripper position of some good start
+                   (all m models' pools together; and the mean over models of each model's own coverage)
+    reach          the 90th percentile and the maximum distance of good starts from the goal's gripper position
+"""
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from prcg_minimal import evaluate, plots, runs
+
+COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
+MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
+FIGURES = {
+    "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
+    "initial_positions": {"tasks": ("grasp", "door", "key"), "methods": MAIN},
+    "learning_curves": {"tasks": ("grasp", "door", "key"), "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, 10)]},
+    "parameter_search": {"tasks": ("grasp", "door", "key"), "iterations": 100,
+                         "methods": [("rcg", 1, None)] + [("prcg", 4, K) for K in (5, 10, 20, 50)]},
+    "training_strategies": {"tasks": ("grasp", "door", "key"),
+                            "methods": [("prcg", 4, 20), ("prcg-i", 4, 20), ("prcg-ci", 4, 20), ("rcg-ci", 4, None)]},
+}
+PHYSICS = {m for m, _, _ in FIGURES["learning_curves"]["methods"]}  # main methods: evaluated again in physics
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: a method on a task with one seed."""
+    task: str
+    method: str
+    m: int
+    K: int | None
+    iterations: int
+    seed: int
+    tiny: bool = False  # tiny networks and curriculum (tests)
+
+    @property
+    def label(self) -> str:
+        """The paper's name: RCG, PRCG(4,20), PRCG(4,20)-i, RCG(4)-ci, Ensemble(2), ARCG(2,10)."""
+        base = {"rcg": "RCG", "ensemble": "Ensemble(2)", "rcg-ci": f"RCG({self.m})-ci"}.get(self.method)
+        if base:
+            return base
+        if self.method == "arcg":
+            return f"ARCG({self.m},{self.K})"
+        return f"PRCG({self.m},{self.K})" + self.method[4:]
+
+    @property
+    def name(self) -> str:
+        k = f"-K{self.K}" if self.K is not None else ""
+        tiny = "_tiny" if self.tiny else ""
+        return f"{self.task}_{self.method}-m{self.m}{k}_it{self.iterations}_s{self.seed}{tiny}"
+
+
+def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None, tiny: bool = False) -> list:
+    """The runs of a figure, ordered seed-major so that a partial reproduction has every method at low seeds."""
+    if figure not in FIGURES:
+        raise ValueError(f"figure must be one of {sorted(FIGURES)}; got {figure!r}")
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1; got {seeds}")
+    fig = FIGURES[figure]
+    tasks = tuple(tasks) if tasks else fig["tasks"]
+    bad = [t for t in tasks if t not in runs.TASKS]
+    if bad:
+        raise ValueError(f"tasks must be among {sorted(runs.TASKS)}; got {bad}")
+    if iterations is not None and iterations < 1:
+        raise ValueError(f"iterations must be >= 1; got {iterations}")
+    return [RunSpec(t, meth, m, K, iterations or fig.get("iterations") or runs.PAPER_ITERATIONS[t], s, tiny)
+            for s in range(seeds) for t in tasks for meth, m, K in fig["methods"]]
+
+
+# ---------------------------------------------------------------------------------------------------
+# One run: train or resume, then export its small results
+# ---------------------------------------------------------------------------------------------------
+def _finished(run_dir: Path, spec: RunSpec) -> bool:
+    ck = run_dir / "checkpoint.pt"
+    return ck.exists() and torch.load(ck, weights_only=True)["iteration"] >= spec.iterations
+
+
+def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool = True) -> Path:
+    """Train spec into runs_root/NAME, resuming from its checkpoint if one exists; skip it if finished."""
+    run_dir = Path(runs_root) / spec.name
+    if _finished(run_dir, spec):
+        return run_dir
+    resume = (run_dir / "checkpoint.pt").exists()
+    if verbose:
+        print(f"== {spec.name}: {'resume' if resume else 'start'} ({spec.label}, {spec.iterations} iterations)",
+              flush=True)
+    runs.train_run(spec.task, spec.method, run_dir, seed=spec.seed, m=spec.m, K=spec.K, iterations=spec.iterations,
+                   resume=resume, eval_every=min(10, spec.iterations), eval_episodes=eval_episodes, checkpoint_every=25,
+                   tiny=spec.tiny, verbose=verbose)
+    return run_dir
+
+
+_REFERENCE: dict = {}
+
+
+def reference_positions(task: str, n_per_level: int = 200) -> np.ndarray:
+    """(3 * n_per_level, D) gripper positions of variable test-like starts at near, mid and far (fixed seed)."""
+    if task not in _REFERENCE:
+        env = runs.env_fn_for(task)()
+        rng = np.random.default_rng(3 * 10**6)  # disjoint from training, test and selection seeds
+        starts = [env.unwrapped.eval_start(lv, True, rng) for lv in ("near", "mid", "far") for _ in range(n_per_level)]
+        env.close()
+        _REFERENCE[task] = runs.start_positions(task, starts)
+    return _REFERENCE[task]
+
+
+def coverage(positions: np.ndarray, reference: np.ndarray, radius: float = COVER_RADIUS) -> float:
+    """Share of reference points within `radius` of some point of `positions` ((N, D) and (R, D))."""
+    if len(positions) == 0:
+        return 0.0
+    d2 = ((reference[:, None, :] - positions[None, :, :]) ** 2).sum(-1)  # (R, N)
+    return float((d2.min(1) <= radius ** 2).mean())
+
+
+def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100, physics_episodes: int = 20,
+           verbose: bool = True) -> dict:
+    """Write results/runs/NAME/{curves,pool,final}.csv and summary.json from a finished run; returns the summary."""
+    out = Path(results_root) / "runs" / spec.name
+    if (out / "summary.json").exists():
+        return json.loads((out / "summary.json").read_text())
+    t0 = time.time()
+    ck = torch.load(run_dir / "checkpoint.pt", weights_only=True)
+    hist = ck["history"]
+    keys = ["iteration", "env_steps", "chosen"] + [f"exp{e}_rep" for e in evaluate.EXPERIMENTS]
+    keys += [k for k in hist[-1] if k.startswith("pool_")]
+    evaluate.write_rows(out / "curves.csv", [{k: r.get(k) for k in keys} for r in hist if "exp1_rep" in r])
+    # pools: one per model, or the one shared pool of the common-pool strategies
+    pools = ck["learners"][:1] if spec.method.endswith("-ci") else ck["learners"]
+    pos_rows, per_model = [], []
+    ref, target = reference_positions(spec.task), runs.target_position(spec.task)
+    all_pos = []
+    for n, sd in enumerate(pools):
+        pos = runs.start_positions(spec.task, sd["pool"]["starts"].numpy())
+        found = sd["pool"]["found"].numpy()
+        all_pos.append(pos)
+        per_model.append(coverage(pos, ref))
+        pos_rows += [{"model": n, **{c: float(v) for c, v in zip("xyz", p)}, "found": int(f)}
+                     for p, f in zip(pos, found)]
+    evaluate.write_rows(out / "pool.csv", pos_rows)
+    all_pos = np.concatenate(all_pos)
+    dist = np.linalg.norm(all_pos - target, axis=1)
+    final = runs.evaluate_run(run_dir, episodes, "kinematic", verbose=verbose)
+    chosen = next(r["policy"] for r in final if r["selected"])
+    if spec.method in PHYSICS and spec.task != "point" and physics_episodes > 0:
+        final += runs.evaluate_run(run_dir, physics_episodes, "physics", verbose=verbose, only=chosen)
+    evaluate.write_rows(out / "final.csv", final)
+    summary = {"name": spec.name, "label": spec.label, "task": spec.task, "method": spec.method, "m": spec.m,
+               "K": spec.K, "seed": spec.seed, "iterations": ck["iteration"],
+               "train_wall_s": float(sum(r["time_s"] for r in hist)),
+               "env_steps": int(sum(r["env_steps"] for r in hist)), "reported_policy": chosen,
+               "pool_sizes": [len(sd["pool"]["found"]) for sd in pools],
+               "coverage_union": coverage(all_pos, ref), "coverage_mean_model": float(np.mean(per_model)),
+               "reach_p90": float(np.percentile(dist, 90)), "reach_max": float(dist.max()),
+               "eval_wall_s": time.time() - t0}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+# ---------------------------------------------------------------------------------------------------
+# Figures: aggregate over seeds
+# ---------------------------------------------------------------------------------------------------
+def _read(path: Path) -> list:
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def _ci_row(values, **key) -> dict:
+    v = np.asarray(values, float)
+    lo, hi = plots.stratified_bootstrap_ci(v) if len(v) > 1 else (float(v[0]), float(v[0]))
+    return {**key, "seeds": len(v), "iqm": float(plots.iqm(v)), "ci_low": lo, "ci_high": hi}
+
+
+def tables(figure: str, done: list, results_root: Path) -> dict:
+    """Aggregate the exported runs `done` [(spec, summary)] into results/FIGURE/{final,coverage,walltime}.csv."""
+    root = Path(results_root)
+    groups: dict = {}
+    for spec, summ in done:
+        groups.setdefault((spec.task, spec.label), []).append((spec, summ))
+    final_rows, cov_rows, wall_rows = [], [], []
+    for (task, label), members in groups.items():
+        for fid in ("kinematic", "physics"):
+            per_seed = []
+            for spec, _ in members:
+                rows = [r for r in _read(root / "runs" / spec.name / "final.csv")
+                        if r["fidelity"] == fid and r["selected"] == "True"]
+                if rows:
+                    per_seed.append([float(rows[0][f"exp{e}"]) for e in evaluate.EXPERIMENTS])
+            if not per_seed:
+                continue
+            per_seed = np.array(per_seed)  # (seeds, 6)
+            for e in evaluate.EXPERIMENTS:
+                final_rows.append(_ci_row(per_seed[:, e - 1], task=task, method=label, fidelity=fid, experiment=e))
+        for k in ("coverage_union", "coverage_mean_model", "reach_p90", "reach_max"):
+            cov_rows.append(_ci_row([s[k] for _, s in members], task=task, method=label, metric=k))
+        wall_rows.append({"task": task, "method": label, "seeds": len(members),
+                          "train_minutes_mean": float(np.mean([s["train_wall_s"] for _, s in members])) / 60,
+                          "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
+    out = root / figure
+    for name, rows in (("final", final_rows), ("coverage", cov_rows), ("walltime", wall_rows)):
+        if rows:
+            evaluate.write_rows(out / f"{name}.csv", rows)
+    return {"final": final_rows, "coverage": cov_rows, "walltime": wall_rows}
+
+
+def figures(figure: str, done: list, results_root: Path) -> list:
+    """PNGs: learning curves (IQM band over seeds of the reported policy) per task, and the learned initial
+    positions of seed 0 per task and method (x-y view). Returns the paths written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    root, out, paths = Path(results_root), Path(results_root) / figure, []
+    out.mkdir(parents=True, exist_ok=True)
+    for task in dict.fromkeys(s.task for s, _ in done):
+        members = [(s, summ) for s, summ in done if s.task == task]
+        labels = list(dict.fromkeys(s.label for s, _ in members))
+        if figure in ("learning_curves", "parameter_search", "training_strategies"):
+            curves = {}
+            for lab in labels:
+                rows = [_read(root / "runs" / s.name / "curves.csv") for s, _ in members if s.label == lab]
+                T = min(len(r) for r in rows)
+                its = np.array([int(r["iteration"]) for r in rows[0][:T]])
+                curves[lab] = {e: (its, np.array([[float(r[f"exp{e}_rep"]) for r in rr[:T]] for rr in rows]))
+                               for e in evaluate.EXPERIMENTS}
+            fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
+            plots.plot_experiment_curves(axes, curves)
+            fig.suptitle(f"{task}: success rate of the reported policy (IQM over seeds, 95% bootstrap band; "
+                         "10 test episodes per point)")
+            fig.tight_layout()
+            p = out / f"curves_{task}.png"
+            fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
+        if figure in ("rcg_bias", "initial_positions", "training_strategies"):
+            shown = [(s, summ) for s, summ in members if s.seed == 0] if figure != "rcg_bias" else members[:2]
+            fig, axes = plt.subplots(1, len(shown), figsize=(4.2 * len(shown), 4), squeeze=False)
+            target = runs.target_position(task)
+            for ax, (s, _) in zip(axes[0], shown):
+                pool = _read(root / "runs" / s.name / "pool.csv")
+                pos = np.array([[float(r["x"]), float(r["y"])] for r in pool])
+                sc = plots.plot_initial_positions(ax, pos, np.array([int(r["found"]) for r in pool]),
+                                                  f"{s.label} seed {s.seed}", target=target[:2])
+                ax.set_aspect("equal", adjustable="datalim")
+            fig.colorbar(sc, ax=axes[0].tolist(), label="iteration found", shrink=0.8)
+            fig.suptitle(f"{task}: learned initial positions (gripper x-y, all models' good starts)")
+            p = out / f"positions_{task}.png"
+            fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
+    return paths
+
+
+def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, runs_root="runs/full",
+              results_root="results", episodes: int = 100, physics_episodes: int = 20, eval_episodes: int = 10,
+              iterations: int | None = None, tiny: bool = False, verbose: bool = True) -> dict:
+    """Train (or resume) every run of `figure`, export each finished one, and write the figure's tables and
+    PNGs from all exported runs. train_runs=False only aggregates what is already exported."""
+    todo, done = specs(figure, seeds, tasks, iterations, tiny), []
+    t0 = time.time()
+    for n, spec in enumerate(todo, 1):
+        exported = Path(results_root) / "runs" / spec.name / "summary.json"
+        if not exported.exists():
+            if not train_runs:
+                continue
+            run_dir = train(spec, Path(runs_root), eval_episodes, verbose)
+            export(spec, run_dir, Path(results_root), episodes, physics_episodes, verbose)
+        done.append((spec, json.loads(exported.read_text())))
+        if verbose:
+            print(f"[{figure}] {n}/{len(todo)} runs done ({(time.time() - t0) / 60:.1f} min this call)", flush=True)
+    if not done:
+        print(f"[{figure}] no exported runs yet")
+        return {"runs": 0}
+    tab = tables(figure, done, Path(results_root))
+    pngs = figures(figure, done, Path(results_root))
+    if verbose:
+        print(f"[{figure}] {len(done)}/{len(todo)} runs; wrote {Path(results_root) / figure}/ "
+              f"({', '.join(p.name for p in pngs)})")
+    return {"runs": len(done), "of": len(todo), **tab, "pngs": pngs}
