@@ -1,0 +1,116 @@
+"""reproduce FIGURE: the run registry, the coverage metric, resumable training, export and aggregation (point task)."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from prcg_minimal import __main__ as cli
+from prcg_minimal import reproduce, runs
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_specs_are_seed_major_with_the_papers_names():
+    sp = reproduce.specs("learning_curves", seeds=2, tasks=["grasp"])
+    assert [s.seed for s in sp] == [0] * 5 + [1] * 5
+    assert [s.label for s in sp[:5]] == ["RCG", "PRCG(2,20)", "PRCG(4,20)", "Ensemble(2)", "ARCG(2,10)"]
+    assert {s.iterations for s in sp} == {500}
+    strat = reproduce.specs("training_strategies", seeds=1, tasks=["door"])
+    assert [s.label for s in strat] == ["PRCG(4,20)", "PRCG(4,20)-i", "PRCG(4,20)-ci", "RCG(4)-ci"]
+    assert {s.iterations for s in strat} == {200}
+    ps = reproduce.specs("parameter_search", seeds=1, tasks=["key"])
+    assert [s.label for s in ps] == ["RCG", "PRCG(4,5)", "PRCG(4,10)", "PRCG(4,20)", "PRCG(4,50)"]
+    assert {s.iterations for s in ps} == {100}
+    names = [s.name for f in reproduce.FIGURES for s in reproduce.specs(f, 3)]
+    by_name = {}
+    for f in reproduce.FIGURES:
+        for s in reproduce.specs(f, 3):
+            assert by_name.setdefault(s.name, s) == s  # one name, one run: figures share runs only when equal
+    assert len(set(names)) == len(by_name)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"figure": "fig9"}, "figure must be one of"),
+    ({"figure": "rcg_bias", "seeds": 0}, "seeds must be >= 1; got 0"),
+    ({"figure": "rcg_bias", "tasks": ["moon"]}, "tasks must be among"),
+    ({"figure": "rcg_bias", "iterations": 0}, "iterations must be >= 1; got 0"),
+])
+def test_bad_specs_raise(kw, message):
+    with pytest.raises(ValueError, match=message):
+        reproduce.specs(**kw)
+
+
+def test_coverage_oracle():
+    ref = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
+    assert reproduce.coverage(ref, ref) == 1.0
+    assert reproduce.coverage(np.zeros((0, 2)), ref) == 0.0
+    assert reproduce.coverage(np.array([[0.5, 0.04]]), ref, radius=0.05) == 0.0
+    assert reproduce.coverage(np.array([[0.0, 0.04], [3.0, -0.05]]), ref, radius=0.05) == 0.5
+
+
+def test_reported_policy():
+    assert runs.reported_policy("ensemble", ["0", "1", "ens"], None) == "ens"
+    assert runs.reported_policy("arcg", ["0", "1", "global"], None) == "global"
+    assert runs.reported_policy("rcg", ["0"], None) == "0"
+    assert runs.reported_policy("prcg", ["0", "1", "2", "3"], [0.1, 0.5, 0.5, 0.2]) == "1"  # ties: lowest index
+
+
+def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
+    kw = dict(seeds=2, tasks=["point"], runs_root=tmp_path / "runs", results_root=tmp_path / "res", episodes=3,
+              physics_episodes=0, eval_episodes=2, iterations=4, tiny=True, verbose=False)
+    # interrupt one run half way: reproduce must resume it, not restart it
+    first = reproduce.specs("initial_positions", 1, ["point"], 4, tiny=True)[2]  # PRCG(4,20), seed 0
+    runs.train_run("point", "prcg", tmp_path / "runs" / first.name, seed=0, m=4, K=20, iterations=4, eval_every=4,
+                   eval_episodes=2, stop_after=2, tiny=True, verbose=False)
+    out = reproduce.reproduce("initial_positions", **kw)
+    assert out["runs"] == out["of"] == 6
+    ck = torch.load(tmp_path / "runs" / first.name / "checkpoint.pt", weights_only=True)
+    assert ck["iteration"] == 4 and [r["iteration"] for r in ck["history"]] == [1, 2, 3, 4]
+    # the resumed run equals one that was never interrupted
+    hist, _, _ = runs.train_run("point", "prcg", tmp_path / "straight", seed=0, m=4, K=20, iterations=4, eval_every=4,
+                                eval_episodes=2, tiny=True, verbose=False)
+    assert [r["pool_0"] for r in hist] == [r["pool_0"] for r in ck["history"]]
+    assert hist[-1]["exp1_rep"] == ck["history"][-1]["exp1_rep"]
+    res = tmp_path / "res"
+    for s in reproduce.specs("initial_positions", 2, ["point"], 4, tiny=True):
+        d = res / "runs" / s.name
+        summ = json.loads((d / "summary.json").read_text())
+        final = _rows(d / "final.csv")
+        assert sum(r["selected"] == "True" for r in final) == 1
+        assert summ["reported_policy"] == next(r["policy"] for r in final if r["selected"] == "True")
+        assert len(final) == s.m and 0.0 <= summ["coverage_union"] <= 1.0
+        assert summ["coverage_mean_model"] <= summ["coverage_union"] + 1e-12
+        pool = _rows(d / "pool.csv")
+        assert sum(summ["pool_sizes"]) == len(pool) and {int(r["model"]) for r in pool} == set(range(s.m))
+        curves = _rows(d / "curves.csv")
+        assert [int(r["iteration"]) for r in curves] == [4]
+    table = _rows(res / "initial_positions" / "final.csv")
+    assert len(table) == 3 * 6 and {r["seeds"] for r in table} == {"2"}
+    assert {r["method"] for r in table} == {"RCG", "PRCG(2,20)", "PRCG(4,20)"}
+    assert (res / "initial_positions" / "positions_point.png").stat().st_size > 1000
+    assert len(_rows(res / "initial_positions" / "coverage.csv")) == 3 * 4
+    # a second call trains nothing and changes nothing
+    before = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
+    again = reproduce.reproduce("initial_positions", **kw)
+    after = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
+    assert again["runs"] == 6 and before == after
+    # --no-train aggregates only what is exported: figures share equal runs (PRCG(4,20) here), nothing else
+    assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False})["runs"] == 2
+    assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False, "iterations": 5})["runs"] == 0
+
+
+def test_reproduce_cli_bad_input(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["reproduce", "learning_curves", "--tasks", "moon"])
+    assert exc.value.code == 2 and "tasks must be among" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["reproduce", "fig9"])
+    assert exc.value.code == 2 and "invalid choice: 'fig9'" in capsys.readouterr().err
