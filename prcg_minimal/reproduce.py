@@ -309,3 +309,29 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
         print(f"[{figure}] {len(done)}/{len(todo)} runs; wrote {Path(results_root) / figure}/ "
               f"({', '.join(p.name for p in pngs)})")
     return {"runs": len(done), "of": len(todo), **tab, "pngs": pngs}
+
+
+# ---------------------------------------------------------------------------------------------------
+# Reading a figure's results back (notebooks, README)
+# ---------------------------------------------------------------------------------------------------
+def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -> str:
+    """A markdown table of results/FIGURE/final.csv: per task and method, the success rate IQM [95% CI] on each
+    experiment and the number of seeds; then coverage and reach, and the mean training wall time."""
+    root = Path(results_root) / figure
+    if not (root / "final.csv").exists():
+        return f"(no results for {figure} yet: run `python -m prcg_minimal reproduce {figure}`)"
+    rows = [r for r in _read(root / "final.csv") if r["fidelity"] == fidelity]
+    cov = {(r["task"], r["method"], r["metric"]): r for r in _read(root / "coverage.csv")}
+    wall = {(r["task"], r["method"]): r for r in _read(root / "walltime.csv")}
+    cell = lambda r: f"{float(r['iqm']):.2f} [{float(r['ci_low']):.2f}, {float(r['ci_high']):.2f}]"  # noqa: E731
+    head = ("| task | method | seeds | " + " | ".join(f"Exp {e}" for e in evaluate.EXPERIMENTS)
+            + " | coverage | reach p90 (m) | train min |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for task, method in dict.fromkeys((r["task"], r["method"]) for r in rows):
+        exps = {int(r["experiment"]): r for r in rows if (r["task"], r["method"]) == (task, method)}
+        c, rp = cov.get((task, method, "coverage_union")), cov.get((task, method, "reach_p90"))
+        w = wall.get((task, method))
+        lines.append(f"| {task} | {method} | {exps[1]['seeds']} | " + " | ".join(cell(exps[e]) for e in sorted(exps))
+                     + f" | {cell(c) if c else '-'} | {cell(rp) if rp else '-'} | "
+                     + (f"{float(w['train_minutes_mean']):.1f}" if w else "-") + " |")
+    return "\n".join(lines)

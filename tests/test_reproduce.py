@@ -96,6 +96,9 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert {r["method"] for r in table} == {"RCG", "PRCG(2,20)", "PRCG(4,20)"}
     assert (res / "initial_positions" / "positions_point.png").stat().st_size > 1000
     assert len(_rows(res / "initial_positions" / "coverage.csv")) == 3 * 4
+    md = reproduce.markdown("initial_positions", res).splitlines()
+    assert len(md) == 2 + 3 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
+    assert "no results for rcg_bias yet" in reproduce.markdown("rcg_bias", res)
     # a second call trains nothing and changes nothing
     before = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
     again = reproduce.reproduce("initial_positions", **kw)
