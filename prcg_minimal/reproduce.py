@@ -302,13 +302,13 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
             print(f"[{figure}] {n}/{len(todo)} runs done ({(time.time() - t0) / 60:.1f} min this call)", flush=True)
     if not done:
         print(f"[{figure}] no exported runs yet")
-        return {"runs": 0}
+        return {"runs": 0, "of": len(todo), "pngs": [], "summaries": []}
     tab = tables(figure, done, Path(results_root))
     pngs = figures(figure, done, Path(results_root))
     if verbose:
         print(f"[{figure}] {len(done)}/{len(todo)} runs; wrote {Path(results_root) / figure}/ "
               f"({', '.join(p.name for p in pngs)})")
-    return {"runs": len(done), "of": len(todo), **tab, "pngs": pngs}
+    return {"runs": len(done), "of": len(todo), **tab, "pngs": pngs, "summaries": [summ for _, summ in done]}
 
 
 # ---------------------------------------------------------------------------------------------------
