@@ -14,9 +14,9 @@ Iterations are the paper's (grasp 500, door and key 200) unless the figure fixes
 a run is identified by its task, method, m, K, iterations and seed, and lives in two places:
     runs/full/NAME/       config.json, progress.csv, checkpoint.pt: everything needed to resume (not committed)
     results/runs/NAME/    curves.csv (reported policy's success every 10 iterations), pool.csv (good starts:
-                          gripper position, iteration found, model), final.csv (100 test episodes per
-                          experiment, kinematic; for the main methods also physics), summary.json (wall time,
-                          env steps, coverage)
+                          gripper position, iteration found, model; a subsample of at most 2000), final.csv
+                          (100 test episodes per experiment, kinematic; for the main methods also physics),
+                          summary.json (wall time, env steps, coverage)
 and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% stratified-bootstrap interval over
 seeds) and PNGs. A reproduction can span sessions: kill it at any time; the next call resumes each run from
 its last checkpoint (every 25 iterations) and skips what is finished.
@@ -45,6 +45,7 @@ import torch
 from prcg_minimal import evaluate, plots, runs
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
+POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
 MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
 FIGURES = {
     "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
@@ -164,14 +165,16 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
     pools = ck["learners"][:1] if spec.method.endswith("-ci") else ck["learners"]
     pos_rows, per_model = [], []
     ref, target = reference_positions(spec.task), runs.target_position(spec.task)
-    all_pos = []
+    all_pos, keep_rng = [], np.random.default_rng(0)
     for n, sd in enumerate(pools):
         pos = runs.start_positions(spec.task, sd["pool"]["starts"].numpy())
         found = sd["pool"]["found"].numpy()
         all_pos.append(pos)
         per_model.append(coverage(pos, ref))
-        pos_rows += [{"model": n, **{c: float(v) for c, v in zip("xyz", p)}, "found": int(f)}
-                     for p, f in zip(pos, found)]
+        # the CSV keeps a uniform subsample (the metrics above use every start): pools reach thousands of starts
+        keep = np.sort(keep_rng.permutation(len(pos))[:POOL_ROWS // len(pools)])
+        pos_rows += [{"model": n, **{c: round(float(v), 4) for c, v in zip("xyz", pos[i])}, "found": int(found[i])}
+                     for i in keep]
     evaluate.write_rows(out / "pool.csv", pos_rows)
     all_pos = np.concatenate(all_pos)
     dist = np.linalg.norm(all_pos - target, axis=1)

@@ -88,7 +88,9 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
         assert len(final) == s.m and 0.0 <= summ["coverage_union"] <= 1.0
         assert summ["coverage_mean_model"] <= summ["coverage_union"] + 1e-12
         pool = _rows(d / "pool.csv")
-        assert sum(summ["pool_sizes"]) == len(pool) and {int(r["model"]) for r in pool} == set(range(s.m))
+        cap = reproduce.POOL_ROWS // len(summ["pool_sizes"])
+        assert len(pool) == sum(min(n, cap) for n in summ["pool_sizes"])
+        assert {int(r["model"]) for r in pool} == set(range(s.m))
         curves = _rows(d / "curves.csv")
         assert [int(r["iteration"]) for r in curves] == [4]
     table = _rows(res / "initial_positions" / "final.csv")
