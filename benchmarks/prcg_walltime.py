@@ -9,6 +9,11 @@ and is left out of the means when there are at least three.
 
     python benchmarks/prcg_walltime.py [--task grasp] [--iterations 4] [--out results/prcg_walltime.csv]
 
+It also times the update's unavoidable arithmetic alone: the forward and backward matrix products of the m
+actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls (no autograd,
+loss, optimizer or data movement). That floor, plus the measured non-update parts, is the fastest this
+iteration could run in float32 on this core; it says how far the implementation is from the hardware.
+
 Caveat: early iterations only. Later iterations differ (episodes get shorter as the policy succeeds sooner,
 which makes rollouts and SampleNearby walks cheaper or dearer), so the projection is a rough guide.
 """
@@ -41,6 +46,37 @@ def measure(task: str, method: str, m: int, iterations: int) -> dict:
             "projected_500_min": it * 500 / 60, "run_total_s": total}
 
 
+def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, obs: int = 19, act: int = 7,
+                 hidden: int = 256, repeats: int = 3) -> float:
+    """Seconds per iteration of the update's matmuls alone (both networks, forward + backward, m models)."""
+    g = torch.Generator().manual_seed(0)
+    shapes = [[(obs, hidden), (hidden, hidden), (hidden, act)], [(obs, hidden), (hidden, hidden), (hidden, 1)]]
+    W = [[torch.randn(m, i, o, generator=g) for i, o in net] for net in shapes]
+    x = torch.randn(m, minibatch, obs, generator=g)
+    steps = epochs * -(-T // minibatch)
+
+    def one_step():
+        for ws in W:
+            hs = [x]
+            for w in ws:                                   # forward: h_{l+1} = h_l W_l
+                hs.append(torch.bmm(hs[-1], w))
+            gr = torch.ones_like(hs[-1])
+            for k in range(len(ws) - 1, -1, -1):           # backward: dW_l = h_l^T g, g <- g W_l^T (not for l = 0)
+                torch.bmm(hs[k].transpose(1, 2), gr)
+                if k:
+                    gr = torch.bmm(gr, ws[k].transpose(1, 2))
+
+    for _ in range(20):
+        one_step()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            one_step()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--task", default="grasp", choices=sorted(runs.TASKS))
@@ -49,14 +85,19 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     res = [measure(args.task, "prcg", 4, args.iterations), measure(args.task, "rcg", 1, args.iterations)]
+    for r in res:
+        r["update_matmul_floor_s"] = matmul_floor(r["m"])
+        r["floor_500_min"] = (r["iteration_s"] - r["update_s"] + r["update_matmul_floor_s"]) * 500 / 60
     print(f"\n{'method':8s} {'m':>2s} {'nearby':>8s} {'rollouts':>9s} {'filter':>7s} {'update':>7s} {'iter':>7s} "
-          f"{'500 its':>8s}")
+          f"{'500 its':>8s} {'matmul floor':>13s} {'floor 500 its':>14s}")
     for r in res:
         print(f"{r['method']:8s} {r['m']:2d} {r['sample_nearby_s']:8.2f} {r['rollouts_s']:9.2f} "
               f"{r['start_filter_s']:7.2f} {r['update_s']:7.2f} {r['iteration_s']:7.2f} "
-              f"{r['projected_500_min']:6.1f}min")
+              f"{r['projected_500_min']:6.1f}min {r['update_matmul_floor_s']:12.2f}s "
+              f"{r['floor_500_min']:11.1f}min")
     print(f"\nratio m=4 / m=1 per-iteration time: {res[0]['iteration_s'] / res[1]['iteration_s']:.2f} "
-          f"(target <= 2.5); PRCG(4,20) 500 iterations projected {res[0]['projected_500_min']:.1f} min (target < 10)")
+          f"(target <= 2.5); PRCG(4,20) 500 iterations projected {res[0]['projected_500_min']:.1f} min (target < 10); "
+          f"float32 floor with the update's matmuls alone {res[0]['floor_500_min']:.1f} min")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w", newline="") as f:
