@@ -55,7 +55,7 @@ def _train(args) -> None:
     runs.train_run(args.task, args.method, args.out, seed=args.seed, m=args.m, K=args.K, iterations=args.iterations,
                    fidelity=args.fidelity, resume=args.resume, eval_every=args.eval_every,
                    eval_episodes=args.eval_episodes, checkpoint_every=args.checkpoint_every, tiny=args.tiny,
-                   stop_after=args.stop_after, bootstrap_truncation=args.bootstrap_truncation)
+                   stop_after=args.stop_after, bootstrap_truncation=args.bootstrap_truncation, workers=args.workers)
 
 
 def _evaluate(args) -> None:
@@ -128,6 +128,8 @@ def main(argv=None) -> None:
     t.add_argument("--checkpoint-every", type=_nonneg, default=25)
     t.add_argument("--stop-after", type=_positive, default=None, help="stop after this iteration (resume later)")
     t.add_argument("--tiny", action="store_true", help="tiny networks and curriculum (smoke tests)")
+    t.add_argument("--workers", type=_positive, default=1,
+                   help="processes for the m learners (a divisor of m; 2 on a 2-core machine; not -ci or arcg)")
     t.add_argument("--bootstrap-truncation", action="store_true",
                    help="bootstrap V(s_T) at the time limit (default: T_max is the task's horizon, as in the paper)")
     t.set_defaults(fn=_train)

@@ -108,16 +108,19 @@ def make_evaluate_fn(method: str, env_fn, n_episodes: int, exchange=None):
 def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | None = None, K: int | None = None,
               iterations: int | None = None, fidelity: str = "kinematic", resume: bool = False,
               eval_every: int = 10, eval_episodes: int = 10, checkpoint_every: int = 25, tiny: bool = False,
-              stop_after: int | None = None, verbose: bool = True, bootstrap_truncation: bool = False):
+              stop_after: int | None = None, verbose: bool = True, bootstrap_truncation: bool = False,
+              workers: int = 1):
     """Train `method` on `task` into the run folder `out`. Returns (history, learners, exchange).
 
     bootstrap_truncation=False (default) makes T_max the task's horizon, as PRCG defines R (Sec. 5.1) and as
     Baselines ppo1 treated time limits. With True the critic bootstraps V(s_T) at the time limit; on the
     kinematic grasp its lambda-returns then overestimated R (0.85-0.89 against 0.00-0.03 actual success
     after 20 PRCG(4,20) iterations), so the filter kept failing starts.
+    workers > 1 spreads the m learners over that many processes (parallel.py; not for -ci or arcg).
     """
     iterations = iterations or PAPER_ITERATIONS.get(task, 100)
-    cfg = method_config(method, m, K, iterations, eval_every=eval_every, checkpoint_every=checkpoint_every)
+    cfg = method_config(method, m, K, iterations, eval_every=eval_every, checkpoint_every=checkpoint_every,
+                        workers=workers)
     rcg_cfg, ppo_cfg = (rcg.RCGConfig.tiny(), ppo.PPOConfig.tiny()) if tiny else (rcg.RCGConfig(), ppo.PPOConfig())
     ppo_cfg = dataclasses.replace(ppo_cfg, bootstrap_truncation=bootstrap_truncation)
     env_fn = env_fn_for(task, fidelity)

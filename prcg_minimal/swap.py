@@ -2,7 +2,7 @@
 
 Project dependencies: prcg_minimal.rcg, prcg_minimal.stacked (the batched update of the m models) and,
 through them, prcg_minimal.ppo; copy rcg.py, stacked.py and ppo.py beside this file and the imports fall
-back to `rcg` / `stacked` / `ppo`.
+back to `rcg` / `stacked` / `ppo`. With workers > 1 also prcg_minimal.parallel (the learners in W processes).
 
     M = {(A_1, C_1), ..., (A_m, C_m)}, each with its own starts[n] and starts_old[n]   (l. 1-3)
     for iteration = 1 .. I:
@@ -66,6 +66,8 @@ class PRCGConfig:
     """Call the evaluation hook every this many iterations (and at the end); 0 never."""
     batched: bool = True
     """Update the m models in one batched pass (stacked.py; same math, float rounding aside)."""
+    workers: int = 1
+    """Processes holding the m learners (parallel.py): 1 keeps all in this one; W > 1 puts m/W in each."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -80,6 +82,9 @@ class PRCGConfig:
         need(self.iterations >= 1, "iterations", ">= 1")
         need(self.checkpoint_every >= 0, "checkpoint_every", ">= 0")
         need(self.eval_every >= 0, "eval_every", ">= 0")
+        need(1 <= self.workers <= self.m and self.m % self.workers == 0, "workers", "a divisor of m")
+        if self.workers > 1:
+            need(not self.strategy.startswith("common"), "strategy", "'none', 'critics' or 'pools' with workers > 1")
 
     @classmethod
     def tiny(cls, **kw) -> PRCGConfig:
@@ -113,18 +118,71 @@ def swap_pools(a: rcg.RCGLearner, b: rcg.RCGLearner) -> None:
 # ---------------------------------------------------------------------------------------------------
 # Training
 # ---------------------------------------------------------------------------------------------------
+def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig):
+    """Learner n of m, with its own env and generators: child n of the run's seed sequence."""
+    return rcg.RCGLearner(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
+
+
 def make_learners(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig):
     """The m learners (each with its own env and generators, all from one seed) and the pairing RNG."""
-    *learner_ss, pair_ss = np.random.SeedSequence(seed).spawn(cfg.m + 1)
-    learners = [rcg.RCGLearner(env_fn, ppo_cfg, rcg_cfg, ss) for ss in learner_ss]
+    learners = [make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg) for n in range(cfg.m)]
     _link_common_pool(cfg, learners)
-    return learners, np.random.default_rng(pair_ss)
+    return learners, np.random.default_rng(np.random.SeedSequence(seed).spawn(cfg.m + 1)[cfg.m])
 
 
 def _link_common_pool(cfg: PRCGConfig, learners) -> None:
     if cfg.strategy.startswith("common"):
         for ln in learners[1:]:
             ln.pool = learners[0].pool
+
+
+def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
+         pair_rng: np.random.Generator):
+    """Alg. 1, l. 5-14 for these learners: collect (RCG l. 6-12), then the PPO updates. -> (rows, ups, update s)."""
+    rows = [ln.collect(it) for ln in learners]                                   # l. 5-12
+    if cfg.strategy.startswith("common"):  # every learner grows from the union of good starts
+        good = np.concatenate([ln.good for ln in learners])
+        seeds = good if len(good) else learners[0].pool.sample(max(1, rcg_cfg.n_old), pair_rng)
+        for ln in learners:
+            ln.seeds = seeds
+    t_up = time.perf_counter()
+    if cfg.batched and len(learners) > 1:                                        # l. 13-14
+        ups = stacked.ppo_update_stacked([ln.agent for ln in learners], [ln.batch for ln in learners],
+                                         ppo_cfg, [ln.gen for ln in learners], frac)
+        for ln in learners:
+            ln.batch = None
+    else:
+        ups = [ln.update(frac) for ln in learners]
+    return rows, ups, time.perf_counter() - t_up
+
+
+def swap_pair(a: rcg.RCGLearner, b: rcg.RCGLearner, strategy: str) -> None:
+    """Alg. 1, l. 17 for one pair: critics (PRCG, -ci) or start pools (-i)."""
+    if strategy == "pools":
+        swap_pools(a, b)
+    else:
+        swap_critics(a.agent, b.agent)
+
+
+class Team:
+    """The m learners, all in this process (workers = 1). parallel.ProcessTeam has the same four methods."""
+
+    def __init__(self, cfg, learners, rcg_cfg, ppo_cfg, pair_rng):
+        self.cfg, self.learners, self.rcg_cfg, self.ppo_cfg, self.pair_rng = cfg, learners, rcg_cfg, ppo_cfg, pair_rng
+
+    def step(self, it: int, frac: float):
+        return step(self.learners, it, frac, self.cfg, self.rcg_cfg, self.ppo_cfg, self.pair_rng)
+
+    def swap(self, pairs: list) -> None:
+        for i, j in pairs:
+            swap_pair(self.learners[i], self.learners[j], self.cfg.strategy)
+
+    def local(self) -> list:
+        """The learners, up to date (for evaluation hooks, exchanges and checkpoints)."""
+        return self.learners
+
+    def close(self) -> None:
+        pass
 
 
 def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = None,
@@ -165,57 +223,55 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(meta, indent=1))
+    if cfg.workers > 1:
+        if exchange is not None:
+            raise ValueError("PRCGConfig.workers must be 1 with an exchange hook (ARCG); got "
+                             f"{cfg.workers}")
+        try:
+            from prcg_minimal import parallel
+        except ImportError:  # copied beside swap.py
+            import parallel
+        team = parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners)
+    else:
+        team = Team(cfg, learners, rcg_cfg, ppo_cfg, pair_rng)
     t_run, it_times = time.time(), []
     last = min(cfg.iterations, stop_after) if stop_after else cfg.iterations
-    for it in range(first, last + 1):
-        t0 = time.time()
-        rows = [ln.collect(it) for ln in learners]                               # l. 5-12
-        if cfg.strategy.startswith("common"):  # every learner grows from the union of good starts
-            good = np.concatenate([ln.good for ln in learners])
-            seeds = good if len(good) else learners[0].pool.sample(max(1, rcg_cfg.n_old), pair_rng)
-            for ln in learners:
-                ln.seeds = seeds
-        frac = 1.0 - (it - 1) / cfg.iterations if ppo_cfg.lr_schedule == "linear" else 1.0
-        t_up = time.perf_counter()
-        if cfg.batched and cfg.m > 1:                                            # l. 13-14
-            ups = stacked.ppo_update_stacked([ln.agent for ln in learners], [ln.batch for ln in learners],
-                                             ppo_cfg, [ln.gen for ln in learners], frac)
-            for ln in learners:
-                ln.batch = None
-        else:
-            ups = [ln.update(frac) for ln in learners]
-        t_up = time.perf_counter() - t_up
-        pairs = []
-        if cfg.strategy in SWAPPING and it % cfg.K == 0:                          # l. 15
-            pairs = random_pairing(cfg.m, pair_rng)                               # l. 16
-            for i, j in pairs:                                                    # l. 17
-                if cfg.strategy == "pools":
-                    swap_pools(learners[i], learners[j])
-                else:
-                    swap_critics(learners[i].agent, learners[j].agent)
-        event = " ".join(f"{i}-{j}" for i, j in pairs)
-        if exchange is not None:
-            event = exchange(it, learners)
-        it_times.append(time.time() - t0)
-        row = {"iteration": it, "swaps": event,
-               "env_steps": sum(r["steps"] for r in rows)}
-        for n, (r, u) in enumerate(zip(rows, ups)):
-            row.update({f"{k}_{n}": v for k, v in {**r, **u}.items()})
-        if evaluate_fn is not None and cfg.eval_every and (it % cfg.eval_every == 0 or it == cfg.iterations):
-            row.update(evaluate_fn(learners))
-        row["update_s"] = t_up
-        row["time_s"] = it_times[-1]
-        row["steps_per_s"] = row["env_steps"] / it_times[-1]
-        row["eta_s"] = float(np.mean(it_times)) * (cfg.iterations - it)
-        history.append(row)
-        if verbose:
-            print(progress_line(row, cfg), flush=True)
-        if out is not None:
-            ppo.write_progress(out / "progress.csv", history)
-            if it == last or (cfg.checkpoint_every and it % cfg.checkpoint_every == 0):
-                torch.save({"meta": meta, "iteration": it, "history": history, "pair_rng": pair_rng.bit_generator.state,
-                            "learners": [ln.state_dict() for ln in learners],
-                            "exchange": exchange.state_dict() if exchange is not None else {}}, out / "checkpoint.pt")
+    try:
+        for it in range(first, last + 1):
+            t0 = time.time()
+            frac = 1.0 - (it - 1) / cfg.iterations if ppo_cfg.lr_schedule == "linear" else 1.0
+            rows, ups, t_up = team.step(it, frac)                                     # l. 5-14
+            pairs = []
+            if cfg.strategy in SWAPPING and it % cfg.K == 0:                          # l. 15
+                pairs = random_pairing(cfg.m, pair_rng)                               # l. 16
+                team.swap(pairs)                                                      # l. 17
+            event = " ".join(f"{i}-{j}" for i, j in pairs)
+            if exchange is not None:
+                event = exchange(it, team.local())
+            it_times.append(time.time() - t0)
+            row = {"iteration": it, "swaps": event, "env_steps": sum(r["steps"] for r in rows)}
+            for n, (r, u) in enumerate(zip(rows, ups)):
+                row.update({f"{k}_{n}": v for k, v in {**r, **u}.items()})
+            if evaluate_fn is not None and cfg.eval_every and (it % cfg.eval_every == 0 or it == cfg.iterations):
+                row.update(evaluate_fn(team.local()))
+            row["update_s"] = t_up
+            row["time_s"] = it_times[-1]
+            row["steps_per_s"] = row["env_steps"] / it_times[-1]
+            row["eta_s"] = float(np.mean(it_times)) * (cfg.iterations - it)
+            history.append(row)
+            if verbose:
+                print(progress_line(row, cfg), flush=True)
+            if out is not None:
+                ppo.write_progress(out / "progress.csv", history)
+                if it == last or (cfg.checkpoint_every and it % cfg.checkpoint_every == 0):
+                    torch.save({"meta": meta, "iteration": it, "history": history,
+                                "pair_rng": pair_rng.bit_generator.state,
+                                "learners": [ln.state_dict() for ln in team.local()],
+                                "exchange": exchange.state_dict() if exchange is not None else {}},
+                               out / "checkpoint.pt")
+        learners = team.local()
+    finally:
+        team.close()
     if verbose:
         print(f"done: {len(history)} iterations in this call, {time.time() - t_run:.0f} s", flush=True)
     return (history, learners) if return_learners else history

@@ -34,6 +34,10 @@ def test_train_evaluate_and_resume_on_point(tmp_path, capsys):
     (["train", "--task", "point", "--method", "prcg", "--K", "0", "--out", "x"], "must be a positive integer, got 0"),
     (["train", "--task", "point", "--method", "prcg", "--out", "nowhere", "--resume"], "no checkpoint.pt"),
     (["evaluate", "--run", "nowhere"], "no checkpoint.pt in nowhere"),
+    (["train", "--task", "point", "--method", "prcg", "--m", "4", "--workers", "3", "--out", "x"],
+     "PRCGConfig.workers must be a divisor of m; got 3"),
+    (["train", "--task", "point", "--method", "arcg", "--workers", "2", "--out", "x"],
+     "workers must be 1 with an exchange hook"),
 ])
 def test_bad_cli_input_gets_a_clear_message(args, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
