@@ -24,7 +24,8 @@ its last checkpoint (every 25 iterations) and skips what is finished.
 Reported policy (the curves and tables): best of the m models on the selection set for RCG/PRCG and its
 variants, the combined policy for the ensemble, the global model for ARCG (runs.reported_policy).
 
-Coverage (Q1, "learned initial positions are more uniform and expand further"), per run, from its final pools:
+Coverage (Q1, "learned initial positions are more uniform and expand further"), per run, from its pools (final,
+and restricted to the starts found by iteration 50, 100, 200, ...: how fast the curriculum spreads):
     reference set  the gripper positions of 600 test-like starts: 200 variable starts (eval_start) at each of
                    near, mid, far, drawn from a fixed seed (the region the six experiments start from)
     coverage       share of the reference set within COVER_RADIUS of the gripper position of some good start
@@ -46,6 +47,8 @@ from prcg_minimal import evaluate, plots, runs
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
 POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
+COVER_AT = (50, 100, 200, 300, 400)  # coverage and reach also of the starts found by these iterations
+SUMMARY_VERSION = 2  # summary.json's layout; an older one is recomputed from the checkpoint where there is one
 MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
 FIGURES = {
     "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
@@ -149,48 +152,62 @@ def coverage(positions: np.ndarray, reference: np.ndarray, radius: float = COVER
     return float((d2.min(1) <= radius ** 2).mean())
 
 
+def _pool_metrics(spec: RunSpec, ck: dict, out: Path) -> dict:
+    """pool.csv and the Q1 numbers: coverage and reach of the final pools, and of the starts found by
+    iteration t for t in COVER_AT (how fast the curriculum expands)."""
+    pools = ck["learners"][:1] if spec.method.endswith("-ci") else ck["learners"]  # -ci: one shared pool
+    ref, target = reference_positions(spec.task), runs.target_position(spec.task)
+    pos_rows, per_model, all_pos, all_found, keep_rng = [], [], [], [], np.random.default_rng(0)
+    for n, sd in enumerate(pools):
+        pos = runs.start_positions(spec.task, sd["pool"]["starts"].numpy())
+        found = sd["pool"]["found"].numpy()
+        all_pos.append(pos), all_found.append(found)
+        per_model.append(coverage(pos, ref))
+        # the CSV keeps a uniform subsample (the metrics use every start): pools reach thousands of starts
+        keep = np.sort(keep_rng.permutation(len(pos))[:POOL_ROWS // len(pools)])
+        pos_rows += [{"model": n, **{c: round(float(v), 4) for c, v in zip("xyz", pos[i])}, "found": int(found[i])}
+                     for i in keep]
+    evaluate.write_rows(out / "pool.csv", pos_rows)
+    all_pos, all_found = np.concatenate(all_pos), np.concatenate(all_found)
+    dist = np.linalg.norm(all_pos - target, axis=1)
+    at = [t for t in COVER_AT if t < ck["iteration"]] + [ck["iteration"]]
+    return {"pool_sizes": [len(sd["pool"]["found"]) for sd in pools],
+            "coverage_union": coverage(all_pos, ref), "coverage_mean_model": float(np.mean(per_model)),
+            "reach_p90": float(np.percentile(dist, 90)), "reach_max": float(dist.max()),
+            "coverage_at": {str(t): coverage(all_pos[all_found <= t], ref) for t in at},
+            "reach_p90_at": {str(t): float(np.percentile(dist[all_found <= t], 90)) for t in at}}
+
+
 def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100, physics_episodes: int = 20,
            verbose: bool = True) -> dict:
-    """Write results/runs/NAME/{curves,pool,final}.csv and summary.json from a finished run; returns the summary."""
+    """Write results/runs/NAME/{curves,pool,final}.csv and summary.json from a finished run; returns the summary.
+    A current summary is returned as is; an older one is brought up to date (final.csv, the expensive part, is
+    kept when it exists)."""
     out = Path(results_root) / "runs" / spec.name
-    if (out / "summary.json").exists():
-        return json.loads((out / "summary.json").read_text())
+    old = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else None
+    if old is not None and old.get("version") == SUMMARY_VERSION:
+        return old
     t0 = time.time()
     ck = torch.load(run_dir / "checkpoint.pt", weights_only=True)
     hist = ck["history"]
     keys = ["iteration", "env_steps", "chosen"] + [f"exp{e}_rep" for e in evaluate.EXPERIMENTS]
     keys += [k for k in hist[-1] if k.startswith("pool_")]
     evaluate.write_rows(out / "curves.csv", [{k: r.get(k) for k in keys} for r in hist if "exp1_rep" in r])
-    # pools: one per model, or the one shared pool of the common-pool strategies
-    pools = ck["learners"][:1] if spec.method.endswith("-ci") else ck["learners"]
-    pos_rows, per_model = [], []
-    ref, target = reference_positions(spec.task), runs.target_position(spec.task)
-    all_pos, keep_rng = [], np.random.default_rng(0)
-    for n, sd in enumerate(pools):
-        pos = runs.start_positions(spec.task, sd["pool"]["starts"].numpy())
-        found = sd["pool"]["found"].numpy()
-        all_pos.append(pos)
-        per_model.append(coverage(pos, ref))
-        # the CSV keeps a uniform subsample (the metrics above use every start): pools reach thousands of starts
-        keep = np.sort(keep_rng.permutation(len(pos))[:POOL_ROWS // len(pools)])
-        pos_rows += [{"model": n, **{c: round(float(v), 4) for c, v in zip("xyz", pos[i])}, "found": int(found[i])}
-                     for i in keep]
-    evaluate.write_rows(out / "pool.csv", pos_rows)
-    all_pos = np.concatenate(all_pos)
-    dist = np.linalg.norm(all_pos - target, axis=1)
-    final = runs.evaluate_run(run_dir, episodes, "kinematic", verbose=verbose)
-    chosen = next(r["policy"] for r in final if r["selected"])
-    if spec.method in PHYSICS and spec.task != "point" and physics_episodes > 0:
-        final += runs.evaluate_run(run_dir, physics_episodes, "physics", verbose=verbose, only=chosen)
-    evaluate.write_rows(out / "final.csv", final)
-    summary = {"name": spec.name, "label": spec.label, "task": spec.task, "method": spec.method, "m": spec.m,
-               "K": spec.K, "seed": spec.seed, "iterations": ck["iteration"],
+    pool = _pool_metrics(spec, ck, out)
+    if (out / "final.csv").exists():
+        final = [{**r, "selected": r["selected"] == "True"} for r in _read(out / "final.csv")]
+    else:
+        final = runs.evaluate_run(run_dir, episodes, "kinematic", verbose=verbose)
+        chosen = next(r["policy"] for r in final if r["selected"])
+        if spec.method in PHYSICS and spec.task != "point" and physics_episodes > 0:
+            final += runs.evaluate_run(run_dir, physics_episodes, "physics", verbose=verbose, only=chosen)
+        evaluate.write_rows(out / "final.csv", final)
+    chosen = next(r["policy"] for r in final if r["selected"] and r["fidelity"] == "kinematic")
+    summary = {"version": SUMMARY_VERSION, "name": spec.name, "label": spec.label, "task": spec.task,
+               "method": spec.method, "m": spec.m, "K": spec.K, "seed": spec.seed, "iterations": ck["iteration"],
                "train_wall_s": float(sum(r["time_s"] for r in hist)),
-               "env_steps": int(sum(r["env_steps"] for r in hist)), "reported_policy": chosen,
-               "pool_sizes": [len(sd["pool"]["found"]) for sd in pools],
-               "coverage_union": coverage(all_pos, ref), "coverage_mean_model": float(np.mean(per_model)),
-               "reach_p90": float(np.percentile(dist, 90)), "reach_max": float(dist.max()),
-               "eval_wall_s": time.time() - t0}
+               "env_steps": int(sum(r["env_steps"] for r in hist)), "reported_policy": chosen, **pool,
+               "eval_wall_s": old["eval_wall_s"] if old else time.time() - t0}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -231,6 +248,10 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
                 final_rows.append(_ci_row(per_seed[:, e - 1], task=task, method=label, fidelity=fid, experiment=e))
         for k in ("coverage_union", "coverage_mean_model", "reach_p90", "reach_max"):
             cov_rows.append(_ci_row([s[k] for _, s in members], task=task, method=label, metric=k))
+        for k in ("coverage_at", "reach_p90_at"):
+            for t in sorted({t for _, s in members for t in s.get(k, {})}, key=int):
+                vals = [s[k][t] for _, s in members if t in s.get(k, {})]
+                cov_rows.append(_ci_row(vals, task=task, method=label, metric=f"{k}_{t}"))
         wall_rows.append({"task": task, "method": label, "seeds": len(members),
                           "train_minutes_mean": float(np.mean([s["train_wall_s"] for _, s in members])) / 60,
                           "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
@@ -283,6 +304,21 @@ def figures(figure: str, done: list, results_root: Path) -> list:
             fig.suptitle(f"{task}: learned initial positions (gripper x-y, all models' good starts)")
             p = out / f"positions_{task}.png"
             fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
+            fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+            for k, (ax, key) in enumerate(zip(axes, ("coverage_at", "reach_p90_at"))):
+                for c, lab in enumerate(labels):
+                    rows = [summ[key] for s, summ in members if s.label == lab and key in summ]
+                    if not rows:
+                        continue
+                    ts = sorted(set.intersection(*(set(r) for r in rows)), key=int)
+                    plots.plot_band(ax, [int(t) for t in ts], [[r[t] for t in ts] for r in rows], lab, color=f"C{c}")
+                ax.set_xlabel("iteration"), ax.grid(alpha=0.3)
+                ax.set_ylabel(["coverage of the test-start region", "reach: 90th pct distance from goal"][k])
+            axes[0].legend(fontsize=7)
+            fig.suptitle(f"{task}: how far the good starts spread (IQM over seeds, 95% bootstrap band)")
+            fig.tight_layout()
+            p = out / f"coverage_{task}.png"
+            fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
     return paths
 
 
@@ -295,11 +331,13 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
     t0 = time.time()
     for n, spec in enumerate(todo, 1):
         exported = Path(results_root) / "runs" / spec.name / "summary.json"
-        if not exported.exists():
-            if not train_runs:
-                continue
-            run_dir = train(spec, Path(runs_root), eval_episodes, verbose)
+        run_dir = Path(runs_root) / spec.name
+        if _finished(run_dir, spec) or train_runs:  # (re)export from the checkpoint, training it first if need be
+            if train_runs:
+                train(spec, Path(runs_root), eval_episodes, verbose)
             export(spec, run_dir, Path(results_root), episodes, physics_episodes, verbose)
+        elif not exported.exists():  # neither a checkpoint nor an export (a clean clone without the run)
+            continue
         done.append((spec, json.loads(exported.read_text())))
         if verbose:
             print(f"[{figure}] {n}/{len(todo)} runs done ({(time.time() - t0) / 60:.1f} min this call)", flush=True)

@@ -87,6 +87,7 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
         assert summ["reported_policy"] == next(r["policy"] for r in final if r["selected"] == "True")
         assert len(final) == s.m and 0.0 <= summ["coverage_union"] <= 1.0
         assert summ["coverage_mean_model"] <= summ["coverage_union"] + 1e-12
+        assert summ["coverage_at"] == {"4": summ["coverage_union"]} and summ["reach_p90_at"]["4"] == summ["reach_p90"]
         pool = _rows(d / "pool.csv")
         cap = reproduce.POOL_ROWS // len(summ["pool_sizes"])
         assert len(pool) == sum(min(n, cap) for n in summ["pool_sizes"])
@@ -97,7 +98,7 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert len(table) == 3 * 6 and {r["seeds"] for r in table} == {"2"}
     assert {r["method"] for r in table} == {"RCG", "PRCG(2,20)", "PRCG(4,20)"}
     assert (res / "initial_positions" / "positions_point.png").stat().st_size > 1000
-    assert len(_rows(res / "initial_positions" / "coverage.csv")) == 3 * 4
+    assert len(_rows(res / "initial_positions" / "coverage.csv")) == 3 * (4 + 2)  # 4 final metrics, 2 at t = 4
     md = reproduce.markdown("initial_positions", res).splitlines()
     assert len(md) == 2 + 3 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
     assert "no results for rcg_bias yet" in reproduce.markdown("rcg_bias", res)
@@ -106,6 +107,15 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     again = reproduce.reproduce("initial_positions", **kw)
     after = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
     assert again["runs"] == 6 and before == after
+    # an older summary is brought up to date from the checkpoint without evaluating again
+    d = res / "runs" / first.name
+    stale = json.loads((d / "summary.json").read_text())
+    stale = {k: v for k, v in stale.items() if k not in ("version", "coverage_at")}
+    (d / "summary.json").write_text(json.dumps(stale))
+    t_final = (d / "final.csv").stat().st_mtime_ns
+    reproduce.reproduce("initial_positions", **kw)
+    assert json.loads((d / "summary.json").read_text())["version"] == reproduce.SUMMARY_VERSION
+    assert (d / "final.csv").stat().st_mtime_ns == t_final
     # --no-train aggregates only what is exported: figures share equal runs (PRCG(4,20) here), nothing else
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False})["runs"] == 2
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False, "iterations": 5})["runs"] == 0
