@@ -292,10 +292,11 @@ def figures(figure: str, done: list, results_root: Path) -> list:
             fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
         if figure in ("rcg_bias", "initial_positions", "training_strategies"):
             shown = [(s, summ) for s, summ in members if s.seed == 0] if figure != "rcg_bias" else members[:2]
-            fig, axes = plt.subplots(1, len(shown), figsize=(4.2 * len(shown), 4), squeeze=False)
+            fig, axes = plt.subplots(1, len(shown), figsize=(max(6.5, 4.2 * len(shown)), 4), squeeze=False)
             target = runs.target_position(task)
             for ax, (s, _) in zip(axes[0], shown):
-                pool = _read(root / "runs" / s.name / "pool.csv")
+                # early starts drawn last, on top: the core the curriculum grew from stays visible
+                pool = sorted(_read(root / "runs" / s.name / "pool.csv"), key=lambda r: -int(r["found"]))
                 pos = np.array([[float(r["x"]), float(r["y"])] for r in pool])
                 sc = plots.plot_initial_positions(ax, pos, np.array([int(r["found"]) for r in pool]),
                                                   f"{s.label} seed {s.seed}", target=target[:2])
