@@ -55,6 +55,25 @@ def stratified_bootstrap_ci(scores, stat=None, n_boot: int = 2000, alpha: float 
     return float(np.percentile(boots, 100 * alpha / 2)), float(np.percentile(boots, 100 * (1 - alpha / 2)))
 
 
+def diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
+            rng: np.random.Generator | None = None) -> tuple[float, float, float]:
+    """S(a) - S(b) and its (low, high) percentile interval, where S is the IQM over runs in each stratum,
+    averaged over the strata (e.g. experiments). The runs of each group are resampled on their own (the
+    groups are independent: different methods, their own seeds), within each stratum.
+    a: (runs_a,) or (runs_a, strata); b: (runs_b,) or (runs_b, strata) with the same strata."""
+    xa, xb = (np.asarray(v, dtype=float) for v in (a, b))
+    xa, xb = (x[:, None] if x.ndim == 1 else x for x in (xa, xb))
+    if xa.ndim != 2 or xb.ndim != 2 or xa.shape[1] != xb.shape[1] or min(len(xa), len(xb)) < 1:
+        raise ValueError(f"a and b must be (runs,) or (runs, strata) with equal strata; got {xa.shape}, {xb.shape}")
+    rng = rng if rng is not None else np.random.default_rng(0)
+    stat = lambda x: float(iqm(x, axis=0).mean())  # noqa: E731
+    ia = rng.integers(0, len(xa), size=(n_boot,) + xa.shape)
+    ib = rng.integers(0, len(xb), size=(n_boot,) + xb.shape)
+    boots = [stat(np.take_along_axis(xa, ia[k], 0)) - stat(np.take_along_axis(xb, ib[k], 0)) for k in range(n_boot)]
+    return (stat(xa) - stat(xb), float(np.percentile(boots, 100 * alpha / 2)),
+            float(np.percentile(boots, 100 * (1 - alpha / 2))))
+
+
 def iqm_band(curves, n_boot: int = 1000, alpha: float = 0.05,
              rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per time point IQM over runs and its bootstrap interval. curves: (runs, T) -> three (T,) arrays."""

@@ -60,6 +60,16 @@ FIGURES = {
                             "methods": [("prcg", 4, 20), ("prcg-i", 4, 20), ("prcg-ci", 4, 20), ("rcg-ci", 4, None)]},
 }
 PHYSICS = {m for m, _, _ in FIGURES["learning_curves"]["methods"]}  # main methods: evaluated again in physics
+# the paper's claims as differences (a - b), each over the experiments it names (PRCG Sec. 5.2)
+COMPARE = {
+    "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6))],
+    "learning_curves": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
+                        ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
+                        ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6))],
+    "parameter_search": [(f"PRCG(4,{K})", "RCG", (4, 5)) for K in (5, 10, 20, 50)],
+    "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
+                            ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],
+}
 
 
 @dataclass(frozen=True)
@@ -227,12 +237,14 @@ def _ci_row(values, **key) -> dict:
 
 
 def tables(figure: str, done: list, results_root: Path) -> dict:
-    """Aggregate the exported runs `done` [(spec, summary)] into results/FIGURE/{final,coverage,walltime}.csv."""
+    """Aggregate the exported runs `done` [(spec, summary)] into results/FIGURE/{final,coverage,walltime}.csv, and
+    the figure's claims (COMPARE) into compare.csv: IQM difference a - b over seeds with a 95% bootstrap interval,
+    over the claim's experiments together (the experiments as strata) and one by one."""
     root = Path(results_root)
     groups: dict = {}
     for spec, summ in done:
         groups.setdefault((spec.task, spec.label), []).append((spec, summ))
-    final_rows, cov_rows, wall_rows = [], [], []
+    final_rows, cov_rows, wall_rows, per = [], [], [], {}
     for (task, label), members in groups.items():
         for fid in ("kinematic", "physics"):
             per_seed = []
@@ -244,6 +256,7 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             if not per_seed:
                 continue
             per_seed = np.array(per_seed)  # (seeds, 6)
+            per[(task, label, fid)] = per_seed
             for e in evaluate.EXPERIMENTS:
                 final_rows.append(_ci_row(per_seed[:, e - 1], task=task, method=label, fidelity=fid, experiment=e))
         for k in ("coverage_union", "coverage_mean_model", "reach_p90", "reach_max"):
@@ -255,11 +268,23 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
         wall_rows.append({"task": task, "method": label, "seeds": len(members),
                           "train_minutes_mean": float(np.mean([s["train_wall_s"] for _, s in members])) / 60,
                           "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
+    cmp_rows = []
+    for a, b, exps in COMPARE.get(figure, []):
+        for (task, label, fid), xa in per.items():
+            xb = per.get((task, b, fid))
+            if label != a or xb is None:
+                continue
+            cols = [e - 1 for e in exps]
+            for name, ca in [(",".join(map(str, exps)), cols)] + [(str(e + 1), [e]) for e in cols]:
+                d, lo, hi = plots.diff_ci(xa[:, ca], xb[:, ca])
+                cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": fid, "experiments": name,
+                                 "seeds_a": len(xa), "seeds_b": len(xb), "iqm_diff": d, "ci_low": lo, "ci_high": hi})
     out = root / figure
-    for name, rows in (("final", final_rows), ("coverage", cov_rows), ("walltime", wall_rows)):
+    for name, rows in (("final", final_rows), ("coverage", cov_rows), ("walltime", wall_rows),
+                       ("compare", cmp_rows)):
         if rows:
             evaluate.write_rows(out / f"{name}.csv", rows)
-    return {"final": final_rows, "coverage": cov_rows, "walltime": wall_rows}
+    return {"final": final_rows, "coverage": cov_rows, "walltime": wall_rows, "compare": cmp_rows}
 
 
 def figures(figure: str, done: list, results_root: Path) -> list:
@@ -376,4 +401,18 @@ def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -
         lines.append(f"| {task} | {method} | {exps[1]['seeds']} | " + " | ".join(cell(exps[e]) for e in sorted(exps))
                      + f" | {cell(c) if c else '-'} | {cell(rp) if rp else '-'} | "
                      + (f"{float(w['train_minutes_mean']):.1f}" if w else "-") + " |")
+    return "\n".join(lines)
+
+
+def markdown_compare(figure: str, results_root="results") -> str:
+    """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals."""
+    path = Path(results_root) / figure / "compare.csv"
+    if not path.exists():
+        return f"(no comparisons for {figure} yet)"
+    lines = ["| task | a - b | fidelity | experiments | IQM difference [95% CI] | seeds a / b |",
+             "|---|---|---|---|---|---|"]
+    for r in _read(path):
+        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['experiments']} | "
+                     f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}] | "
+                     f"{r['seeds_a']} / {r['seeds_b']} |")
     return "\n".join(lines)
