@@ -275,10 +275,23 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             if label != a or xb is None:
                 continue
             cols = [e - 1 for e in exps]
-            for name, ca in [(",".join(map(str, exps)), cols)] + [(str(e + 1), [e]) for e in cols]:
+            for name, ca in [("success, exps " + ",".join(map(str, exps)), cols)] + [
+                    (f"success, exp {e + 1}", [e]) for e in cols]:
                 d, lo, hi = plots.diff_ci(xa[:, ca], xb[:, ca])
-                cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": fid, "experiments": name,
+                cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": fid, "measure": name,
                                  "seeds_a": len(xa), "seeds_b": len(xb), "iqm_diff": d, "ci_low": lo, "ci_high": hi})
+        if figure not in ("initial_positions", "training_strategies"):
+            continue
+        for task in dict.fromkeys(t for t, _ in groups):  # Q1: how far and how fast the good starts spread
+            ga, gb = groups.get((task, a)), groups.get((task, b))
+            if not ga or not gb:
+                continue
+            for key, short in (("coverage_at", "coverage"), ("reach_p90_at", "reach p90")):
+                for t in sorted(set.intersection(*(set(s.get(key, {})) for _, s in ga + gb)), key=int):
+                    d, lo, hi = plots.diff_ci([s[key][t] for _, s in ga], [s[key][t] for _, s in gb])
+                    cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": "-", "measure": f"{short} @ it {t}",
+                                     "seeds_a": len(ga), "seeds_b": len(gb), "iqm_diff": d, "ci_low": lo,
+                                     "ci_high": hi})
     out = root / figure
     for name, rows in (("final", final_rows), ("coverage", cov_rows), ("walltime", wall_rows),
                        ("compare", cmp_rows)):
@@ -409,10 +422,10 @@ def markdown_compare(figure: str, results_root="results") -> str:
     path = Path(results_root) / figure / "compare.csv"
     if not path.exists():
         return f"(no comparisons for {figure} yet)"
-    lines = ["| task | a - b | fidelity | experiments | IQM difference [95% CI] | seeds a / b |",
+    lines = ["| task | a - b | fidelity | measure | IQM difference [95% CI] | seeds a / b |",
              "|---|---|---|---|---|---|"]
     for r in _read(path):
-        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['experiments']} | "
+        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | "
                      f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}] | "
                      f"{r['seeds_a']} / {r['seeds_b']} |")
     return "\n".join(lines)

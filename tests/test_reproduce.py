@@ -100,9 +100,11 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert (res / "initial_positions" / "positions_point.png").stat().st_size > 1000
     assert len(_rows(res / "initial_positions" / "coverage.csv")) == 3 * (4 + 2)  # 4 final metrics, 2 at t = 4
     cmp = _rows(res / "initial_positions" / "compare.csv")
-    assert len(cmp) == 2 * 5 and {r["experiments"] for r in cmp} == {"2,3,5,6", "2", "3", "5", "6"}
+    assert len(cmp) == 2 * (5 + 2) and {r["measure"] for r in cmp} == {
+        "success, exps 2,3,5,6", "success, exp 2", "success, exp 3", "success, exp 5", "success, exp 6",
+        "coverage @ it 4", "reach p90 @ it 4"}
     assert {(r["a"], r["b"]) for r in cmp} == {("PRCG(4,20)", "RCG"), ("PRCG(2,20)", "RCG")}
-    assert len(reproduce.markdown_compare("initial_positions", res).splitlines()) == 2 + 10
+    assert len(reproduce.markdown_compare("initial_positions", res).splitlines()) == 2 + 14
     md = reproduce.markdown("initial_positions", res).splitlines()
     assert len(md) == 2 + 3 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
     assert "no results for rcg_bias yet" in reproduce.markdown("rcg_bias", res)
