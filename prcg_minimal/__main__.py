@@ -78,7 +78,7 @@ def _reproduce(args) -> None:
     for fig in figs:
         reproduce.reproduce(fig, seeds=args.seeds, tasks=tasks, train_runs=not args.no_train, runs_root=args.runs,
                             results_root=args.results, episodes=args.episodes, physics_episodes=args.physics_episodes,
-                            iterations=args.iterations, tiny=args.tiny)
+                            iterations=args.iterations, tiny=args.tiny, first_seed=args.first_seed)
 
 
 def _positive(text: str) -> int:
@@ -142,6 +142,8 @@ def main(argv=None) -> None:
     r.add_argument("figure", choices=["rcg_bias", "initial_positions", "learning_curves", "parameter_search",
                                       "training_strategies", "all"])
     r.add_argument("--seeds", type=_positive, default=3, help="seeds 0..N-1 (default 3)")
+    r.add_argument("--first-seed", type=_nonneg, default=0,
+                   help="train only seeds FIRST..N-1 (e.g. a second process on another core); all are aggregated")
     r.add_argument("--tasks", default=None, help="comma-separated subset of the figure's tasks (default: all)")
     r.add_argument("--no-train", action="store_true", help="only aggregate the runs already exported to results/")
     r.add_argument("--runs", default="runs/full", help="where run folders (checkpoints) live")

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -100,7 +101,8 @@ class RunSpec:
         return f"{self.task}_{self.method}-m{self.m}{k}_it{self.iterations}_s{self.seed}{tiny}"
 
 
-def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None, tiny: bool = False) -> list:
+def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None, tiny: bool = False,
+          first_seed: int = 0) -> list:
     """The runs of a figure, ordered seed-major so that a partial reproduction has every method at low seeds."""
     if figure not in FIGURES:
         raise ValueError(f"figure must be one of {sorted(FIGURES)}; got {figure!r}")
@@ -111,10 +113,12 @@ def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None
     bad = [t for t in tasks if t not in runs.TASKS]
     if bad:
         raise ValueError(f"tasks must be among {sorted(runs.TASKS)}; got {bad}")
+    if not 0 <= first_seed < seeds:
+        raise ValueError(f"first_seed must be in [0, seeds); got {first_seed} with seeds={seeds}")
     if iterations is not None and iterations < 1:
         raise ValueError(f"iterations must be >= 1; got {iterations}")
     return [RunSpec(t, meth, m, K, iterations or fig.get("iterations") or runs.PAPER_ITERATIONS[t], s, tiny)
-            for s in range(seeds) for t in tasks for meth, m, K in fig["methods"]]
+            for s in range(first_seed, seeds) for t in tasks for meth, m, K in fig["methods"]]
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -125,19 +129,49 @@ def _finished(run_dir: Path, spec: RunSpec) -> bool:
     return ck.exists() and torch.load(ck, weights_only=True)["iteration"] >= spec.iterations
 
 
-def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool = True) -> Path:
-    """Train spec into runs_root/NAME, resuming from its checkpoint if one exists; skip it if finished."""
+def _lock(run_dir: Path) -> bool:
+    """Claim run_dir for this process (run_dir/.lock holds the pid); False if a live process holds it. Lets
+    several `reproduce` processes (one per core) work through the same figures without training a run twice."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    lock = run_dir / ".lock"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text() or 0)
+                os.kill(pid, 0)  # raises if no such process
+                return pid == os.getpid()
+            except (ValueError, ProcessLookupError, FileNotFoundError):
+                lock.unlink(missing_ok=True)  # stale: its process is gone
+                continue
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return True
+    return False
+
+
+def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool = True) -> bool:
+    """Train spec into runs_root/NAME, resuming from its checkpoint if one exists. Returns whether it is finished
+    (False: another process is training it)."""
     run_dir = Path(runs_root) / spec.name
     if _finished(run_dir, spec):
-        return run_dir
-    resume = (run_dir / "checkpoint.pt").exists()
-    if verbose:
-        print(f"== {spec.name}: {'resume' if resume else 'start'} ({spec.label}, {spec.iterations} iterations)",
-              flush=True)
-    runs.train_run(spec.task, spec.method, run_dir, seed=spec.seed, m=spec.m, K=spec.K, iterations=spec.iterations,
-                   resume=resume, eval_every=min(10, spec.iterations), eval_episodes=eval_episodes, checkpoint_every=25,
-                   tiny=spec.tiny, verbose=verbose)
-    return run_dir
+        return True
+    if not _lock(run_dir):
+        if verbose:
+            print(f"== {spec.name}: another process is training it; skipped", flush=True)
+        return False
+    try:
+        resume = (run_dir / "checkpoint.pt").exists()
+        if verbose:
+            print(f"== {spec.name}: {'resume' if resume else 'start'} ({spec.label}, {spec.iterations} iterations)",
+                  flush=True)
+        runs.train_run(spec.task, spec.method, run_dir, seed=spec.seed, m=spec.m, K=spec.K,
+                       iterations=spec.iterations, resume=resume, eval_every=min(10, spec.iterations),
+                       eval_episodes=eval_episodes, checkpoint_every=25, tiny=spec.tiny, verbose=verbose)
+    finally:
+        (run_dir / ".lock").unlink(missing_ok=True)
+    return True
 
 
 _REFERENCE: dict = {}
@@ -363,19 +397,21 @@ def figures(figure: str, done: list, results_root: Path) -> list:
 
 def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, runs_root="runs/full",
               results_root="results", episodes: int = 100, physics_episodes: int = 20, eval_episodes: int = 10,
-              iterations: int | None = None, tiny: bool = False, verbose: bool = True) -> dict:
+              iterations: int | None = None, tiny: bool = False, first_seed: int = 0, verbose: bool = True) -> dict:
     """Train (or resume) every run of `figure`, export each finished one, and write the figure's tables and
-    PNGs from all exported runs. train_runs=False only aggregates what is already exported."""
+    PNGs from all exported runs. train_runs=False only aggregates what is already exported. first_seed > 0
+    trains only seeds first_seed .. seeds-1 (a second process on another core) but aggregates all of them."""
     todo, done = specs(figure, seeds, tasks, iterations, tiny), []
+    trainable = {s.name for s in specs(figure, seeds, tasks, iterations, tiny, first_seed)}
     t0 = time.time()
     for n, spec in enumerate(todo, 1):
         exported = Path(results_root) / "runs" / spec.name / "summary.json"
         run_dir = Path(runs_root) / spec.name
-        if _finished(run_dir, spec) or train_runs:  # (re)export from the checkpoint, training it first if need be
-            if train_runs:
-                train(spec, Path(runs_root), eval_episodes, verbose)
+        if train_runs and spec.name in trainable and not train(spec, Path(runs_root), eval_episodes, verbose):
+            continue  # another process holds it
+        if _finished(run_dir, spec):  # (re)export from the checkpoint
             export(spec, run_dir, Path(results_root), episodes, physics_episodes, verbose)
-        elif not exported.exists():  # neither a checkpoint nor an export (a clean clone without the run)
+        elif not exported.exists():  # neither a finished checkpoint nor an export (a clean clone, an unfinished run)
             continue
         done.append((spec, json.loads(exported.read_text())))
         if verbose:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
@@ -41,10 +42,21 @@ def test_specs_are_seed_major_with_the_papers_names():
     ({"figure": "rcg_bias", "seeds": 0}, "seeds must be >= 1; got 0"),
     ({"figure": "rcg_bias", "tasks": ["moon"]}, "tasks must be among"),
     ({"figure": "rcg_bias", "iterations": 0}, "iterations must be >= 1; got 0"),
+    ({"figure": "rcg_bias", "seeds": 2, "first_seed": 2}, r"first_seed must be in \[0, seeds\); got 2 with seeds=2"),
 ])
 def test_bad_specs_raise(kw, message):
     with pytest.raises(ValueError, match=message):
         reproduce.specs(**kw)
+
+
+def test_first_seed_and_the_run_lock(tmp_path):
+    assert [s.seed for s in reproduce.specs("rcg_bias", 3, first_seed=2)] == [2]
+    d = tmp_path / "run"
+    assert reproduce._lock(d) and reproduce._lock(d)            # ours: claimed, and still ours
+    (d / ".lock").write_text(str(os.getppid()))                  # a live process that is not us holds it
+    assert not reproduce._lock(d)
+    (d / ".lock").write_text("999999999")                        # a process that is gone: the lock is stale
+    assert reproduce._lock(d) and (d / ".lock").read_text() == str(os.getpid())
 
 
 def test_coverage_oracle():
