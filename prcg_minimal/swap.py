@@ -203,8 +203,9 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     out = Path(out_dir) if out_dir is not None else None
     history, first = [], 1
     # plain JSON types (tuples become lists), so that a loaded checkpoint's copy compares equal
-    meta = json.loads(json.dumps({"prcg": asdict(cfg), "rcg": asdict(rcg_cfg), "ppo": asdict(ppo_cfg),
-                                  "seed": seed}))
+    # workers enters the config only when > 1: W = 1 checkpoints keep the layout they had before parallel.py
+    prcg_meta = {k: v for k, v in asdict(cfg).items() if k != "workers" or cfg.workers > 1}
+    meta = json.loads(json.dumps({"prcg": prcg_meta, "rcg": asdict(rcg_cfg), "ppo": asdict(ppo_cfg), "seed": seed}))
     if resume:
         if out is None or not (out / "checkpoint.pt").exists():
             raise FileNotFoundError(f"resume: no checkpoint.pt in {out}")
