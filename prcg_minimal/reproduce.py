@@ -1,7 +1,7 @@
 """`python -m prcg_minimal reproduce FIGURE`: train (or resume) the runs behind one figure, evaluate them, and
 write the figure's small tables and PNGs to results/.
 
-Project dependencies: prcg_minimal.runs, .evaluate, .plots; envs (through runs).
+Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figures); envs (through runs).
 
     FIGURE               runs, per task and seed                                           notebook
     rcg_bias             RCG (grasp only)                                                  03
@@ -18,8 +18,10 @@ a run is identified by its task, method, m, K, iterations and seed, and lives in
                           (100 test episodes per experiment, kinematic; for the main methods also physics),
                           summary.json (wall time, env steps, coverage)
 and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% stratified-bootstrap interval over
-seeds) and PNGs. A reproduction can span sessions: kill it at any time; the next call resumes each run from
-its last checkpoint (every 25 iterations) and skips what is finished.
+seeds), the paper's claims as differences, and PNGs (report.py). A reproduction can span sessions: kill it
+at any time; the next call resumes each run from its last checkpoint (every 25 iterations) and skips what is
+finished. Two processes (one per core; --first-seed) can share a figure: a lock file per run folder keeps
+them off each other's runs.
 
 Reported policy (the curves and tables): best of the m models on the selection set for RCG/PRCG and its
 variants, the combined policy for the ensemble, the global model for ARCG (runs.reported_policy).
@@ -34,7 +36,6 @@ and restricted to the starts found by iteration 50, 100, 200, ...: how fast the 
 """
 from __future__ import annotations
 
-import csv
 import json
 import os
 import time
@@ -44,7 +45,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from prcg_minimal import evaluate, plots, runs
+from prcg_minimal import evaluate, report, runs
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
 POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
@@ -61,18 +62,6 @@ FIGURES = {
                             "methods": [("prcg", 4, 20), ("prcg-i", 4, 20), ("prcg-ci", 4, 20), ("rcg-ci", 4, None)]},
 }
 PHYSICS = {m for m, _, _ in FIGURES["learning_curves"]["methods"]}  # main methods: evaluated again in physics
-# the paper's claims as differences (a - b), each over the experiments it names (PRCG Sec. 5.2)
-COMPARE = {
-    "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6))],
-    "learning_curves": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
-                        ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
-                        ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6))],
-    "parameter_search": [(f"PRCG(4,{K})", "RCG", (4, 5)) for K in (5, 10, 20, 50)],
-    "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
-                            ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],
-}
-
-
 @dataclass(frozen=True)
 class RunSpec:
     """One training run: a method on a task with one seed."""
@@ -239,7 +228,7 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
     evaluate.write_rows(out / "curves.csv", [{k: r.get(k) for k in keys} for r in hist if "exp1_rep" in r])
     pool = _pool_metrics(spec, ck, out)
     if (out / "final.csv").exists():
-        final = [{**r, "selected": r["selected"] == "True"} for r in _read(out / "final.csv")]
+        final = [{**r, "selected": r["selected"] == "True"} for r in report.read_csv(out / "final.csv")]
     else:
         final = runs.evaluate_run(run_dir, episodes, "kinematic", verbose=verbose)
         chosen = next(r["policy"] for r in final if r["selected"])
@@ -254,145 +243,6 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
                "eval_wall_s": old["eval_wall_s"] if old else time.time() - t0}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
-
-
-# ---------------------------------------------------------------------------------------------------
-# Figures: aggregate over seeds
-# ---------------------------------------------------------------------------------------------------
-def _read(path: Path) -> list:
-    with open(path) as f:
-        return list(csv.DictReader(f))
-
-
-def _ci_row(values, **key) -> dict:
-    v = np.asarray(values, float)
-    lo, hi = plots.stratified_bootstrap_ci(v) if len(v) > 1 else (float(v[0]), float(v[0]))
-    return {**key, "seeds": len(v), "iqm": float(plots.iqm(v)), "ci_low": lo, "ci_high": hi}
-
-
-def tables(figure: str, done: list, results_root: Path) -> dict:
-    """Aggregate the exported runs `done` [(spec, summary)] into results/FIGURE/{final,coverage,walltime}.csv, and
-    the figure's claims (COMPARE) into compare.csv: IQM difference a - b over seeds with a 95% bootstrap interval,
-    over the claim's experiments together (the experiments as strata) and one by one."""
-    root = Path(results_root)
-    groups: dict = {}
-    for spec, summ in done:
-        groups.setdefault((spec.task, spec.label), []).append((spec, summ))
-    final_rows, cov_rows, wall_rows, per = [], [], [], {}
-    for (task, label), members in groups.items():
-        for fid in ("kinematic", "physics"):
-            per_seed = []
-            for spec, _ in members:
-                rows = [r for r in _read(root / "runs" / spec.name / "final.csv")
-                        if r["fidelity"] == fid and r["selected"] == "True"]
-                if rows:
-                    per_seed.append([float(rows[0][f"exp{e}"]) for e in evaluate.EXPERIMENTS])
-            if not per_seed:
-                continue
-            per_seed = np.array(per_seed)  # (seeds, 6)
-            per[(task, label, fid)] = per_seed
-            for e in evaluate.EXPERIMENTS:
-                final_rows.append(_ci_row(per_seed[:, e - 1], task=task, method=label, fidelity=fid, experiment=e))
-        for k in ("coverage_union", "coverage_mean_model", "reach_p90", "reach_max"):
-            cov_rows.append(_ci_row([s[k] for _, s in members], task=task, method=label, metric=k))
-        for k in ("coverage_at", "reach_p90_at"):
-            for t in sorted({t for _, s in members for t in s.get(k, {})}, key=int):
-                vals = [s[k][t] for _, s in members if t in s.get(k, {})]
-                cov_rows.append(_ci_row(vals, task=task, method=label, metric=f"{k}_{t}"))
-        wall_rows.append({"task": task, "method": label, "seeds": len(members),
-                          "train_minutes_mean": float(np.mean([s["train_wall_s"] for _, s in members])) / 60,
-                          "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
-    cmp_rows = []
-    for a, b, exps in COMPARE.get(figure, []):
-        for (task, label, fid), xa in per.items():
-            xb = per.get((task, b, fid))
-            if label != a or xb is None:
-                continue
-            cols = [e - 1 for e in exps]
-            for name, ca in [("success, exps " + ",".join(map(str, exps)), cols)] + [
-                    (f"success, exp {e + 1}", [e]) for e in cols]:
-                d, lo, hi = plots.diff_ci(xa[:, ca], xb[:, ca])
-                cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": fid, "measure": name,
-                                 "seeds_a": len(xa), "seeds_b": len(xb), "iqm_diff": d, "ci_low": lo, "ci_high": hi})
-        if figure not in ("initial_positions", "training_strategies"):
-            continue
-        for task in dict.fromkeys(t for t, _ in groups):  # Q1: how far and how fast the good starts spread
-            ga, gb = groups.get((task, a)), groups.get((task, b))
-            if not ga or not gb:
-                continue
-            for key, short in (("coverage_at", "coverage"), ("reach_p90_at", "reach p90")):
-                for t in sorted(set.intersection(*(set(s.get(key, {})) for _, s in ga + gb)), key=int):
-                    d, lo, hi = plots.diff_ci([s[key][t] for _, s in ga], [s[key][t] for _, s in gb])
-                    cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": "-", "measure": f"{short} @ it {t}",
-                                     "seeds_a": len(ga), "seeds_b": len(gb), "iqm_diff": d, "ci_low": lo,
-                                     "ci_high": hi})
-    out = root / figure
-    for name, rows in (("final", final_rows), ("coverage", cov_rows), ("walltime", wall_rows),
-                       ("compare", cmp_rows)):
-        if rows:
-            evaluate.write_rows(out / f"{name}.csv", rows)
-    return {"final": final_rows, "coverage": cov_rows, "walltime": wall_rows, "compare": cmp_rows}
-
-
-def figures(figure: str, done: list, results_root: Path) -> list:
-    """PNGs: learning curves (IQM band over seeds of the reported policy) per task, and the learned initial
-    positions of seed 0 per task and method (x-y view). Returns the paths written."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    root, out, paths = Path(results_root), Path(results_root) / figure, []
-    out.mkdir(parents=True, exist_ok=True)
-    for task in dict.fromkeys(s.task for s, _ in done):
-        members = [(s, summ) for s, summ in done if s.task == task]
-        labels = list(dict.fromkeys(s.label for s, _ in members))
-        if figure in ("learning_curves", "parameter_search", "training_strategies"):
-            curves = {}
-            for lab in labels:
-                rows = [_read(root / "runs" / s.name / "curves.csv") for s, _ in members if s.label == lab]
-                T = min(len(r) for r in rows)
-                its = np.array([int(r["iteration"]) for r in rows[0][:T]])
-                curves[lab] = {e: (its, np.array([[float(r[f"exp{e}_rep"]) for r in rr[:T]] for rr in rows]))
-                               for e in evaluate.EXPERIMENTS}
-            fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
-            plots.plot_experiment_curves(axes, curves)
-            fig.suptitle(f"{task}: success rate of the reported policy (IQM over seeds, 95% bootstrap band; "
-                         "10 test episodes per point)")
-            fig.tight_layout()
-            p = out / f"curves_{task}.png"
-            fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
-        if figure in ("rcg_bias", "initial_positions", "training_strategies"):
-            shown = [(s, summ) for s, summ in members if s.seed == 0] if figure != "rcg_bias" else members[:2]
-            fig, axes = plt.subplots(1, len(shown), figsize=(max(6.5, 4.2 * len(shown)), 4), squeeze=False)
-            target = runs.target_position(task)
-            for ax, (s, _) in zip(axes[0], shown):
-                # early starts drawn last, on top: the core the curriculum grew from stays visible
-                pool = sorted(_read(root / "runs" / s.name / "pool.csv"), key=lambda r: -int(r["found"]))
-                pos = np.array([[float(r["x"]), float(r["y"])] for r in pool])
-                sc = plots.plot_initial_positions(ax, pos, np.array([int(r["found"]) for r in pool]),
-                                                  f"{s.label} seed {s.seed}", target=target[:2])
-                ax.set_aspect("equal", adjustable="datalim")
-            fig.colorbar(sc, ax=axes[0].tolist(), label="iteration found", shrink=0.8)
-            fig.suptitle(f"{task}: learned initial positions (gripper x-y, all models' good starts)")
-            p = out / f"positions_{task}.png"
-            fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
-            fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-            for k, (ax, key) in enumerate(zip(axes, ("coverage_at", "reach_p90_at"))):
-                for c, lab in enumerate(labels):
-                    rows = [summ[key] for s, summ in members if s.label == lab and key in summ]
-                    if not rows:
-                        continue
-                    ts = sorted(set.intersection(*(set(r) for r in rows)), key=int)
-                    plots.plot_band(ax, [int(t) for t in ts], [[r[t] for t in ts] for r in rows], lab, color=f"C{c}")
-                ax.set_xlabel("iteration"), ax.grid(alpha=0.3)
-                ax.set_ylabel(["coverage of the test-start region", "reach: 90th pct distance from goal"][k])
-            axes[0].legend(fontsize=7)
-            fig.suptitle(f"{task}: how far the good starts spread (IQM over seeds, 95% bootstrap band)")
-            fig.tight_layout()
-            p = out / f"coverage_{task}.png"
-            fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
-    return paths
 
 
 def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, runs_root="runs/full",
@@ -419,49 +269,10 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
     if not done:
         print(f"[{figure}] no exported runs yet")
         return {"runs": 0, "of": len(todo), "pngs": [], "summaries": []}
-    tab = tables(figure, done, Path(results_root))
-    pngs = figures(figure, done, Path(results_root))
+    tab = report.tables(figure, done, Path(results_root))
+    pngs = report.figures(figure, done, Path(results_root))
     if verbose:
         print(f"[{figure}] {len(done)}/{len(todo)} runs; wrote {Path(results_root) / figure}/ "
               f"({', '.join(p.name for p in pngs)})")
     return {"runs": len(done), "of": len(todo), **tab, "pngs": pngs, "summaries": [summ for _, summ in done]}
 
-
-# ---------------------------------------------------------------------------------------------------
-# Reading a figure's results back (notebooks, README)
-# ---------------------------------------------------------------------------------------------------
-def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -> str:
-    """A markdown table of results/FIGURE/final.csv: per task and method, the success rate IQM [95% CI] on each
-    experiment and the number of seeds; then coverage and reach, and the mean training wall time."""
-    root = Path(results_root) / figure
-    if not (root / "final.csv").exists():
-        return f"(no results for {figure} yet: run `python -m prcg_minimal reproduce {figure}`)"
-    rows = [r for r in _read(root / "final.csv") if r["fidelity"] == fidelity]
-    cov = {(r["task"], r["method"], r["metric"]): r for r in _read(root / "coverage.csv")}
-    wall = {(r["task"], r["method"]): r for r in _read(root / "walltime.csv")}
-    cell = lambda r: f"{float(r['iqm']):.2f} [{float(r['ci_low']):.2f}, {float(r['ci_high']):.2f}]"  # noqa: E731
-    head = ("| task | method | seeds | " + " | ".join(f"Exp {e}" for e in evaluate.EXPERIMENTS)
-            + " | coverage | reach p90 (m) | train min |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for task, method in dict.fromkeys((r["task"], r["method"]) for r in rows):
-        exps = {int(r["experiment"]): r for r in rows if (r["task"], r["method"]) == (task, method)}
-        c, rp = cov.get((task, method, "coverage_union")), cov.get((task, method, "reach_p90"))
-        w = wall.get((task, method))
-        lines.append(f"| {task} | {method} | {exps[1]['seeds']} | " + " | ".join(cell(exps[e]) for e in sorted(exps))
-                     + f" | {cell(c) if c else '-'} | {cell(rp) if rp else '-'} | "
-                     + (f"{float(w['train_minutes_mean']):.1f}" if w else "-") + " |")
-    return "\n".join(lines)
-
-
-def markdown_compare(figure: str, results_root="results") -> str:
-    """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals."""
-    path = Path(results_root) / figure / "compare.csv"
-    if not path.exists():
-        return f"(no comparisons for {figure} yet)"
-    lines = ["| task | a - b | fidelity | measure | IQM difference [95% CI] | seeds a / b |",
-             "|---|---|---|---|---|---|"]
-    for r in _read(path):
-        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | "
-                     f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}] | "
-                     f"{r['seeds_a']} / {r['seeds_b']} |")
-    return "\n".join(lines)

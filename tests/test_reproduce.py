@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from prcg_minimal import __main__ as cli
-from prcg_minimal import reproduce, runs
+from prcg_minimal import report, reproduce, runs
 
 
 def _rows(path):
@@ -116,10 +116,10 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
         "success, exps 2,3,5,6", "success, exp 2", "success, exp 3", "success, exp 5", "success, exp 6",
         "coverage @ it 4", "reach p90 @ it 4"}
     assert {(r["a"], r["b"]) for r in cmp} == {("PRCG(4,20)", "RCG"), ("PRCG(2,20)", "RCG")}
-    assert len(reproduce.markdown_compare("initial_positions", res).splitlines()) == 2 + 14
-    md = reproduce.markdown("initial_positions", res).splitlines()
+    assert len(report.markdown_compare("initial_positions", res).splitlines()) == 2 + 14
+    md = report.markdown("initial_positions", res).splitlines()
     assert len(md) == 2 + 3 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
-    assert "no results for rcg_bias yet" in reproduce.markdown("rcg_bias", res)
+    assert "no results for rcg_bias yet" in report.markdown("rcg_bias", res)
     # a second call trains nothing and changes nothing
     before = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
     again = reproduce.reproduce("initial_positions", **kw)
