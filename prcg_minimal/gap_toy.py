@@ -36,12 +36,20 @@ is covered when at least `min_mode_share` of all samples are high-quality sample
 "modes reached" (a mode is the nearest mode of at least that share of samples, however far): with
 std = 0.02 a hopping GAN is often too blurred to be high quality anywhere, and this still shows collapse.
 
-Settings: the ring and the networks as we read Metz et al. 2016, App. A (G: 2 ReLU layers of 128 on a
-256-d Gaussian latent; D: 1 ReLU layer of 128; Adam 1e-4, beta1 0.5). Ours, not theirs: PyTorch's default
-init (they use orthogonal x 0.8), no 1/4 input scaling in D, batch 256 (they use 512), 10k steps, the
-non-saturating G loss, K = 200 (GAP gives no step count for this toy; fixed before any run, never tuned).
-In short probes of a plain GAN (seeds 0, 100, 101), these settings hop between one or two modes for
-15k steps, the well-known collapse; a 2-layer D with lr 1e-3 (3e-4: after ~4k steps) spread to 4-8 modes.
+Settings: the ring, the generator and the optimizer as we read Metz et al. 2016, App. A (G: 2 ReLU layers
+of 128 on a 256-d Gaussian latent; Adam, beta1 0.5). Ours, not theirs: a 2-layer discriminator with a
+faster learning rate (lr_d 1e-3, lr_g 3e-4; Metz: 1 layer, both 1e-4), PyTorch's default init (they use
+orthogonal x 0.8), no 1/4 input scaling in D, batch 256 (they use 512), 5000 steps, the non-saturating
+G loss. Why we moved D: with Metz's D every plain GAN we probed hopped between one or two modes but stayed
+blurred (no sample within 3 std = 0.06 of a mode, so "modes covered" was 0 for GAN and GAP alike and
+said nothing). Probes of one plain GAN (m = 1), 5000 steps, modes covered / HQ share at the end:
+  D 1 layer,  lr_d = lr_g = 1e-3:  0-1 / <= 0.03   collapsed and blurred (seeds 0-2)
+  D 2 layers, lr_d = lr_g = 3e-4:  0-1 / <= 0.03   collapsed and blurred (seeds 0-2)
+  D 2 layers, lr_d = lr_g = 1e-3:  7, 3, 8 / 0.35, 0.34, 0.77   sharp, collapses to 1-2 modes for
+                                   ~3000 steps, then spreads over most modes (seeds 0-2)
+  D 2 layers, lr_d 1e-3, lr_g 3e-4: 2, 2, 1, 1, 1 / 0.95, 0.57, 1.00, 0.99, 1.00   sharp and collapsed
+                                   (seeds 0-4): the default, the classic picture with a usable metric.
+The K of GAP was not tuned: the experiment reports K = 100, 500 and 2000 side by side.
 
 Randomness: one seed -> four torch.Generators (init, data+latents, pairing, evaluation latents), so a
 GAN run (K = 0) and a GAP run of the same seed start from the same weights and see the same data until
@@ -81,24 +89,30 @@ class GapToyConfig:
     """Hidden layers of the generator (Metz et al. 2016)."""
     d_hidden: int = 128
     """Width of the discriminator's hidden ReLU layers (Metz et al. 2016)."""
-    d_layers: int = 1
-    """Hidden layers of the discriminator (Metz et al. 2016)."""
-    lr_g: float = 1e-4
-    """Adam learning rate of each generator (Metz et al. 2016)."""
-    lr_d: float = 1e-4
-    """Adam learning rate of each discriminator (Metz et al. 2016)."""
+    d_layers: int = 2
+    """Hidden layers of the discriminator. Metz et al. use 1; with 1 our GANs never got a sample within
+    3 std of a mode (module docstring), so the VEEGAN metrics read 0 for every method. A second layer
+    lets D draw boundaries at the 0.02 scale of the modes, which is what pulls G's samples onto them."""
+    lr_g: float = 3e-4
+    """Adam learning rate of each generator (Metz et al. 2016: 1e-4). Slower than D on purpose: G then
+    sits on the one or two modes D currently rewards and sharpens there, the classic collapse we want
+    GAP to fight; at lr_g = lr_d = 1e-3 a single GAN itself spread over 3-8 modes (module docstring)."""
+    lr_d: float = 1e-3
+    """Adam learning rate of each discriminator (Metz et al. 2016: 1e-4); 1e-4 and 3e-4 left G blurred."""
     beta1: float = 0.5
     """Adam beta1 for all optimizers (Metz et al. 2016; DCGAN's usual value)."""
     batch_size: int = 256
     """Real and fake samples per GAN step; Metz et al. 2016 use 512, halved for our CPU budget."""
     g_loss: str = "nonsaturating"
     """'nonsaturating' (-log D(G(z)), Goodfellow et al. 2014's practical choice) or 'minimax'."""
-    steps: int = 10_000
-    """GAN steps per pair (one D and one G update each); our CPU-budget choice (Metz plot 25k)."""
+    steps: int = 5000
+    """GAN steps per pair (one D and one G update each); our CPU-budget choice (Metz plot 25k). In the
+    probes a plain GAN's HQ share had levelled off (0.6-1.0) by 4000 steps."""
     m: int = 4
     """Number of GANs trained side by side (PRCG Sec. 5.2 uses m in {2, 4}; 4 here)."""
-    swap_every: int = 200
-    """K: steps between discriminator exchanges, 0 = none (m plain GANs); our choice, set before any run."""
+    swap_every: int = 500
+    """K: steps between discriminator exchanges, 0 = none (m plain GANs). GAP gives no K for this toy;
+    the experiment (__main__) runs K in {100, 500, 2000}, i.e. 50, 10 and 2 exchanges in 5000 steps."""
     eval_every: int = 250
     """Steps between metric evaluations."""
     n_eval: int = 2500
@@ -305,44 +319,53 @@ def _write_run(run_dir: Path, cfg: GapToyConfig, seed: int, h: dict, pop: Popula
                 "opt_D": [o.state_dict() for o in pop.opt_D]}, run_dir / "checkpoint.pt")
 
 
-# ---- The experiment: GAN (K = 0) vs GAP (K > 0) over seeds ----------------------------------------
-def run_experiment(cfg: GapToyConfig, seeds, out_dir, runs_dir=None, snapshot_steps=None,
-                   log=print) -> dict:
-    """Train GAN (cfg with swap_every = 0: m independent GANs) and GAP (cfg) for each seed. Writes to
-    out_dir: config.json, curves.csv (method, seed, step, generator, METRICS..., selected)
-    and snapshots.csv (first seed only: method, step, generator, x, y). Per-run folders with
-    checkpoints go to runs_dir if given (keep them out of results/). Returns load_curves(out_dir)."""
-    if cfg.swap_every == 0:
-        raise ValueError("run_experiment: cfg.swap_every must be > 0 (it is GAP's K; GAN uses 0)")
+# ---- The experiment: GAN (K = 0) vs GAP at several K over seeds -----------------------------------
+def method_name(k: int) -> str:
+    return "GAN" if k == 0 else f"GAP K={k}"
+
+
+def run_experiment(cfg: GapToyConfig, seeds, out_dir, ks=None, runs_dir=None, snapshot_steps=None,
+                   n_snapshot: int = 100, log=print) -> dict:
+    """Train GAN (cfg with swap_every = 0: m independent GANs) and GAP at each K in ks (default
+    (cfg.swap_every,)) for each seed. Writes to out_dir: config.json (cfg, seeds, ks, and at the end
+    the wall and CPU time), curves.csv (method, seed, step, generator, METRICS..., selected) and
+    snapshots.csv (first seed only: method, step, generator, x, y). Per-run folders with checkpoints
+    go to runs_dir if given (keep them out of results/). Returns load_curves(out_dir)."""
+    ks = [cfg.swap_every] if ks is None else [int(k) for k in ks]
+    if not ks or min(ks) <= 0:
+        raise ValueError(f"run_experiment: ks (GAP's K values) must be integers > 0, GAN uses 0; got {ks}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seeds = [int(s) for s in seeds]
     if snapshot_steps is None:
         snapshot_steps = sorted({0, cfg.steps // 10, cfg.steps // 4, cfg.steps // 2, cfg.steps})
-    (out / "config.json").write_text(json.dumps({**asdict(cfg), "seeds": seeds,
-                                                 "snapshot_steps": list(snapshot_steps)}, indent=1))
-    methods = {"GAN": replace(cfg, swap_every=0), "GAP": cfg}
+    meta = {**asdict(cfg), "seeds": seeds, "ks": ks, "snapshot_steps": list(snapshot_steps)}
+    (out / "config.json").write_text(json.dumps(meta, indent=1))
+    methods = {method_name(k): replace(cfg, swap_every=k) for k in [0, *ks]}
+    wall, cpu0 = time.time(), time.process_time()
     with open(out / "curves.csv", "w", newline="") as fc, open(out / "snapshots.csv", "w", newline="") as fs:
         wc, ws = csv.writer(fc), csv.writer(fs)
         wc.writerow(["method", "seed", "step", "generator", *METRICS, "selected"])
         ws.writerow(["method", "step", "generator", "x", "y"])
         for seed in seeds:
             for name, c in methods.items():
-                run = None if runs_dir is None else Path(runs_dir) / f"{name}_seed{seed}"
+                run = None if runs_dir is None else Path(runs_dir) / f"{name.replace(' ', '_')}_seed{seed}"
                 cpu = time.process_time()
-                h = train(c, seed, run, snapshot_steps if seed == seeds[0] else ())
+                h = train(c, seed, run, snapshot_steps if seed == seeds[0] else (), n_snapshot)
                 for t, step in enumerate(h["step"]):
                     for i in range(c.m):
                         wc.writerow([name, seed, step, i, h["modes_covered"][t][i], h["modes_reached"][t][i],
                                      f"{h['hq_share'][t][i]:.4f}", int(h["best"][t] == i)])
                 for step, per_gen in h["snapshots"].items():
                     for i, pts in enumerate(per_gen):
-                        ws.writerows([name, step, i, f"{x:.4f}", f"{y:.4f}"] for x, y in pts)
+                        ws.writerows([name, step, i, f"{x:.3f}", f"{y:.3f}"] for x, y in pts)
                 b, cov = h["best"][-1], h["modes_covered"][-1]
                 log(f"{name} seed {seed}: final modes covered per generator {cov}, best {cov[b]} "
-                    f"(hq {h['hq_share'][-1][b]:.3f}); modes reached {h['modes_reached'][-1]}; "
+                    f"(hq {h['hq_share'][-1][b]:.3f}); hq per generator {[round(q, 3) for q in h['hq_share'][-1]]}; "
                     f"{time.process_time() - cpu:.0f} s CPU")
                 fc.flush()
+    meta.update(wall_s=round(time.time() - wall), cpu_s=round(time.process_time() - cpu0))
+    (out / "config.json").write_text(json.dumps(meta, indent=1))
     return load_curves(out)
 
 
@@ -386,10 +409,12 @@ def load_snapshots(out_dir) -> dict:
 if __name__ == "__main__":
     import argparse
 
-    p = argparse.ArgumentParser(description="GAN vs GAP on a ring of Gaussians (full experiment)")
+    p = argparse.ArgumentParser(description="GAN vs GAP on a ring of Gaussians (the full experiment: "
+                                "python -m prcg_minimal.gap_toy --out results/gap_toy)")
     p.add_argument("--out", default="results/gap_toy")
     p.add_argument("--runs", default=None, help="folder for per-run checkpoints (not results/)")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--steps", type=int, default=GapToyConfig.steps)
+    p.add_argument("--ks", default="100,500,2000", help="GAP's K values, comma separated")
     a = p.parse_args()
-    run_experiment(GapToyConfig(steps=a.steps), range(a.seeds), a.out, a.runs)
+    run_experiment(GapToyConfig(steps=a.steps), range(a.seeds), a.out, [int(k) for k in a.ks.split(",")], a.runs)

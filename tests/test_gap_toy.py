@@ -1,4 +1,5 @@
 """gap_toy: metric oracles, the discriminator exchange, determinism, standalone copy, bad configs."""
+import json
 import math
 
 import pytest
@@ -156,18 +157,35 @@ def test_training_does_not_touch_the_global_rng():
 def test_run_experiment_writes_curves_and_snapshots(tmp_path):
     cfg = GapToyConfig.tiny()
     # step 5 is off the evaluation grid: it gets a snapshot but no metric row
-    res = gt.run_experiment(cfg, seeds=[0, 1], out_dir=tmp_path, snapshot_steps=(0, 5, 20), log=lambda s: None)
+    res = gt.run_experiment(cfg, seeds=[0, 1], out_dir=tmp_path, ks=[5, 10], snapshot_steps=(0, 5, 20),
+                            log=lambda s: None)
     assert list(res["steps"]) == [0, 10, 20]
-    assert res[("GAP", "per_generator", "modes_covered")].shape == (8, 3)
+    assert {k[0] for k in res if k != "steps"} == {"GAN", "GAP K=5", "GAP K=10"}
+    assert res[("GAP K=5", "per_generator", "modes_covered")].shape == (8, 3)
     assert res[("GAN", "best", "hq_share")].shape == (2, 3)
     assert not any(torch.tensor(v).isnan().any() for k, v in res.items() if k != "steps")
     snaps = gt.load_snapshots(tmp_path)
-    assert snaps[("GAN", 20, 3)].shape == (200, 2)  # n_eval = 200 < 300
-    assert ("GAP", 5, 0) in snaps and ("GAN", 0, 0) in snaps
-    # the GAN half of the experiment is exactly train() with swap_every = 0
-    h = gt.train(GapToyConfig.tiny(swap_every=0), seed=1)
-    per = res[("GAN", "per_generator", "hq_share")].reshape(2, 4, 3)[1]
-    assert torch.allclose(torch.tensor(per.T), torch.tensor(h["hq_share"]).double(), atol=5e-5)
+    assert snaps[("GAN", 20, 3)].shape == (100, 2)  # n_snapshot = 100 < n_eval = 200
+    assert ("GAP K=10", 5, 0) in snaps and ("GAN", 0, 0) in snaps
+    meta = json.loads((tmp_path / "config.json").read_text())
+    assert meta["ks"] == [5, 10] and meta["seeds"] == [0, 1] and meta["wall_s"] >= 0
+    # each method is exactly train() with its K: GAN with 0, GAP with K
+    for k in (0, 10):
+        h = gt.train(GapToyConfig.tiny(swap_every=k), seed=1)
+        per = res[(gt.method_name(k), "per_generator", "hq_share")].reshape(2, 4, 3)[1]
+        assert torch.allclose(torch.tensor(per.T), torch.tensor(h["hq_share"]).double(), atol=5e-5)
+    # K = 5 and K = 10 differ after the first exchange at step 5 (otherwise the K axis would be fake)
+    assert (snaps[("GAP K=5", 5, 0)] == snaps[("GAP K=10", 5, 0)]).all()
+    assert not (snaps[("GAP K=5", 20, 0)] == snaps[("GAP K=10", 20, 0)]).all()
+
+
+def test_best_of_m_is_picked_on_the_selection_batch_and_reported_on_the_other(tmp_path):
+    res = gt.run_experiment(GapToyConfig.tiny(), seeds=[0, 1, 2], out_dir=tmp_path, log=lambda s: None)
+    for method in ("GAN", "GAP K=5"):
+        per = res[(method, "per_generator", "hq_share")].reshape(3, 4, -1)
+        best = res[(method, "best", "hq_share")]
+        # the reported best is one of the members' own numbers, seed by seed and step by step
+        assert ((per == best[:, None, :]).any(axis=1)).all()
 
 
 def test_copying_the_module_alone_runs_its_tiny_config(standalone):
@@ -196,5 +214,7 @@ def test_bad_config_raises_naming_the_field(field, value, match):
 
 def test_plain_gan_may_have_odd_m_and_experiment_needs_k(tmp_path):
     assert GapToyConfig(m=3, swap_every=0).m == 3
-    with pytest.raises(ValueError, match="swap_every must be > 0"):
+    with pytest.raises(ValueError, match="ks"):
         gt.run_experiment(GapToyConfig.tiny(swap_every=0), [0], tmp_path)
+    with pytest.raises(ValueError, match="ks"):
+        gt.run_experiment(GapToyConfig.tiny(), [0], tmp_path, ks=[100, 0])
