@@ -49,7 +49,8 @@ said nothing). Probes of one plain GAN (m = 1), 5000 steps, modes covered / HQ s
                                    ~3000 steps, then spreads over most modes (seeds 0-2)
   D 2 layers, lr_d 1e-3, lr_g 3e-4: 2, 2, 1, 1, 1 / 0.95, 0.57, 1.00, 0.99, 1.00   sharp and collapsed
                                    (seeds 0-4): the default, the classic picture with a usable metric.
-The K of GAP was not tuned: the experiment reports K = 100, 500 and 2000 side by side.
+The K of GAP was not tuned: the experiment reports K = 100, 500 and 2000 side by side. Result (notebook
+00, results/gap_toy/): at none of them did GAP cover more modes than the GAN beyond seed noise.
 
 Randomness: one seed -> four torch.Generators (init, data+latents, pairing, evaluation latents), so a
 GAN run (K = 0) and a GAP run of the same seed start from the same weights and see the same data until
@@ -73,7 +74,8 @@ from torch import nn
 
 @dataclass(frozen=True)
 class GapToyConfig:
-    """One GAN/GAP run. Ring and networks follow Metz et al. 2016 (App. A) as reused by VEEGAN."""
+    """One GAN/GAP run. Ring and generator follow Metz et al. 2016 (App. A) as reused by VEEGAN; the
+    discriminator and the learning rates are ours (module docstring: why)."""
 
     n_modes: int = 8
     """Gaussians on the ring (Metz et al. 2016; VEEGAN 2D Ring)."""
@@ -98,7 +100,8 @@ class GapToyConfig:
     sits on the one or two modes D currently rewards and sharpens there, the classic collapse we want
     GAP to fight; at lr_g = lr_d = 1e-3 a single GAN itself spread over 3-8 modes (module docstring)."""
     lr_d: float = 1e-3
-    """Adam learning rate of each discriminator (Metz et al. 2016: 1e-4); 1e-4 and 3e-4 left G blurred."""
+    """Adam learning rate of each discriminator (Metz et al. 2016: 1e-4). At 3e-4 (2-layer D) and at Metz's
+    1e-4 (1-layer D) the discriminator was too slow to sharpen G: no sample within 3 std of a mode."""
     beta1: float = 0.5
     """Adam beta1 for all optimizers (Metz et al. 2016; DCGAN's usual value)."""
     batch_size: int = 256

@@ -179,13 +179,24 @@ def test_run_experiment_writes_curves_and_snapshots(tmp_path):
     assert not (snaps[("GAP K=5", 20, 0)] == snaps[("GAP K=10", 20, 0)]).all()
 
 
-def test_best_of_m_is_picked_on_the_selection_batch_and_reported_on_the_other(tmp_path):
-    res = gt.run_experiment(GapToyConfig.tiny(), seeds=[0, 1, 2], out_dir=tmp_path, log=lambda s: None)
-    for method in ("GAN", "GAP K=5"):
-        per = res[(method, "per_generator", "hq_share")].reshape(3, 4, -1)
-        best = res[(method, "best", "hq_share")]
-        # the reported best is one of the members' own numbers, seed by seed and step by step
-        assert ((per == best[:, None, :]).any(axis=1)).all()
+def test_best_of_m_is_picked_on_the_selection_batch_and_reported_on_the_other():
+    cfg = GapToyConfig.tiny(m=2, latent_dim=1, n_eval=800)
+    mu = gt.ring_modes(cfg)
+
+    class ModeOfZ(torch.nn.Module):  # sends z in [k/8, (k+1)/8) to mode k
+        def forward(self, z):
+            return mu[(z[:, 0] * 8).long().clamp(0, 7)]
+
+    class OneMode(torch.nn.Module):
+        def forward(self, z):
+            return mu[2].expand(len(z), 2)
+
+    pop = type("Pop", (), {"G": [OneMode(), ModeOfZ()]})()
+    z_sel = torch.arange(800.0)[:, None] / 800  # member 1 covers all 8 modes on the selection batch ...
+    z_eval = torch.zeros(800, 1)                # ... and only mode 0 on the reporting batch
+    metrics, best = gt._evaluate(pop, z_sel, z_eval, cfg)
+    assert best == 1  # on z_eval both cover one mode with quality 1, and the tie would go to member 0
+    assert metrics["modes_covered"] == [1, 1] and metrics["hq_share"] == [1.0, 1.0]
 
 
 def test_copying_the_module_alone_runs_its_tiny_config(standalone):
