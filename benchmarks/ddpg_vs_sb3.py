@@ -6,8 +6,14 @@ episodes on the evaluation seeds of ddpg_ai (EVAL_SEED0 + i). Env steps per seco
 only (rollout + updates), not evaluation. Ratios (ours / SB3) come last. Saves results/ddpg_vs_sb3.csv.
 
     ours        DDPGConfig() defaults: OpenAI Baselines 2018 (what the paper used), 0.5 updates per env step
-    sb3         stable_baselines3.DDPG("MlpPolicy") defaults: 400-300 nets, 1 update per env step, no noise
-    ours_sb3hp  our code with SB3's lr, update ratio, batch, tau and exploration (SB3_HP), our 64-64 LN nets
+    sb3         stable_baselines3.DDPG("MlpPolicy") defaults: 400-300 nets, 1 update per env step, no noise,
+                learning_starts=100 uniform-random steps
+    ours_sb3hp  DDPGConfig.sb3(): our code with SB3's lr, update ratio, batch, tau, exploration (none),
+                100 random warmup steps and no observation normalization, on our 64-64 layer-norm nets,
+                10 env steps then 10 updates. The run that meets issue 5's target.
+    Ablations (--impls): DDPGConfig.sb3() with one change back: ours_sb3hp_nowarm (no random warmup),
+    ours_sb3hp_obsnorm (Baselines' observation normalization), ours_sb3hp_chunk100 (100 steps, 100 updates).
+    Before the warmup was found, ours_sb3hp was all three at once and failed 2 of 3 seeds.
 
     nice .venv/bin/python benchmarks/ddpg_vs_sb3.py [--steps 20000] [--seeds 3] [--impls ours,sb3,ours_sb3hp]
     (--reuse keeps the CSV's rows of the impls not named in --impls)
@@ -16,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import time
 from pathlib import Path
 
@@ -30,14 +37,8 @@ KEYS = ["final_return", "last3_return", "best_return", "steps_per_s", "train_s"]
 OUT = Path(__file__).resolve().parents[1] / "results" / "ddpg_vs_sb3.csv"
 
 
-# SB3 DDPG's learning rates, update-to-data ratio (1), batch, tau and exploration (none), on our
-# Baselines-style 64-64 layer-norm nets: separates "Baselines' hyperparameters" from "our implementation".
-SB3_HP = {"actor_lr": 1e-3, "critic_lr": 1e-3, "train_steps": 100, "batch_size": 256, "tau": 0.005,
-          "param_noise_std": 0.0, "critic_l2": 0.0}
-
-
-def ours(seed: int, steps: int, **hp) -> tuple[list[float], float]:
-    cfg = DDPGConfig(env_id=ENV, method="ddpg", seed=seed, epochs=steps // EVERY, **hp)  # 1 epoch = 2000 steps
+def ours(seed: int, steps: int, make=DDPGConfig) -> tuple[list[float], float]:
+    cfg = make(env_id=ENV, method="ddpg", seed=seed, epochs=steps // EVERY)  # 1 epoch = 2000 steps
     h = train(cfg)
     train_s = sum(EVERY / r["steps_per_s"] for r in h)
     return [r["eval_return"] for r in h], train_s
@@ -82,7 +83,10 @@ def main():
     ap.add_argument("--reuse", action="store_true", help="keep the CSV's rows of impls not run now")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    fns = {"ours": ours, "sb3": sb3, "ours_sb3hp": lambda s, n: ours(s, n, **SB3_HP)}
+    sb3hp = lambda **kw: (lambda s, n: ours(s, n, functools.partial(DDPGConfig.sb3, **kw)))
+    fns = {"ours": ours, "sb3": sb3, "ours_sb3hp": sb3hp(), "ours_sb3hp_nowarm": sb3hp(warmup_steps=0),
+           "ours_sb3hp_obsnorm": sb3hp(normalize_obs=True),
+           "ours_sb3hp_chunk100": sb3hp(cycles=20, rollout_steps=100, train_steps=100)}
     run = args.impls.split(",")
     rows = []
     if args.reuse and OUT.exists():

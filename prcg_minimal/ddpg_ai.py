@@ -36,6 +36,9 @@ Decisions (the paper leaves them open; stated here once):
   it is the model's (shared by actor, target actor and critic, as in Baselines), it describes that
   model's replay data, which the critic trains on after the swap, and moving it would change the inputs
   the staying actor sees. All m models see the same task, so their normalizers differ little.
+- warmup_steps, normalize_obs=False, action_noise_std: off at the Baselines defaults, which stay the
+  paper's. DDPGConfig.sb3() (SB3's defaults) uses the first two: with no exploration noise, SB3's 100
+  random warmup steps are all the exploration there is, and without them most seeds stall.
 - Terminated vs truncated: the TD target bootstraps on time-limit truncation (Baselines 2018 did not).
 - The normalizer's statistics are refreshed once per cycle from the new transitions (Baselines updated
   them per transition); rebuilding tensors every step costs more than the 100-step lag matters.
@@ -102,12 +105,18 @@ class DDPGConfig:
     """Discount (Baselines gamma=0.99)."""
     hidden: int = 64
     """Width of both hidden layers, layer norm + ReLU (Baselines models.py, layer_norm=True)."""
+    normalize_obs: bool = True
+    """Running mean/std obs normalization; off: raw obs, still clipped (Baselines True; SB3 has none)."""
     obs_clip: float = 5.0
     """Normalized observations are clipped to +-obs_clip (Baselines observation_range=(-5, 5))."""
     param_noise_std: float = 0.2
     """Initial and desired action std of parameter noise; 0 disables (Baselines adaptive-param_0.2)."""
     param_noise_adapt: float = 1.01
     """Multiplicative adaption of the noise std (Baselines AdaptiveParamNoiseSpec adoption_coefficient)."""
+    action_noise_std: float = 0.0
+    """Std of Gaussian noise on the actor's [-1, 1] action, then clipped; 0 disables (Baselines normal_x)."""
+    warmup_steps: int = 0
+    """First env steps per model with uniform random actions, no updates before (Baselines 0; SB3 100)."""
     n_eval_episodes: int = 10
     """Deterministic evaluation episodes per epoch, on evaluation seeds (issue 5)."""
     n_select_episodes: int = 5
@@ -128,6 +137,8 @@ class DDPGConfig:
                      "batch_size", "buffer_size", "hidden", "n_eval_episodes", "n_select_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
+        if self.warmup_steps < 0:
+            raise ValueError(f"warmup_steps must be >= 0; got {self.warmup_steps}")
         for name in ("actor_lr", "critic_lr", "z_std", "obs_clip"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0; got {getattr(self, name)}")
@@ -136,6 +147,8 @@ class DDPGConfig:
                 raise ValueError(f"{name} must be in (0, 1]; got {getattr(self, name)}")
         if self.critic_l2 < 0 or self.param_noise_std < 0:
             raise ValueError("critic_l2 and param_noise_std must be >= 0")
+        if self.action_noise_std < 0:
+            raise ValueError(f"action_noise_std must be >= 0; got {self.action_noise_std}")
         if self.param_noise_adapt < 1:
             raise ValueError(f"param_noise_adapt must be >= 1; got {self.param_noise_adapt}")
         if not 0 <= self.seed <= 999:
@@ -146,6 +159,17 @@ class DDPGConfig:
         """A seconds-long run for tests."""
         base = {"epochs": 2, "cycles": 2, "rollout_steps": 20, "train_steps": 5, "batch_size": 16,
                 "hidden": 16, "swap_every": 1, "n_eval_episodes": 2, "n_select_episodes": 2}
+        return cls(**{**base, **kw})
+
+    @classmethod
+    def sb3(cls, **kw) -> DDPGConfig:
+        """Stable-Baselines3 2.x DDPG defaults on our Baselines nets (sb3 ddpg/ddpg.py, td3/td3.py): both lr
+        1e-3, batch 256, tau 0.005, one update per env step, no exploration noise, no critic L2, no observation
+        normalization, learning_starts=100 uniform-random steps. SB3 updates after every env step; we do 10
+        steps then 10 updates (100 + 100 learned slower and collapsed more often; benchmarks/ddpg_vs_sb3.py)."""
+        base = {"actor_lr": 1e-3, "critic_lr": 1e-3, "batch_size": 256, "tau": 0.005, "param_noise_std": 0.0,
+                "critic_l2": 0.0, "normalize_obs": False, "warmup_steps": 100, "cycles": 200, "rollout_steps": 10,
+                "train_steps": 10}
         return cls(**{**base, **kw})
 
     @property
@@ -257,7 +281,9 @@ class Agent:
         self.std = torch.as_tensor(std, dtype=torch.float32)[:, None]
 
     def update_normalizer(self, obs: np.ndarray):
-        """obs: (m, n, obs_dim) new raw observations per model."""
+        """obs: (m, n, obs_dim) new raw observations per model. Off: mean 0 and std 1 for ever."""
+        if not self.cfg.normalize_obs:
+            return
         self.n += obs.shape[1]
         self.s1 += obs.sum(1)
         self.s2 += (obs.astype(np.float64) ** 2).sum(1)
@@ -435,15 +461,21 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
         os.makedirs(run_dir, exist_ok=True)
         with open(os.path.join(run_dir, "config.json"), "w") as f:
             json.dump(dataclasses.asdict(cfg), f, indent=1)
-    t_start = time.perf_counter()
+    t_start, closs, aloss = time.perf_counter(), float("nan"), float("nan")
     for epoch in range(epoch0, cfg.epochs):
         t0 = time.perf_counter()
         for _ in range(cfg.cycles):
             # (1) rollout: one batched no-grad actor pass for all m models per step
             seen, zt = [], torch.from_numpy(z)[:, None]
-            for _ in range(cfg.rollout_steps):
-                with torch.no_grad():
-                    a = actor_forward(noisy, agent.inputs(torch.from_numpy(obs)[:, None], zt))[:, 0].numpy()
+            for i in range(cfg.rollout_steps):
+                if cycle_count * cfg.rollout_steps + i < cfg.warmup_steps:  # SB3 learning_starts
+                    a = rng.uniform(-1.0, 1.0, (m, act_dim)).astype(np.float32)
+                else:
+                    with torch.no_grad():
+                        a = actor_forward(noisy, agent.inputs(torch.from_numpy(obs)[:, None], zt))[:, 0].numpy()
+                        if cfg.action_noise_std > 0:  # Gaussian action noise (Baselines noise_type normal_x)
+                            noise = cfg.action_noise_std * rng.standard_normal(a.shape)
+                            a = np.clip(a + noise, -1, 1).astype(np.float32)
                 nxt, rew, term, fin = np.empty_like(obs), np.empty(m), np.empty(m), []
                 for j, e in enumerate(envs):
                     o, rew[j], te, tr, _ = e.step(a[j] * scale)
@@ -468,7 +500,8 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
                                 p[fin] = q[fin]
             agent.update_normalizer(np.stack(seen, 1))  # (m, rollout_steps, obs)
             # (2) adapt the parameter noise on one batch, (3) train
-            for t in range(cfg.train_steps):
+            warm = (cycle_count + 1) * cfg.rollout_steps >= cfg.warmup_steps  # no update before warmup ends
+            for t in range(cfg.train_steps if warm else 0):
                 b = {k: torch.from_numpy(v) for k, v in buf.sample(rng, cfg.batch_size).items()}
                 if t == 0:
                     agent.adapt_noise(agent.inputs(b["obs"], b["z"]), g)

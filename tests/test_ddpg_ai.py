@@ -195,6 +195,8 @@ def test_module_runs_alone_in_an_empty_folder(standalone):
     ({"critic_l2": -1.0}, "critic_l2 and param_noise_std must be >= 0"),
     ({"param_noise_adapt": 0.9}, "param_noise_adapt must be >= 1"),
     ({"seed": 1000}, r"seed must be in \[0, 999\]"),
+    ({"warmup_steps": -1}, "warmup_steps must be >= 0"),
+    ({"action_noise_std": -0.1}, "action_noise_std must be >= 0"),
 ])
 def test_bad_configs_raise(kw, msg):
     with pytest.raises(ValueError, match=msg):
@@ -241,3 +243,94 @@ def test_no_swap_control_is_labelled_and_never_swaps(tmp_path, monkeypatch):
     assert swaps == [] and set(mod.load_curves(res)) == {("InvertedPendulum-v5", "p-ddpg-ai-noswap")}
     train(DDPGConfig.tiny(method="p-ddpg-ai", epochs=1))  # swap_every=1 in tiny: 2 cycles, 2 swaps
     assert len(swaps) == 2
+
+
+# ---- one update against a plain single-model reference (loss signs, gradient paths, L2 scope) ----
+def _ref_mlp(p, x, a=None):
+    """Plain re-statement of the Baselines 2018 nets: dense -> layer norm -> ReLU, twice; the critic's
+    action joins after the first hidden layer."""
+    def hidden(x, W, b, gain, bias):
+        h = x @ W[0] + b[0]
+        h = (h - h.mean(-1, keepdim=True)) / torch.sqrt(h.var(-1, unbiased=False, keepdim=True) + 1e-5)
+        return torch.relu(h * gain[0] + bias[0])
+    h = hidden(x, *p[0:4])
+    h = hidden(h if a is None else torch.cat([h, a], -1), *p[4:8])
+    out = h @ p[8][0] + p[9][0]
+    return torch.tanh(out) if a is None else out
+
+
+def test_train_step_gradients_match_a_plain_ddpg_update():
+    cfg = DDPGConfig.tiny(method="ddpg", gamma=0.9, critic_l2=0.0)
+    agent = Agent(cfg, obs_dim=4, act_dim=1, g=torch.Generator().manual_seed(0))
+    with torch.no_grad():  # targets differ from the live nets, so a target/live mix-up shows
+        for p in agent.actor_t + agent.critic_t:
+            p.add_(0.05 * torch.randn(p.shape, generator=torch.Generator().manual_seed(p.numel())))
+    b = _batch(1, 16, zd=0)
+    agent.update_normalizer(b["obs"].numpy() * 3 + 1)  # a non-trivial normalizer
+    crit = [p.detach().clone().requires_grad_() for p in agent.critic]
+    act = [p.detach().clone().requires_grad_() for p in agent.actor]
+    x, x2 = (((b[k][0] - agent.mean[0]) / agent.std[0]).clamp(-5, 5) for k in ("obs", "obs2"))
+    with torch.no_grad():
+        y = b["rew"][0] + 0.9 * (1 - b["term"][0]) * _ref_mlp(agent.critic_t, x2, _ref_mlp(agent.actor_t, x2))
+    ref_c = torch.autograd.grad(((_ref_mlp(crit, x, b["act"][0]) - y) ** 2).mean(), crit)
+    ref_a = torch.autograd.grad(-_ref_mlp(crit, x, _ref_mlp(act, x)).mean(), act)
+    agent.critic_opt.step = agent.actor_opt.step = lambda *a, **k: None  # keep the grads, skip the step
+    agent.train_step(b)
+    for p, r in zip(agent.critic, ref_c):  # the actor's loss leaves no gradient on the critic
+        torch.testing.assert_close(p.grad, r, rtol=1e-4, atol=1e-6)
+    for p, r in zip(agent.actor, ref_a):
+        torch.testing.assert_close(p.grad, r, rtol=1e-4, atol=1e-6)
+
+
+def test_critic_l2_reaches_hidden_weights_only():
+    agent = Agent(DDPGConfig.tiny(critic_l2=0.5), 4, 1, torch.Generator().manual_seed(0))
+    decay = {id(p): grp["weight_decay"] for grp in agent.critic_opt.param_groups for p in grp["params"]}
+    assert [decay[id(p)] for p in agent.critic] == [0.5, 0, 0, 0, 0.5, 0, 0, 0, 0, 0]
+
+
+def test_warmup_takes_uniform_actions_and_delays_updates(monkeypatch):
+    import prcg_minimal.ddpg_ai as mod
+    acts, updates = [], []
+    orig_add, orig_step = mod.Replay.add, mod.Agent.train_step
+    monkeypatch.setattr(mod.Replay, "add", lambda self, **tr: (acts.append(tr["act"].copy()), orig_add(self, **tr)))
+    monkeypatch.setattr(mod.Agent, "train_step", lambda self, b: (updates.append(len(acts)), orig_step(self, b))[1])
+    train(DDPGConfig.tiny(epochs=1, warmup_steps=30, param_noise_std=0.0))  # 2 cycles x 20 steps, 5 updates
+    a = np.concatenate(acts)[:, 0]
+    assert np.abs(a[:30]).max() > 0.5 and np.abs(a[30:]).max() < 0.1  # the initial actor acts near 0
+    assert updates == [40] * 5  # cycle 1 ends at step 20 < 30: no update; cycle 2 trains
+
+
+def test_sb3_preset_matches_sb3_ddpg_defaults():
+    import inspect
+    sb3 = pytest.importorskip("stable_baselines3")
+    d = {k: v.default for k, v in inspect.signature(sb3.DDPG.__init__).parameters.items()}
+    c = DDPGConfig.sb3()
+    assert (c.actor_lr, c.critic_lr) == (d["learning_rate"],) * 2
+    assert (c.batch_size, c.tau, c.gamma, c.warmup_steps) == (d["batch_size"], d["tau"], d["gamma"],
+                                                               d["learning_starts"])
+    assert c.train_steps / c.rollout_steps == d["gradient_steps"] / d["train_freq"]
+    assert d["action_noise"] is None and c.param_noise_std == 0 and c.critic_l2 == 0 and not c.normalize_obs
+    assert c.cycles * c.rollout_steps == DDPGConfig().cycles * DDPGConfig().rollout_steps  # 2000-step epochs
+    assert DDPGConfig().warmup_steps == 0  # the Baselines (paper) defaults keep no warmup
+
+
+def test_normalizer_off_keeps_unit_scale_and_on_tracks_the_data():
+    obs = np.random.default_rng(0).normal(3.0, 2.0, (1, 500, 4))
+    off = Agent(DDPGConfig.tiny(normalize_obs=False), 4, 1, torch.Generator().manual_seed(0))
+    on = Agent(DDPGConfig.tiny(), 4, 1, torch.Generator().manual_seed(0))
+    off.update_normalizer(obs)
+    on.update_normalizer(obs)
+    assert torch.equal(off.mean, torch.zeros(1, 1, 4)) and torch.equal(off.std, torch.ones(1, 1, 4))
+    torch.testing.assert_close(on.mean[0, 0], torch.as_tensor(obs[0].mean(0), dtype=torch.float32), atol=1e-3,
+                               rtol=0)
+    torch.testing.assert_close(on.std[0, 0], torch.as_tensor(obs[0].std(0), dtype=torch.float32), atol=1e-2, rtol=0)
+
+
+def test_action_noise_perturbs_and_clips_the_stored_actions(monkeypatch):
+    import prcg_minimal.ddpg_ai as mod
+    acts = []
+    orig_add = mod.Replay.add
+    monkeypatch.setattr(mod.Replay, "add", lambda self, **tr: (acts.append(tr["act"].copy()), orig_add(self, **tr)))
+    train(DDPGConfig.tiny(epochs=1, cycles=1, param_noise_std=0.0, action_noise_std=2.0))
+    a = np.concatenate(acts)[:, 0]
+    assert np.abs(a).max() <= 1.0 and np.mean(np.abs(a) == 1.0) > 0.3  # std 2 noise: many clipped
