@@ -14,6 +14,8 @@ only (rollout + updates), not evaluation. Ratios (ours / SB3) come last. Saves r
     Ablations (--impls): DDPGConfig.sb3() with one change back: ours_sb3hp_nowarm (no random warmup),
     ours_sb3hp_obsnorm (Baselines' observation normalization), ours_sb3hp_chunk100 (100 steps, 100 updates).
     Before the warmup was found, ours_sb3hp was all three at once and failed 2 of 3 seeds.
+    In the CSV's ablation rows the warmup matters most (without it 2 of 3 seeds stall below 500); the
+    normalization and the 100-step chunks cost stability after learning (lower last3_return), not the final.
 
     nice .venv/bin/python benchmarks/ddpg_vs_sb3.py [--steps 20000] [--seeds 3] [--impls ours,sb3,ours_sb3hp]
     (--reuse keeps the CSV's rows of the impls not named in --impls)

@@ -166,7 +166,7 @@ class DDPGConfig:
         """Stable-Baselines3 2.x DDPG defaults on our Baselines nets (sb3 ddpg/ddpg.py, td3/td3.py): both lr
         1e-3, batch 256, tau 0.005, one update per env step, no exploration noise, no critic L2, no observation
         normalization, learning_starts=100 uniform-random steps. SB3 updates after every env step; we do 10
-        steps then 10 updates (100 + 100 learned slower and collapsed more often; benchmarks/ddpg_vs_sb3.py)."""
+        steps then 10 updates (100 + 100 dipped more often after learning; benchmarks/ddpg_vs_sb3.py)."""
         base = {"actor_lr": 1e-3, "critic_lr": 1e-3, "batch_size": 256, "tau": 0.005, "param_noise_std": 0.0,
                 "critic_l2": 0.0, "normalize_obs": False, "warmup_steps": 100, "cycles": 200, "rollout_steps": 10,
                 "train_steps": 10}
