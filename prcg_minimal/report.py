@@ -24,7 +24,9 @@ COMPARE = {
     "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6))],
     "learning_curves": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
                         ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
-                        ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6))],
+                        ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6)),
+                        # the control: does swapping add anything to training 4 models and keeping the best?
+                        ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6))],
     "parameter_search": [(f"PRCG(4,{K})", "RCG", (4, 5)) for K in (5, 10, 20, 50)],
     "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
                             ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],

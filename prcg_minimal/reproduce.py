@@ -6,7 +6,8 @@ Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figu
     FIGURE               runs, per task and seed                                           notebook
     rcg_bias             RCG (grasp only)                                                  03
     initial_positions    RCG, PRCG(2,20), PRCG(4,20)                                       04
-    learning_curves      RCG, PRCG(2,20), PRCG(4,20), ensemble of 2 RCG, ARCG(2,10)         05
+    learning_curves      RCG, PRCG(2,20), PRCG(4,20), ensemble of 2 RCG, ARCG(2,10),        05
+                         and RCG best-of-4 (4 RCG models, no swap, best on the selection set)
     parameter_search     RCG and PRCG(4,K), K in 5, 10, 20, 50; 100 iterations             06
     training_strategies  PRCG(4,20), PRCG(4,20)-i, PRCG(4,20)-ci, RCG(4)-ci               07
 
@@ -55,7 +56,8 @@ MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
 FIGURES = {
     "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
     "initial_positions": {"tasks": ("grasp", "door", "key"), "methods": MAIN},
-    "learning_curves": {"tasks": ("grasp", "door", "key"), "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, 10)]},
+    "learning_curves": {"tasks": ("grasp", "door", "key"),
+                        "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, 10), ("rcg-best", 4, None)]},
     "parameter_search": {"tasks": ("grasp", "door", "key"), "iterations": 100,
                          "methods": [("rcg", 1, None)] + [("prcg", 4, K) for K in (5, 10, 20, 50)]},
     "training_strategies": {"tasks": ("grasp", "door", "key"),
@@ -76,7 +78,8 @@ class RunSpec:
     @property
     def label(self) -> str:
         """The paper's name: RCG, PRCG(4,20), PRCG(4,20)-i, RCG(4)-ci, Ensemble(2), ARCG(2,10)."""
-        base = {"rcg": "RCG", "ensemble": "Ensemble(2)", "rcg-ci": f"RCG({self.m})-ci"}.get(self.method)
+        base = {"rcg": "RCG", "ensemble": "Ensemble(2)", "rcg-ci": f"RCG({self.m})-ci",
+                "rcg-best": f"RCG best-of-{self.m}"}.get(self.method)
         if base:
             return base
         if self.method == "arcg":

@@ -14,6 +14,8 @@ Project dependencies: prcg_minimal.swap, .baselines, .evaluate, .rcg, .ppo; envs
     prcg-i     m (even)          swap start pools             PRCG(m, K)-i
     prcg-ci    m (even)          swap critics, one pool       PRCG(m, K)-ci
     rcg-ci     m                 none, one pool               RCG(m)-ci
+    rcg-best   m (default 4)     none; reported: the best of the m on the selection set (a control: PRCG's
+                                 best-of-m selection without any swap)
     ensemble   2                 none; policy = mean of the two actors' mean actions
     arcg       m (default 2)     A3C-style sync through a global model, K default 10
 """
@@ -33,7 +35,7 @@ from prcg_minimal import baselines, evaluate, ppo, rcg, swap
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
          "key": "prcg/KukaKey-v0"}
 METHODS = {"rcg": "none", "prcg": "critics", "prcg-i": "pools", "prcg-ci": "common-critics",
-           "rcg-ci": "common-none", "ensemble": "none", "arcg": "none"}
+           "rcg-ci": "common-none", "rcg-best": "none", "ensemble": "none", "arcg": "none"}
 PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200}
 
 

@@ -20,8 +20,9 @@ def _rows(path):
 
 def test_specs_are_seed_major_with_the_papers_names():
     sp = reproduce.specs("learning_curves", seeds=2, tasks=["grasp"])
-    assert [s.seed for s in sp] == [0] * 5 + [1] * 5
-    assert [s.label for s in sp[:5]] == ["RCG", "PRCG(2,20)", "PRCG(4,20)", "Ensemble(2)", "ARCG(2,10)"]
+    assert [s.seed for s in sp] == [0] * 6 + [1] * 6
+    assert [s.label for s in sp[:6]] == ["RCG", "PRCG(2,20)", "PRCG(4,20)", "Ensemble(2)", "ARCG(2,10)",
+                                         "RCG best-of-4"]
     assert {s.iterations for s in sp} == {500}
     strat = reproduce.specs("training_strategies", seeds=1, tasks=["door"])
     assert [s.label for s in strat] == ["PRCG(4,20)", "PRCG(4,20)-i", "PRCG(4,20)-ci", "RCG(4)-ci"]
