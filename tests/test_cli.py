@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from prcg_minimal import __main__ as cli
+from prcg_minimal import runs
 
 
 def test_train_evaluate_and_resume_on_point(tmp_path, capsys):
@@ -56,3 +57,18 @@ def test_demo_writes_its_plots(tmp_path):
     cli.main(["demo", "--task", "point", "--iterations", "2", "--out", str(tmp_path / "demo")])
     for name in ("config.json", "progress.csv", "checkpoint.pt", "initial_positions.png", "learning_curves.png"):
         assert (tmp_path / "demo" / name).stat().st_size > 0, name
+
+
+@pytest.mark.parametrize("method", sorted(runs.METHODS))
+def test_every_method_trains_and_evaluates_on_the_point_task(method, tmp_path):
+    hist, learners, _ = runs.train_run("point", method, tmp_path, iterations=2, tiny=True, eval_every=2,
+                                       eval_episodes=1, verbose=False)
+    assert [r["iteration"] for r in hist] == [1, 2] and "exp1_rep" in hist[-1]
+    ev = runs.evaluate_run(tmp_path, n_episodes=1, verbose=False)
+    assert sum(r["selected"] for r in ev) == 1 and len(learners) == {"rcg": 1, "ensemble": 2, "arcg": 2}.get(method, 4)
+
+
+@pytest.mark.parametrize("task", ["grasp", "door", "key"])
+def test_prcg_trains_on_every_kuka_task(task, tmp_path):
+    hist, _, _ = runs.train_run(task, "prcg", tmp_path, m=2, iterations=1, tiny=True, eval_every=0, verbose=False)
+    assert hist[0]["iteration"] == 1 and hist[0]["env_steps"] > 0
