@@ -194,20 +194,13 @@ def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = 
     return rows
 
 
-def success_columns(history: list, policy: str = "best") -> dict:
-    """{experiment: (iterations, success rates)} from a history's exp{e}_{n} columns; policy 'best' takes the
-    max over the models at each evaluation (an upper envelope), or name one policy ('0', 'ens', ...)."""
+def success_columns(history: list, policy: str = "rep") -> dict:
+    """{experiment: (iterations, success rates)} of one policy from a history's exp{e}_{policy} columns: 'rep'
+    (the reported policy, chosen on the selection set at each evaluation), or one model ('0', 'ens', ...)."""
     out = {}
     for e in evaluate.EXPERIMENTS:
-        its, vals = [], []
-        for row in history:
-            cols = [k for k in row if k.startswith(f"exp{e}_") and row[k] not in ("", None)]
-            if not cols:
-                continue
-            v = [float(row[k]) for k in cols] if policy == "best" else [float(row.get(f"exp{e}_{policy}", np.nan))]
-            its.append(int(row["iteration"]))
-            vals.append(max(v))
-        out[e] = (np.array(its), np.array(vals))
+        rows = [r for r in history if r.get(f"exp{e}_{policy}") not in ("", None)]
+        out[e] = (np.array([int(r["iteration"]) for r in rows]), np.array([float(r[f"exp{e}_{policy}"]) for r in rows]))
     return out
 
 
