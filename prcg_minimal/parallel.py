@@ -112,12 +112,13 @@ class ProcessTeam:
         self.cfg, self.learners = cfg, learners
         W, m = cfg.workers, cfg.m
         self.owner = [n * W // m for n in range(m)]
+        self.owned = [[n for n in range(m) if self.owner[n] == w] for w in range(W)]
         ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         self.conns, self.procs = [], []
         for w in range(W):
             here, there = ctx.Pipe()
-            owned = [n for n in range(m) if self.owner[n] == w]
-            p = ctx.Process(target=_serve, args=(there, owned, cfg, env_fn, seed, rcg_cfg, ppo_cfg), daemon=True)
+            p = ctx.Process(target=_serve, args=(there, self.owned[w], cfg, env_fn, seed, rcg_cfg, ppo_cfg),
+                            daemon=True)
             p.start()
             self.conns.append(here), self.procs.append(p)
         for n, ln in enumerate(learners):  # the parent's learners may come from a checkpoint: they lead
@@ -140,8 +141,7 @@ class ProcessTeam:
         rows, ups, t_ups = [None] * self.cfg.m, [None] * self.cfg.m, []
         for w in range(len(self.conns)):
             r, u, t = self._answer(w)
-            owned = [n for n in range(self.cfg.m) if self.owner[n] == w]
-            for k, n in enumerate(owned):
+            for k, n in enumerate(self.owned[w]):
                 rows[n], ups[n] = r[k], u[k]
             t_ups.append(t)
         self.fresh = False

@@ -116,9 +116,19 @@ def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None
 # ---------------------------------------------------------------------------------------------------
 # One run: train or resume, then export its small results
 # ---------------------------------------------------------------------------------------------------
+_CK_ITERATION: dict = {}
+
+
 def _finished(run_dir: Path, spec: RunSpec) -> bool:
+    """Whether run_dir's checkpoint has reached spec.iterations. A checkpoint holds the whole history and pools
+    (tens of MB); its iteration is remembered per (path, mtime) so one reproduce call loads each file once here."""
     ck = run_dir / "checkpoint.pt"
-    return ck.exists() and torch.load(ck, weights_only=True)["iteration"] >= spec.iterations
+    if not ck.exists():
+        return False
+    key = (str(ck), ck.stat().st_mtime_ns)
+    if key not in _CK_ITERATION:
+        _CK_ITERATION[key] = torch.load(ck, weights_only=True)["iteration"]
+    return _CK_ITERATION[key] >= spec.iterations
 
 
 def _lock(run_dir: Path) -> bool:
