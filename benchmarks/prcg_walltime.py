@@ -13,9 +13,10 @@ first iteration is a warm-up and is left out of the means when there are at leas
     python benchmarks/prcg_walltime.py [--task grasp] [--iterations 4] [--out results/prcg_walltime.csv]
 
 It also times the update's unavoidable arithmetic alone: the forward and backward matrix products of the m
-actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls (no autograd,
-loss, optimizer or data movement). That floor, plus the measured non-update parts, is the fastest this
-iteration could run in float32 on this core; it says how far the implementation is from the hardware.
+actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in stacked.py's
+formulation (the linear second hidden layer folded into the output layer; no loss, optimizer or data
+movement). That floor, plus the measured non-update parts, is the fastest this iteration could run in float32
+on this core with this formulation; it says how far the implementation is from the hardware.
 
 Caveat: early iterations only. Later iterations differ (episodes get shorter as the policy succeeds sooner,
 which makes rollouts and SampleNearby walks cheaper or dearer), so the projection is a rough guide.
@@ -51,23 +52,22 @@ def measure(task: str, method: str, m: int, iterations: int, workers: int = 1) -
 
 def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, obs: int = 19, act: int = 7,
                  hidden: int = 256, repeats: int = 3) -> float:
-    """Seconds per iteration of the update's matmuls alone (both networks, forward + backward, m models)."""
+    """Seconds per iteration of the update's matrix products alone (both networks, forward + backward, m models),
+    in stacked.py's formulation: the linear second hidden layer folded into the output layer, V = W2 W3."""
     g = torch.Generator().manual_seed(0)
-    shapes = [[(obs, hidden), (hidden, hidden), (hidden, act)], [(obs, hidden), (hidden, hidden), (hidden, 1)]]
-    W = [[torch.randn(m, i, o, generator=g) for i, o in net] for net in shapes]
+    nets = [[torch.randn(m, *s, generator=g) for s in ((obs, hidden), (hidden, hidden), (hidden, o))] for o in (act, 1)]
     x = torch.randn(m, minibatch, obs, generator=g)
     steps = epochs * -(-T // minibatch)
 
     def one_step():
-        for ws in W:
-            hs = [x]
-            for w in ws:                                   # forward: h_{l+1} = h_l W_l
-                hs.append(torch.bmm(hs[-1], w))
-            gr = torch.ones_like(hs[-1])
-            for k in range(len(ws) - 1, -1, -1):           # backward: dW_l = h_l^T g, g <- g W_l^T (not for l = 0)
-                torch.bmm(hs[k].transpose(1, 2), gr)
-                if k:
-                    gr = torch.bmm(gr, ws[k].transpose(1, 2))
+        for w1, w2, w3 in nets:
+            h1 = torch.bmm(x, w1)                            # forward: h1 = x W1, V = W2 W3, out = h1 V
+            v = torch.bmm(w2, w3)
+            out = torch.bmm(h1, v)
+            s = torch.bmm(h1.transpose(1, 2), out)           # backward: S = h1^T g, dW3 = W2^T S, dW2 = S W3^T,
+            torch.bmm(w2.transpose(1, 2), s)                 # dh1 = g V^T, dW1 = x^T dh1
+            torch.bmm(s, w3.transpose(1, 2))
+            torch.bmm(x.transpose(1, 2), torch.bmm(out, v.transpose(1, 2)))
 
     for _ in range(20):
         one_step()
@@ -99,8 +99,10 @@ def main() -> None:
               f"{r['start_filter_s']:7.2f} {r['update_s']:7.2f} {r['iteration_s']:7.2f} "
               f"{r['projected_500_min']:6.1f}min {r['update_matmul_floor_s']:12.2f}s "
               f"{r['floor_500_min']:11.1f}min")
-    print(f"\nratio m=4 / m=1 per-iteration time (one process): {res[0]['iteration_s'] / res[1]['iteration_s']:.2f} "
-          f"(target <= 2.5)\nPRCG(4,20) 500 iterations projected: one process {res[0]['projected_500_min']:.1f} min, "
+    print(f"\nratio m=4 / m=1 per-iteration time (target <= 2.5): one process "
+          f"{res[0]['iteration_s'] / res[1]['iteration_s']:.2f}, m=4 in two worker processes "
+          f"{res[2]['iteration_s'] / res[1]['iteration_s']:.2f}\n"
+          f"PRCG(4,20) 500 iterations projected: one process {res[0]['projected_500_min']:.1f} min, "
           f"two worker processes {res[2]['projected_500_min']:.1f} min (target < 10)\n"
           f"float32 floor with the update's matmuls alone: one process {res[0]['floor_500_min']:.1f} min, "
           f"two {res[2]['floor_500_min']:.1f} min")

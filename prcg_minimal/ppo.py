@@ -186,6 +186,15 @@ class Actor(nn.Module):
         A snapshot: it does not follow later updates of the weights (tested against mean())."""
         layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
                   if isinstance(m, nn.Linear) else _NP_ACTS[type(m)] for m in self.mu]
+        # Linear, identity, Linear is one linear map: (h W1 + b1) W2 + b2 = h (W1 W2) + (b1 W2 + b2). With the
+        # paper's "linear after the second" layer this drops the (N, 256) x (256, 256) product from every step.
+        i = 0
+        while i + 2 < len(layers):
+            if isinstance(layers[i], tuple) and layers[i + 1] is _NP_ACTS[nn.Identity]:
+                (w1, b1), (w2, b2) = layers[i], layers[i + 2]
+                layers[i:i + 3] = [(w1 @ w2, b1 @ w2 + b2)]
+            else:
+                i += 1
         mean = self.norm.mean.numpy().astype(np.float32)
         inv_std = (1.0 / np.sqrt(self.norm.var.numpy() + 1e-8)).astype(np.float32)
         enabled, clip = self.norm.enabled, np.float32(self.norm.clip)

@@ -146,7 +146,7 @@ def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCG
         for ln in learners:
             ln.seeds = seeds
     t_up = time.perf_counter()
-    if cfg.batched and len(learners) > 1:                                        # l. 13-14
+    if cfg.batched:  # m = 1 too: the hand-written update is ~2x faster than autograd    # l. 13-14
         ups = stacked.ppo_update_stacked([ln.agent for ln in learners], [ln.batch for ln in learners],
                                          ppo_cfg, [ln.gen for ln in learners], frac)
         for ln in learners:

@@ -26,7 +26,11 @@ def _all_tensors(a: ppo.Agent):
     return out
 
 
-@pytest.mark.parametrize("kw", [{}, {"max_grad_norm": 0.5, "ent_coef": 0.01}])
+@pytest.mark.parametrize("kw", [
+    {}, {"max_grad_norm": 0.5, "ent_coef": 0.01},
+    # the hand-written backward: no folded linear layer; a folded pair alone; a folded pair after two plain layers
+    {"activations": ("tanh", "tanh")}, {"hidden": (16,), "activations": ("identity",)},
+    {"hidden": (16, 8, 16), "activations": ("relu", "tanh", "identity")}])
 def test_stacked_update_equals_m_plain_updates_twice_in_a_row(kw):
     cfg, agents, batches = _setup(**kw)
     ref_agents = copy.deepcopy(agents)
