@@ -1,14 +1,14 @@
 """Wall time of PRCG iterations on the kinematic grasp task, broken into its parts, and the projection to
 the paper's 500-iteration run.
 
-For m = 4 (PRCG(4, 20), batched update) and m = 1 (RCG) in one process, and for PRCG(4, 20) with its
-learners in two worker processes (parallel.py: the two cores each run two learners), it trains a few
-iterations with the paper's
-settings (PPO batch 2056, N_new 200, N_old 100, M = 10,000 Brownian steps) and reports, per iteration and
-summed over the models: SampleNearby (Procedure 1), the PPO rollouts, the start evaluation and filter
-(critic pass + Alg. 1 l. 10-12), and the PPO update (Alg. 1 l. 13-14; with workers, the slower worker's).
-With workers the parts are summed over both processes, so they add up to more than the wall time. The
-first iteration is a warm-up and is left out of the means when there are at least three.
+For m = 4 (PRCG(4, 20), batched update) and m = 1 (RCG) in one process with one torch thread, for PRCG(4, 20)
+with its learners in two worker processes (parallel.py: the two cores each run two learners), and for RCG with
+two torch threads (both cores for one model: the fair baseline of the two-worker m=4 / m=1 ratio), it trains a
+few iterations with the paper's settings (PPO batch 2056, N_new 200, N_old 100, M = 10,000 Brownian steps) and
+reports, per iteration and summed over the models: SampleNearby (Procedure 1), the PPO rollouts, the start
+evaluation and filter (critic pass + Alg. 1 l. 10-12), and the PPO update (Alg. 1 l. 13-14; with workers,
+the slower worker's). With workers the parts are summed over both processes, so they add up to more than the
+wall time. The first iteration is a warm-up and is left out of the means when there are at least three.
 
     python benchmarks/prcg_walltime.py [--task grasp] [--iterations 4] [--out results/prcg_walltime.csv]
 
@@ -35,7 +35,8 @@ import torch
 from prcg_minimal import runs
 
 
-def measure(task: str, method: str, m: int, iterations: int, workers: int = 1) -> dict:
+def measure(task: str, method: str, m: int, iterations: int, workers: int = 1, threads: int = 1) -> dict:
+    torch.set_num_threads(threads)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.time()
         hist, _, _ = runs.train_run(task, method, tmp, seed=0, m=m, K=20, iterations=500, eval_every=0,
@@ -44,7 +45,9 @@ def measure(task: str, method: str, m: int, iterations: int, workers: int = 1) -
     rows = hist[1:] if len(hist) >= 3 else hist
     part = lambda key: float(np.mean([sum(r[f"{key}_{n}"] for n in range(m)) for r in rows]))  # noqa: E731
     it = float(np.mean([r["time_s"] for r in rows]))
-    return {"task": task, "method": method, "m": m, "workers": workers, "iterations_timed": len(rows),
+    torch.set_num_threads(1)
+    return {"task": task, "method": method, "m": m, "workers": workers, "threads": threads,
+            "iterations_timed": len(rows),
             "sample_nearby_s": part("nearby_s"), "rollouts_s": part("rollout_s"), "start_filter_s": part("filter_s"),
             "update_s": float(np.mean([r["update_s"] for r in rows])), "iteration_s": it,
             "projected_500_min": it * 500 / 60, "run_total_s": total}
@@ -88,20 +91,21 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     res = [measure(args.task, "prcg", 4, args.iterations), measure(args.task, "rcg", 1, args.iterations),
-           measure(args.task, "prcg", 4, args.iterations, workers=2)]
+           measure(args.task, "prcg", 4, args.iterations, workers=2),
+           measure(args.task, "rcg", 1, args.iterations, threads=2)]  # RCG given both cores: torch threads
     for r in res:
         r["update_matmul_floor_s"] = matmul_floor(r["m"] // r["workers"])  # each worker updates m / W models
         r["floor_500_min"] = (r["iteration_s"] - r["update_s"] + r["update_matmul_floor_s"]) * 500 / 60
-    print(f"\n{'method':8s} {'m':>2s} {'W':>2s} {'nearby':>8s} {'rollouts':>9s} {'filter':>7s} {'update':>7s} "
-          f"{'iter':>7s} {'500 its':>8s} {'matmul floor':>13s} {'floor 500 its':>14s}")
+    print(f"\n{'method':8s} {'m':>2s} {'W':>2s} {'thr':>3s} {'nearby':>8s} {'rollouts':>9s} {'filter':>7s} "
+          f"{'update':>7s} {'iter':>7s} {'500 its':>8s} {'matmul floor':>13s} {'floor 500 its':>14s}")
     for r in res:
-        print(f"{r['method']:8s} {r['m']:2d} {r['workers']:2d} {r['sample_nearby_s']:8.2f} {r['rollouts_s']:9.2f} "
-              f"{r['start_filter_s']:7.2f} {r['update_s']:7.2f} {r['iteration_s']:7.2f} "
+        print(f"{r['method']:8s} {r['m']:2d} {r['workers']:2d} {r['threads']:3d} {r['sample_nearby_s']:8.2f} "
+              f"{r['rollouts_s']:9.2f} {r['start_filter_s']:7.2f} {r['update_s']:7.2f} {r['iteration_s']:7.2f} "
               f"{r['projected_500_min']:6.1f}min {r['update_matmul_floor_s']:12.2f}s "
               f"{r['floor_500_min']:11.1f}min")
     print(f"\nratio m=4 / m=1 per-iteration time (target <= 2.5): one process "
-          f"{res[0]['iteration_s'] / res[1]['iteration_s']:.2f}, m=4 in two worker processes "
-          f"{res[2]['iteration_s'] / res[1]['iteration_s']:.2f}\n"
+          f"{res[0]['iteration_s'] / res[1]['iteration_s']:.2f}; both on two cores (m=4 in two worker processes, "
+          f"m=1 with two torch threads) {res[2]['iteration_s'] / res[3]['iteration_s']:.2f}\n"
           f"PRCG(4,20) 500 iterations projected: one process {res[0]['projected_500_min']:.1f} min, "
           f"two worker processes {res[2]['projected_500_min']:.1f} min (target < 10)\n"
           f"float32 floor with the update's matmuls alone: one process {res[0]['floor_500_min']:.1f} min, "
