@@ -4,7 +4,8 @@ Project dependencies: prcg_minimal.evaluate, .plots, .runs (the goal position of
 
     results/FIGURE/final.csv      per task, method, fidelity and experiment: the final success rate of the
                                   reported policy, IQM over seeds with a 95% stratified-bootstrap interval
-    results/FIGURE/coverage.csv   the same statistics of coverage and reach (final, and by iteration)
+    results/FIGURE/coverage.csv   the same statistics of coverage and reach (final, and by iteration); for
+                                  training_strategies also the curves' drawdown (drawdown(): Q3's stability)
     results/FIGURE/walltime.csv   mean training wall time and env steps per run
     results/FIGURE/compare.csv    the paper's claims (COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
@@ -31,6 +32,21 @@ COMPARE = {
     "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
                             ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],
 }
+
+STABILITY_EXPS = (3, 6)  # Q3 names Experiments 3 and 6
+
+
+def drawdown(curve) -> float:
+    """Instability of a learning curve: the mean over its points of (best so far - now). 0 for a curve that never
+    falls back; Q3's "less stable" as a number. curve: success rates in iteration order."""
+    c = np.asarray(curve, float)
+    return float(np.mean(np.maximum.accumulate(c) - c)) if len(c) else 0.0
+
+
+def _run_drawdown(root: Path, spec, exps) -> float:
+    """Mean drawdown of a run's reported-policy curves (curves.csv) over the experiments `exps`."""
+    rows = read_csv(root / "runs" / spec.name / "curves.csv")
+    return float(np.mean([drawdown([float(r[f"exp{e}_rep"]) for r in rows]) for e in exps]))
 
 
 def read_csv(path: Path) -> list:
@@ -69,6 +85,9 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
                 final_rows.append(_ci_row(per_seed[:, e - 1], task=task, method=label, fidelity=fid, experiment=e))
         for k in ("coverage_union", "coverage_mean_model", "reach_p90", "reach_max"):
             cov_rows.append(_ci_row([s[k] for _, s in members], task=task, method=label, metric=k))
+        if figure == "training_strategies":  # Q3: the curves' stability on the claim's experiments
+            cov_rows.append(_ci_row([_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in members], task=task,
+                                    method=label, metric="drawdown_exps" + "".join(map(str, STABILITY_EXPS))))
         for k in ("coverage_at", "reach_p90_at"):
             for t in sorted({t for _, s in members for t in s.get(k, {})}, key=int):
                 vals = [s[k][t] for _, s in members if t in s.get(k, {})]
@@ -94,6 +113,12 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             ga, gb = groups.get((task, a)), groups.get((task, b))
             if not ga or not gb:
                 continue
+            if figure == "training_strategies":  # Q3: "common pools are less stable": a - b < 0 means a is steadier
+                d, lo, hi = plots.diff_ci([_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in ga],
+                                          [_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in gb])
+                cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": "-",
+                                 "measure": "curve drawdown, exps " + ",".join(map(str, STABILITY_EXPS)),
+                                 "seeds_a": len(ga), "seeds_b": len(gb), "iqm_diff": d, "ci_low": lo, "ci_high": hi})
             for key, short in (("coverage_at", "coverage"), ("reach_p90_at", "reach p90")):
                 for t in sorted(set.intersection(*(set(s.get(key, {})) for _, s in ga + gb)), key=int):
                     d, lo, hi = plots.diff_ci([s[key][t] for _, s in ga], [s[key][t] for _, s in gb])

@@ -68,6 +68,13 @@ def test_coverage_oracle():
     assert reproduce.coverage(np.array([[0.0, 0.04], [3.0, -0.05]]), ref, radius=0.05) == 0.5
 
 
+def test_drawdown_oracle():
+    assert report.drawdown([0.0, 0.2, 0.5, 1.0]) == 0.0  # never falls back
+    assert report.drawdown([0.0, 0.5, 0.2, 0.6, 0.6]) == pytest.approx(0.3 / 5)
+    assert report.drawdown([1.0, 0.0, 0.0, 1.0]) == pytest.approx(0.5)
+    assert report.drawdown([]) == 0.0
+
+
 def test_reported_policy():
     assert runs.reported_policy("ensemble", ["0", "1", "ens"], None) == "ens"
     assert runs.reported_policy("arcg", ["0", "1", "global"], None) == "global"
@@ -137,6 +144,8 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert (d / "final.csv").stat().st_mtime_ns == t_final
     # --no-train aggregates only what is exported: figures share equal runs (PRCG(4,20) here), nothing else
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False})["runs"] == 2
+    dd = [r for r in _rows(res / "training_strategies" / "coverage.csv") if r["metric"] == "drawdown_exps36"]
+    assert len(dd) == 1 and dd[0]["method"] == "PRCG(4,20)" and dd[0]["seeds"] == "2"
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False, "iterations": 5})["runs"] == 0
 
 
