@@ -259,16 +259,14 @@ def _time_limit(env) -> int:
 
 
 def _episodes_to_batch(agent: ppo.Agent, eps: list, n_steps: int) -> ppo.Batch:
-    obs, act, rew, nxt, term, ends = [], [], [], [], [], []
+    obs, act, rew, nxt = [], [], [], []
     b = ppo.Batch(*([None] * 7))
-    t0, cuts = 0, []
+    t0, last, last_term, last_cut = 0, [], [], []  # each episode's last step: its index, terminated, cut
     for o, a, r, nx, terminated, success, k in eps:
         n = min(len(o), n_steps - t0)
         cut = n < len(o)
         obs.append(o[:n]), act.append(a[:n]), rew.append(r[:n]), nxt.append(nx[:n])
-        term.append(np.r_[np.zeros(n - 1, bool), terminated and not cut])
-        ends.append(np.r_[np.zeros(n - 1, bool), True])
-        cuts.append(np.r_[np.zeros(n - 1, bool), cut])
+        last.append(t0 + n - 1), last_term.append(terminated and not cut), last_cut.append(cut)
         b.ep_t0.append(t0), b.ep_len.append(n), b.ep_return.append(float(r[:n].sum()))
         b.ep_success.append(success and not cut), b.ep_start.append(k), b.ep_complete.append(not cut)
         t0 += n
@@ -278,8 +276,9 @@ def _episodes_to_batch(agent: ppo.Agent, eps: list, n_steps: int) -> ppo.Batch:
     with torch.no_grad():
         b.logp = agent.actor.log_prob(b.obs, b.actions)
     b.rewards = torch.as_tensor(np.concatenate(rew), dtype=torch.float32)
-    b.terminated, b.ends = torch.as_tensor(np.concatenate(term)), torch.as_tensor(np.concatenate(ends))
-    b.cut = torch.as_tensor(np.concatenate(cuts))
+    term, ends, cuts = (np.zeros(t0, bool) for _ in range(3))  # (T,) flags, set at episode ends only
+    term[last], ends[last], cuts[last] = last_term, True, last_cut
+    b.terminated, b.ends, b.cut = torch.as_tensor(term), torch.as_tensor(ends), torch.as_tensor(cuts)
     b.next_obs = torch.as_tensor(np.concatenate(nxt))
     return b
 

@@ -58,7 +58,7 @@ def _act(name: str, z: torch.Tensor) -> torch.Tensor:
 def _act_grad_(name: str, g: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
     """g * act'(.) written from the activation's output h (in place on g)."""
     if name == "tanh":
-        return g.mul_(1 - h * h)
+        return g.sub_(g * h * h)  # g (1 - h^2), without the temporary 1 - h^2
     if name == "relu":
         return g.mul_(h > 0)
     return g
