@@ -74,8 +74,8 @@ class _Flat:
         self.src = [[p for lin in _linears(a.actor.mu) for p in (lin.weight, lin.bias)] + [a.actor.log_std]
                     + [p for lin in _linears(a.critic.v) for p in (lin.weight, lin.bias)] for a in agents]
         n_actor = 2 * len(_linears(agents[0].actor.mu))
-        self.transposed = [(k < n_actor and k % 2 == 0) or (k > n_actor and (k - n_actor) % 2 == 1)
-                           for k in range(len(self.src[0]))]
+        kinds = ["W", "b"] * (n_actor // 2) + ["log_std"] + ["W", "b"] * len(_linears(agents[0].critic.v))
+        self.transposed = [kind == "W" for kind in kinds]
         self.shapes = [tuple(self._t(k, p).shape) for k, p in enumerate(self.src[0])]
         sizes = [int(np.prod(s)) for s in self.shapes]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).tolist()
