@@ -270,7 +270,10 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
     for n, spec in enumerate(todo, 1):
         exported = Path(results_root) / "runs" / spec.name / "summary.json"
         run_dir = Path(runs_root) / spec.name
-        if train_runs and spec.name in trainable and not train(spec, Path(runs_root), eval_episodes, verbose):
+        # An exported run is not trained again: results/ is what a clean clone has, checkpoints are not committed
+        # (delete results/runs/NAME to redo one).
+        if (train_runs and spec.name in trainable and not exported.exists()
+                and not train(spec, Path(runs_root), eval_episodes, verbose)):
             continue  # another process holds it
         if _finished(run_dir, spec):  # (re)export from the checkpoint
             export(spec, run_dir, Path(results_root), episodes, physics_episodes, verbose)

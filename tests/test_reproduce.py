@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -147,6 +148,10 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     dd = [r for r in _rows(res / "training_strategies" / "coverage.csv") if r["metric"] == "drawdown_exps36"]
     assert len(dd) == 1 and dd[0]["method"] == "PRCG(4,20)" and dd[0]["seeds"] == "2"
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False, "iterations": 5})["runs"] == 0
+    # a clean clone has results/ but no checkpoints: its exported runs are not trained again
+    shutil.rmtree(tmp_path / "runs")
+    assert reproduce.reproduce("initial_positions", **kw)["runs"] == 6
+    assert not list((tmp_path / "runs").rglob("checkpoint.pt"))
 
 
 def test_reproduce_cli_bad_input(tmp_path, monkeypatch, capsys):
