@@ -217,14 +217,17 @@ def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -
     return "\n".join(lines)
 
 
-def markdown_compare(figure: str, results_root="results") -> str:
-    """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals."""
+def markdown_compare(figure: str, results_root="results", measures=None) -> str:
+    """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals.
+    measures: keep only these measure names (e.g. the headline "success, exps 2,3,5,6"); None keeps all."""
     path = Path(results_root) / figure / "compare.csv"
     if not path.exists():
         return f"(no comparisons for {figure} yet)"
     lines = ["| task | a - b | fidelity | measure | IQM difference [95% CI] | seeds a / b |",
              "|---|---|---|---|---|---|"]
     for r in read_csv(path):
+        if measures is not None and r["measure"] not in measures:
+            continue
         lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | "
                      f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}] | "
                      f"{r['seeds_a']} / {r['seeds_b']} |")

@@ -126,6 +126,8 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
         "coverage @ it 4", "reach p90 @ it 4"}
     assert {(r["a"], r["b"]) for r in cmp} == {("PRCG(4,20)", "RCG"), ("PRCG(2,20)", "RCG")}
     assert len(report.markdown_compare("initial_positions", res).splitlines()) == 2 + 14
+    head = report.markdown_compare("initial_positions", res, measures=("success, exps 2,3,5,6",)).splitlines()
+    assert len(head) == 2 + 2 and all("success, exps 2,3,5,6" in line for line in head[2:])
     md = report.markdown("initial_positions", res).splitlines()
     assert len(md) == 2 + 3 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
     assert "no results for rcg_bias yet" in report.markdown("rcg_bias", res)
