@@ -21,8 +21,9 @@ a run is identified by its task, method, m, K, iterations and seed, and lives in
 and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% stratified-bootstrap interval over
 seeds), the paper's claims as differences, and PNGs (report.py). A reproduction can span sessions: kill it
 at any time; the next call resumes each run from its last checkpoint (every 25 iterations) and skips what is
-finished. Two processes (one per core; --first-seed) can share a figure: a lock file per run folder keeps
-them off each other's runs.
+finished or already exported to results/runs/ (all a clean clone has: delete results/runs/NAME to redo
+one). Two processes (one per core; --first-seed) can share a figure: a lock file per run folder keeps them
+off each other's runs.
 
 Reported policy (the curves and tables): best of the m models on the selection set for RCG/PRCG and its
 variants, the combined policy for the ensemble, the global model for ARCG (runs.reported_policy).
@@ -261,17 +262,17 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
 def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, runs_root="runs/full",
               results_root="results", episodes: int = 100, physics_episodes: int = 20, eval_episodes: int = 10,
               iterations: int | None = None, tiny: bool = False, first_seed: int = 0, verbose: bool = True) -> dict:
-    """Train (or resume) every run of `figure`, export each finished one, and write the figure's tables and
-    PNGs from all exported runs. train_runs=False only aggregates what is already exported. first_seed > 0
-    trains only seeds first_seed .. seeds-1 (a second process on another core) but aggregates all of them."""
+    """Train (or resume) every run of `figure` not yet exported, export each finished one, and write the
+    figure's tables and PNGs from all exported runs. train_runs=False only aggregates what is already
+    exported. first_seed > 0 trains only seeds first_seed .. seeds-1 (a second process on another core) but
+    aggregates all of them."""
     todo, done = specs(figure, seeds, tasks, iterations, tiny), []
     trainable = {s.name for s in specs(figure, seeds, tasks, iterations, tiny, first_seed)}
     t0 = time.time()
     for n, spec in enumerate(todo, 1):
         exported = Path(results_root) / "runs" / spec.name / "summary.json"
         run_dir = Path(runs_root) / spec.name
-        # An exported run is not trained again: results/ is what a clean clone has, checkpoints are not committed
-        # (delete results/runs/NAME to redo one).
+        # an exported run is not trained again (see the module docstring)
         if (train_runs and spec.name in trainable and not exported.exists()
                 and not train(spec, Path(runs_root), eval_episodes, verbose)):
             continue  # another process holds it
