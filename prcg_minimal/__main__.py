@@ -141,7 +141,8 @@ def main(argv=None) -> None:
     r = sub.add_parser("reproduce", help="train/resume, evaluate and plot the runs of one figure (notebooks 03-07)")
     r.add_argument("figure", choices=["rcg_bias", "initial_positions", "learning_curves", "parameter_search",
                                       "training_strategies", "all"])
-    r.add_argument("--seeds", type=_positive, default=3, help="seeds 0..N-1 (default 3)")
+    r.add_argument("--seeds", type=_positive, default=3,
+                   help="train seeds 0..N-1 (default 3); every exported seed is aggregated")
     r.add_argument("--first-seed", type=_nonneg, default=0,
                    help="train only seeds FIRST..N-1 (e.g. a second process on another core); all are aggregated")
     r.add_argument("--tasks", default=None, help="comma-separated subset of the figure's tasks (default: all)")

@@ -23,7 +23,7 @@ seeds), the paper's claims as differences, and PNGs (report.py). A reproduction 
 at any time; the next call resumes each run from its last checkpoint (every 25 iterations) and skips what is
 finished or already exported to results/runs/ (all a clean clone has: delete results/runs/NAME to redo
 one). Two processes (one per core; --first-seed) can share a figure: a lock file per run folder keeps them
-off each other's runs.
+off each other's runs. The tables aggregate every exported seed of the figure's runs, also those past --seeds.
 
 Reported policy (the curves and tables): best of the m models on the selection set for RCG/PRCG and its
 variants, the combined policy for the ensemble, the global model for ARCG (runs.reported_policy).
@@ -259,13 +259,26 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
     return summary
 
 
+def _exported_beyond(figure: str, seeds: int, tasks, iterations, tiny: bool, results_root: Path) -> list:
+    """The figure's runs with a seed >= seeds that are exported to results_root/runs/, seed-major."""
+    extra = []
+    for base in specs(figure, 1, tasks, iterations, tiny):
+        stem, _, tail = base.name.rpartition("_s0")  # tail: "" or "_tiny"
+        for d in (results_root / "runs").glob(f"{stem}_s*{tail}"):
+            seed = d.name[len(stem) + 2:len(d.name) - len(tail)]
+            if seed.isdigit() and int(seed) >= seeds and (d / "summary.json").exists():
+                extra.append(RunSpec(base.task, base.method, base.m, base.K, base.iterations, int(seed), tiny))
+    return sorted(extra, key=lambda s: s.seed)
+
+
 def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, runs_root="runs/full",
               results_root="results", episodes: int = 100, physics_episodes: int = 20, eval_episodes: int = 10,
               iterations: int | None = None, tiny: bool = False, first_seed: int = 0, verbose: bool = True) -> dict:
     """Train (or resume) every run of `figure` not yet exported, export each finished one, and write the
     figure's tables and PNGs from all exported runs. train_runs=False only aggregates what is already
     exported. first_seed > 0 trains only seeds first_seed .. seeds-1 (a second process on another core) but
-    aggregates all of them."""
+    aggregates all of them. Exported runs of the figure at seeds >= seeds are aggregated as well (a longer
+    reproduction made them), so the tables always hold every exported seed."""
     todo, done = specs(figure, seeds, tasks, iterations, tiny), []
     trainable = {s.name for s in specs(figure, seeds, tasks, iterations, tiny, first_seed)}
     t0 = time.time()
@@ -283,6 +296,12 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
         done.append((spec, json.loads(exported.read_text())))
         if verbose:
             print(f"[{figure}] {n}/{len(todo)} runs done ({(time.time() - t0) / 60:.1f} min this call)", flush=True)
+    # seeds past `seeds` that a longer reproduction exported count too, so that a re-aggregation with the
+    # default --seeds never drops them from the committed tables
+    extra = _exported_beyond(figure, seeds, tasks, iterations, tiny, Path(results_root))
+    done += [(spec, json.loads((Path(results_root) / "runs" / spec.name / "summary.json").read_text()))
+             for spec in extra]
+    todo += extra
     if not done:
         print(f"[{figure}] no exported runs yet")
         return {"runs": 0, "of": len(todo), "pngs": [], "summaries": []}

@@ -131,6 +131,10 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     md = report.markdown("initial_positions", res).splitlines()
     assert len(md) == 2 + 3 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
     assert "no results for rcg_bias yet" in report.markdown("rcg_bias", res)
+    # seeds past --seeds that are exported are aggregated too: a default re-aggregation keeps them
+    fewer = reproduce.reproduce("initial_positions", **{**kw, "seeds": 1, "train_runs": False})
+    assert fewer["runs"] == fewer["of"] == 6 and sorted(s["seed"] for s in fewer["summaries"]) == [0] * 3 + [1] * 3
+    assert {r["seeds"] for r in _rows(res / "initial_positions" / "final.csv")} == {"2"}
     # a second call trains nothing and changes nothing
     before = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
     again = reproduce.reproduce("initial_positions", **kw)
