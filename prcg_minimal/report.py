@@ -22,7 +22,8 @@ from prcg_minimal import evaluate, plots, runs
 
 # the paper's claims as differences (a - b), each over the experiments it names (PRCG Sec. 5.2)
 COMPARE = {
-    "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6))],
+    "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
+                          ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6))],  # the control: 4 pools without swaps
     "learning_curves": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
                         ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
                         ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6)),

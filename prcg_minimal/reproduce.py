@@ -5,7 +5,7 @@ Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figu
 
     FIGURE               runs, per task and seed                                           notebook
     rcg_bias             RCG (grasp only)                                                  03
-    initial_positions    RCG, PRCG(2,20), PRCG(4,20)                                       04
+    initial_positions    RCG, PRCG(2,20), PRCG(4,20), and the control RCG best-of-4        04
     learning_curves      RCG, PRCG(2,20), PRCG(4,20), ensemble of 2 RCG, ARCG(2,10),        05
                          and RCG best-of-4 (4 RCG models, no swap, best on the selection set)
     parameter_search     RCG and PRCG(4,K), K in 5, 10, 20, 50; 100 iterations             06
@@ -56,7 +56,8 @@ SUMMARY_VERSION = 2  # summary.json's layout; an older one is recomputed from th
 MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
 FIGURES = {
     "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
-    "initial_positions": {"tasks": ("grasp", "door", "key"), "methods": MAIN},
+    # the control RCG best-of-4 (4 RCG pools, no swaps) tells how much of the spread is having 4 pools at all
+    "initial_positions": {"tasks": ("grasp", "door", "key"), "methods": MAIN + [("rcg-best", 4, None)]},
     "learning_curves": {"tasks": ("grasp", "door", "key"),
                         "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, 10), ("rcg-best", 4, None)]},
     "parameter_search": {"tasks": ("grasp", "door", "key"), "iterations": 100,

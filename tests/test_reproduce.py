@@ -91,7 +91,7 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     runs.train_run("point", "prcg", tmp_path / "runs" / first.name, seed=0, m=4, K=20, iterations=4, eval_every=4,
                    eval_episodes=2, stop_after=2, tiny=True, verbose=False)
     out = reproduce.reproduce("initial_positions", **kw)
-    assert out["runs"] == out["of"] == 6
+    assert out["runs"] == out["of"] == 8
     ck = torch.load(tmp_path / "runs" / first.name / "checkpoint.pt", weights_only=True)
     assert ck["iteration"] == 4 and [r["iteration"] for r in ck["history"]] == [1, 2, 3, 4]
     # the resumed run equals one that was never interrupted
@@ -116,30 +116,31 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
         curves = _rows(d / "curves.csv")
         assert [int(r["iteration"]) for r in curves] == [4]
     table = _rows(res / "initial_positions" / "final.csv")
-    assert len(table) == 3 * 6 and {r["seeds"] for r in table} == {"2"}
-    assert {r["method"] for r in table} == {"RCG", "PRCG(2,20)", "PRCG(4,20)"}
+    assert len(table) == 4 * 6 and {r["seeds"] for r in table} == {"2"}
+    assert {r["method"] for r in table} == {"RCG", "PRCG(2,20)", "PRCG(4,20)", "RCG best-of-4"}
     assert (res / "initial_positions" / "positions_point.png").stat().st_size > 1000
-    assert len(_rows(res / "initial_positions" / "coverage.csv")) == 3 * (4 + 2)  # 4 final metrics, 2 at t = 4
+    assert len(_rows(res / "initial_positions" / "coverage.csv")) == 4 * (4 + 2)  # 4 final metrics, 2 at t = 4
     cmp = _rows(res / "initial_positions" / "compare.csv")
-    assert len(cmp) == 2 * (5 + 2) and {r["measure"] for r in cmp} == {
+    assert len(cmp) == 3 * (5 + 2) and {r["measure"] for r in cmp} == {
         "success, exps 2,3,5,6", "success, exp 2", "success, exp 3", "success, exp 5", "success, exp 6",
         "coverage @ it 4", "reach p90 @ it 4"}
-    assert {(r["a"], r["b"]) for r in cmp} == {("PRCG(4,20)", "RCG"), ("PRCG(2,20)", "RCG")}
-    assert len(report.markdown_compare("initial_positions", res).splitlines()) == 2 + 14
+    assert {(r["a"], r["b"]) for r in cmp} == {("PRCG(4,20)", "RCG"), ("PRCG(2,20)", "RCG"),
+                                               ("PRCG(4,20)", "RCG best-of-4")}
+    assert len(report.markdown_compare("initial_positions", res).splitlines()) == 2 + 21
     head = report.markdown_compare("initial_positions", res, measures=("success, exps 2,3,5,6",)).splitlines()
-    assert len(head) == 2 + 2 and all("success, exps 2,3,5,6" in line for line in head[2:])
+    assert len(head) == 2 + 3 and all("success, exps 2,3,5,6" in line for line in head[2:])
     md = report.markdown("initial_positions", res).splitlines()
-    assert len(md) == 2 + 3 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
+    assert len(md) == 2 + 4 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 6 + 2
     assert "no results for rcg_bias yet" in report.markdown("rcg_bias", res)
     # seeds past --seeds that are exported are aggregated too: a default re-aggregation keeps them
     fewer = reproduce.reproduce("initial_positions", **{**kw, "seeds": 1, "train_runs": False})
-    assert fewer["runs"] == fewer["of"] == 6 and sorted(s["seed"] for s in fewer["summaries"]) == [0] * 3 + [1] * 3
+    assert fewer["runs"] == fewer["of"] == 8 and sorted(s["seed"] for s in fewer["summaries"]) == [0] * 4 + [1] * 4
     assert {r["seeds"] for r in _rows(res / "initial_positions" / "final.csv")} == {"2"}
     # a second call trains nothing and changes nothing
     before = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
     again = reproduce.reproduce("initial_positions", **kw)
     after = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("checkpoint.pt")}
-    assert again["runs"] == 6 and before == after
+    assert again["runs"] == 8 and before == after
     # an older summary is brought up to date from the checkpoint without evaluating again
     d = res / "runs" / first.name
     stale = json.loads((d / "summary.json").read_text())
@@ -156,7 +157,7 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False, "iterations": 5})["runs"] == 0
     # a clean clone has results/ but no checkpoints: its exported runs are not trained again
     shutil.rmtree(tmp_path / "runs")
-    assert reproduce.reproduce("initial_positions", **kw)["runs"] == 6
+    assert reproduce.reproduce("initial_positions", **kw)["runs"] == 8
     assert not list((tmp_path / "runs").rglob("checkpoint.pt"))
 
 
