@@ -173,6 +173,7 @@ def figures(figure: str, done: list, results_root: Path) -> list:
                 sc = plots.plot_initial_positions(ax, pos, np.array([int(r["found"]) for r in pool]),
                                                   f"{s.label} seed {s.seed}", target=target[:2])
                 ax.set_aspect("equal", adjustable="datalim")
+                ax.title.set_fontsize(10 if len(shown) <= 3 else 8.5)  # four long titles side by side overlap
             fig.colorbar(sc, ax=axes[0].tolist(), label="iteration found", shrink=0.8)
             fig.suptitle(f"{task}: learned initial positions (gripper x-y, all models' good starts)")
             p = out / f"positions_{task}.png"
