@@ -41,7 +41,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -268,7 +268,7 @@ def _exported_beyond(figure: str, seeds: int, tasks, iterations, tiny: bool, res
         for d in (results_root / "runs").glob(f"{stem}_s*{tail}"):
             seed = d.name[len(stem) + 2:len(d.name) - len(tail)]
             if seed.isdigit() and int(seed) >= seeds and (d / "summary.json").exists():
-                extra.append(RunSpec(base.task, base.method, base.m, base.K, base.iterations, int(seed), tiny))
+                extra.append(replace(base, seed=int(seed)))
     return sorted(extra, key=lambda s: s.seed)
 
 
