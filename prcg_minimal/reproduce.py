@@ -264,11 +264,13 @@ def _exported_beyond(figure: str, seeds: int, tasks, iterations, tiny: bool, res
     """The figure's runs with a seed >= seeds that are exported to results_root/runs/, seed-major."""
     extra = []
     for base in specs(figure, 1, tasks, iterations, tiny):
-        stem, _, tail = base.name.rpartition("_s0")  # tail: "" or "_tiny"
-        for d in (results_root / "runs").glob(f"{stem}_s*{tail}"):
-            seed = d.name[len(stem) + 2:len(d.name) - len(tail)]
-            if seed.isdigit() and int(seed) >= seeds and (d / "summary.json").exists():
-                extra.append(replace(base, seed=int(seed)))
+        stem = base.name.rpartition("_s0")[0]
+        for d in (results_root / "runs").glob(f"{stem}_s*"):
+            seed = d.name[len(stem) + 2:].split("_")[0]
+            spec = replace(base, seed=int(seed)) if seed.isdigit() else None
+            # RunSpec.name decides whether the folder is this run (a tiny run's "_s3_tiny" is not a full one's)
+            if spec and spec.seed >= seeds and spec.name == d.name and (d / "summary.json").exists():
+                extra.append(spec)
     return sorted(extra, key=lambda s: s.seed)
 
 
@@ -280,7 +282,11 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
     exported. first_seed > 0 trains only seeds first_seed .. seeds-1 (a second process on another core) but
     aggregates all of them. Exported runs of the figure at seeds >= seeds are aggregated as well (a longer
     reproduction made them), so the tables always hold every exported seed."""
-    todo, done = specs(figure, seeds, tasks, iterations, tiny), []
+    # seeds past `seeds` that a longer reproduction exported join the loop (never trained here, but re-exported
+    # from a finished checkpoint like the others), so a re-aggregation with the default --seeds keeps them
+    todo = specs(figure, seeds, tasks, iterations, tiny) + _exported_beyond(figure, seeds, tasks, iterations, tiny,
+                                                                            Path(results_root))
+    done = []
     trainable = {s.name for s in specs(figure, seeds, tasks, iterations, tiny, first_seed)}
     t0 = time.time()
     for n, spec in enumerate(todo, 1):
@@ -297,12 +303,6 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
         done.append((spec, json.loads(exported.read_text())))
         if verbose:
             print(f"[{figure}] {n}/{len(todo)} runs done ({(time.time() - t0) / 60:.1f} min this call)", flush=True)
-    # seeds past `seeds` that a longer reproduction exported count too, so that a re-aggregation with the
-    # default --seeds never drops them from the committed tables
-    extra = _exported_beyond(figure, seeds, tasks, iterations, tiny, Path(results_root))
-    done += [(spec, json.loads((Path(results_root) / "runs" / spec.name / "summary.json").read_text()))
-             for spec in extra]
-    todo += extra
     if not done:
         print(f"[{figure}] no exported runs yet")
         return {"runs": 0, "of": len(todo), "pngs": [], "summaries": []}
