@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 
-.PHONY: venv demo test bench notebooks lint clean
+.PHONY: venv demo test bench notebooks lab lint clean
 
 venv: $(STAMP)
 
@@ -32,6 +32,10 @@ bench: $(BENCH_STAMP)
 
 notebooks: venv
 	$(BIN)/python -m pytest tests/test_notebooks.py
+
+# JupyterLab on notebooks/; every notebook names the kernel "python3", which ipykernel provides inside the venv
+lab: venv
+	$(BIN)/jupyter lab --notebook-dir=notebooks
 
 lint: venv
 	$(BIN)/ruff check .
