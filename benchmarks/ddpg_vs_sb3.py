@@ -10,7 +10,7 @@ only (rollout + updates), not evaluation. Ratios (ours / SB3) come last. Saves r
                 learning_starts=100 uniform-random steps
     ours_sb3hp  DDPGConfig.sb3(): our code with SB3's lr, update ratio, batch, tau, exploration (none),
                 100 random warmup steps and no observation normalization, on our 64-64 layer-norm nets,
-                10 env steps then 10 updates. The run that meets issue 5's target.
+                10 env steps then 10 updates. The run that matches SB3's final return.
     Ablations (--impls): DDPGConfig.sb3() with one change back: ours_sb3hp_nowarm (no random warmup),
     ours_sb3hp_obsnorm (Baselines' observation normalization), ours_sb3hp_chunk100 (100 steps, 100 updates).
     Before the warmup was found, ours_sb3hp was all three at once and failed 2 of 3 seeds.

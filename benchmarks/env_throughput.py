@@ -1,4 +1,4 @@
-"""Env throughput of the KUKA tasks (issue 3 targets; DESIGN.md Sec. 7).
+"""Env throughput of the KUKA tasks (the speed targets: docs/design.md, "Fast paths").
 
 Dependencies: numpy, envs.kuka_envs.
 

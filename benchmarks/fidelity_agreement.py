@@ -1,4 +1,5 @@
-"""Physics vs kinematic agreement on success of the KUKA tasks (issue 3 target: >= 90% per task).
+"""Physics vs kinematic agreement on success of the KUKA tasks (target: >= 90% per task;
+docs/design.md, "Tasks and the two fidelities").
 
 Dependencies: numpy, envs.kuka_envs.
 
