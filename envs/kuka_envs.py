@@ -31,12 +31,17 @@ position is the tool point between the open fingertips. Forward kinematics is nu
 link poses of kuka_with_gripper2.sdf; tests check it against PyBullet's getLinkState.
 
 Start vector (float64): grasp (10) = q (7) + cube x, y, yaw; door (7) = q; key (7) = q (the door starts
-closed, the key starts in the gripper, door frame and keyhole are fixed). A kinematic step never leaves a
+closed, the key starts in the gripper, door frame and keyhole are fixed). The grasp cube is drawn anew at
+every reset (uniform in the paper's 10 cm square, uniform yaw; KukaConfig.random_object), so a start fixes
+the arm, not the cube: a curriculum start's return is its success rate over cube poses. reset(options={"start":
+s, "keep_object": True}) plays exactly the cube that s carries (tests, plots, and the test episodes, whose cubes
+eval_start draws from the evaluation's own generator); draw_objects(starts, rng) is the same draw for the
+lockstep path, which never calls reset(). A kinematic step never leaves a
 state that reset() would refuse (colliding moves are shortened or rejected, joints clipped), so SampleNearby
 can walk with step() and record get_start(). In physics mode contacts can leave the gripper inside the
 collision spheres plus their 5 mm margin, and reset() refuses such a start as infeasible (in random walks
 from the goal starts: grasp 5 of 33 states, door 0 of 69, key 0 of 60): walk in the kinematic fidelity.
-Our geometry puts the table top at z = -0.19 (DESIGN.md's cube z = -0.1 leaves the fingertips of its goal
+Our geometry puts the table top at z = -0.19 (the authors' cube z = -0.1 leaves the fingertips of the goal
 pose inside the table).
 """
 from __future__ import annotations
@@ -149,6 +154,9 @@ class KukaConfig:
     within 0.002 rad on average; 24 substeps left 0.029 rad, and the fidelities' episodes drifted apart)."""
     perturbation: float = 0.1
     """Half-width (rad) of the uniform joint perturbation of the variable (V) test experiments."""
+    random_object: bool = True
+    """Grasp: draw the cube's pose anew at every reset, uniform in a 10 cm x 10 cm square with uniform yaw (PRCG
+    Sec. 2, the grasping example); False keeps the pose a start carries (door and key have fixed targets)."""
     render_size: tuple[int, int] = (240, 320)
     """(height, width) of rgb_array frames (TinyRenderer)."""
 
@@ -223,6 +231,15 @@ class KukaEnv(gym.Env):
 
     def _obj_ok(self, obj: np.ndarray) -> bool:
         return True
+
+    @property
+    def random_object(self) -> bool:
+        """Whether every reset draws the object's pose anew (the grasp cube; door and key are fixed)."""
+        return False
+
+    def draw_objects(self, starts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """starts (N, d) with the object part drawn anew where the task randomizes its object (else unchanged)."""
+        return starts
 
     def _build_objects(self) -> None:
         pass
@@ -328,17 +345,20 @@ class KukaEnv(gym.Env):
         return np.array([np.concatenate([q, self._default_obj()]) for q in qs])
 
     def eval_start(self, level: str, variable: bool, rng: np.random.Generator | None = None) -> np.ndarray:
+        """A test start: the level's arm pose (perturbed if variable) and, where the task randomizes its object,
+        an object pose drawn from rng. Fixed experiments fix the arm, not the grasp cube. Reset with
+        options={"start": s, "keep_object": True} to play exactly this episode (evaluate.py does)."""
         if level not in self.EVAL_Q:
             raise ValueError(f"level must be one of {sorted(self.EVAL_Q)}, got {level!r}")
         base = np.concatenate([self.EVAL_Q[level], self._default_obj()])
-        if not variable:
-            return base
         rng = rng if rng is not None else self.np_random
+        if not variable:
+            return self.draw_objects(base[None], rng)[0]
         for _ in range(1000):  # rejection: the perturbed arm must stay feasible
             s = base.copy()
             s[:7] += rng.uniform(-self.cfg.perturbation, self.cfg.perturbation, size=7)
             if self.is_feasible(s):
-                return s
+                return self.draw_objects(s[None], rng)[0]
         raise RuntimeError("no feasible perturbation of the eval start found in 1000 draws")
 
     def _default_start(self) -> np.ndarray:
@@ -351,12 +371,15 @@ class KukaEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        if options is not None and options.get("start") is not None:
+        options = options or {}
+        if options.get("start") is not None:
             s = self._check_start(options["start"])
         elif self._starts is not None:
             s = self._starts[self.np_random.integers(len(self._starts))]
         else:
             s = self._default_start()
+        if self.random_object and not options.get("keep_object", False):
+            s = self.draw_objects(s[None], self.np_random)[0]  # the curriculum fixes the arm, not the cube
         self.q, self.obj = (v.copy() for v in self._split(s))
         self._g = self._geom(self.q[None])
         if self.cfg.fidelity == "physics":
@@ -538,10 +561,13 @@ class KukaGraspEnv(KukaEnv):
     start_layout = "7 joint angles + cube x, y, yaw"
     GOAL_Q = np.array([0.006418, 1.134464, -0.011401, -1.589317, 0.005379, 0.436332, -0.006539])
     HOME_Q = np.array([0.006418, 0.413184, -0.011401, -1.589317, 0.005379, 1.137684, -0.006539])
-    # near / mid / far: joints 2 and 6 between the goal and the home pose (DESIGN.md Sec. 4)
+    # near / mid / far: joints 2 and 6 between the goal and the home pose (the authors' environment code)
     EVAL_Q: ClassVar[dict] = {"near": _with_j26(GOAL_Q, 0.916298, 0.654498),
                               "mid": _with_j26(GOAL_Q, 0.785398, 0.785398), "far": HOME_Q.copy()}
     HALF = 0.025  # cube half size (cube_small.urdf)
+    # the cube's region, (x, y, yaw): PRCG Sec. 2, 0.45 <= x <= 0.55, -0.05 <= y <= 0.05, random yaw. The goal
+    # pose's tool point, where goal starts put the cube, lies inside it at (0.537, 0.018).
+    OBJ_LOW, OBJ_HIGH = np.array([0.45, -0.05, -math.pi]), np.array([0.55, 0.05, math.pi])
     TRIGGER_HEIGHT = 0.08  # attempt when the tool point is this close to the table top
     # success predicate tolerances (m, rad), link-7 frame: fitted to physics attempts on 400 starts sampled
     # around the goal (seed 1) by `python benchmarks/fidelity_agreement.py --calibrate grasp`; agreement is then
@@ -552,11 +578,29 @@ class KukaGraspEnv(KukaEnv):
         tool = self._geom(self.GOAL_Q[None])[2][0]  # the cube sits under the goal pose's tool point
         return np.array([tool[0], tool[1], 0.0])
 
-    def _default_start(self) -> np.ndarray:
-        # home pose; cube uniform in a 10 cm square around its nominal place, yaw uniform (square: mod pi/2)
-        lo, hi = [-0.05, -0.05, -math.pi / 4], [0.05, 0.05, math.pi / 4]
-        obj = self._default_obj() + self.np_random.uniform(lo, hi)
-        return np.concatenate([self.HOME_Q, obj])
+    @property
+    def random_object(self) -> bool:
+        return self.cfg.random_object
+
+    def draw_objects(self, starts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The cube of each start (N, 10) drawn anew: centre uniform in the paper's 10 cm square, yaw uniform in
+        [-pi, pi). A cube that would overlap the gripper of
+        that arm pose is drawn again (up to 50 times; a start whose arm leaves no room keeps its own cube, which
+        was feasible): near the table, cubes under the fingers are therefore a little rarer than elsewhere."""
+        if not self.random_object:
+            return starts
+        out = np.array(starts, dtype=np.float64)  # (N, 10), a copy
+        T = fk(out[:, :7])
+        lo, hi = self.OBJ_LOW, self.OBJ_HIGH
+        todo = np.arange(len(out))
+        for _ in range(50):
+            cand = rng.uniform(lo, hi, size=(len(todo), 3))
+            ok = self._collision_free(T[todo], cand)
+            out[todo[ok], 7:] = cand[ok]
+            todo = todo[~ok]
+            if not len(todo):
+                break
+        return out
 
     def goal_starts(self) -> np.ndarray:
         offsets = np.array([[0, 0, 0], [0.01, 0, 0], [-0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.2]])
@@ -628,13 +672,13 @@ class KukaDoorEnv(KukaEnv):
     """Open the door past 15 degrees: the attempt closes the gripper on the handle and pulls along the arc.
 
     Our door: a 0.4 x 0.5 x 0.02 panel on a vertical hinge, a horizontal 0.12 m handle bar 0.07 m in front of
-    it, placed so that the goal pose (DESIGN.md Sec. 4) holds the handle between the open fingers.
+    it, placed so that the goal pose (the authors' environment code) holds the handle between the open fingers.
     """
 
     GOAL_Q = np.array([0.610865, 0.523599, -0.011401, -1.308997, 0.005379, 0.0, -0.006539])
     HOME_Q = KukaGraspEnv.HOME_Q.copy()
     EVAL_Q = _lerp_levels(GOAL_Q, HOME_Q)
-    OPEN_ANGLE = 0.2618  # success: hinge beyond 15 degrees (DESIGN.md Sec. 4)
+    OPEN_ANGLE = 0.2618  # success: hinge beyond 15 degrees (the authors' environment code)
     CAMERA: ClassVar[tuple] = ([0.45, 0.3, 0.25], 1.5, -20, -20)
     STANDOFF, W, H, T = 0.07, 0.4, 0.5, 0.02  # handle-to-panel gap, panel width, height, thickness
     TOL: ClassVar[dict] = {"x": 0.048, "y": 0.065, "z_lo": -0.04, "z_hi": 0.0345, "align": 0.5}  # calibrated
@@ -724,7 +768,7 @@ class KukaKeyEnv(KukaEnv):
 
     Our key: a 0.014 x 0.014 x 0.12 bar fixed in the gripper along its approach axis, tip 0.1 m beyond the
     tool point. Our keyhole: a 0.2 x 0.2 x 0.1 block on the table with a 0.04 m square hole, under the key
-    at the goal pose. Success (DESIGN.md Sec. 4): key tip within 0.05 of the hole in x-y and below its rim.
+    at the goal pose. Success (the authors' environment code): key tip within 0.05 of the hole in x-y and below its rim.
     """
 
     GOAL_Q = np.array([-0.03, 0.8848, -0.01, -1.4973, 0.0113, 0.7595, -0.0445])  # found by IK, gripper down
@@ -810,6 +854,6 @@ class KukaKeyEnv(KukaEnv):
         R = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         ends = np.array(pos) + np.outer([1.0, -1.0], R[:, 2] * 0.06)
         tip = ends[np.argmin(ends[:, 2])]  # the lower end of the bar
-        # inserted: within 0.05 of the hole in x-y (DESIGN.md Sec. 4) and nearly at the bottom of the hole; a
-        # key lying on the block top also reads "below the rim" by its contact penetration: needs a depth
+        # inserted: within 0.05 of the hole in x-y (the authors' environment code) and nearly at the bottom of the
+        # hole; a key lying on the block top also reads "below the rim" by its contact penetration: needs a depth
         return float(np.hypot(*(tip[:2] - self.hole[:2]))) < 0.05 and tip[2] < self.hole[2] - self.INSERTED

@@ -25,7 +25,7 @@ Start-state API (shared by every env of the project; RCG assumptions of Florensa
     set_start_distribution(S)    later plain reset() draws uniformly from the rows of S with self.np_random
                                  (None restores the default: uniform over the feasible world outside the goal)
     goal_starts()                -> (G, 2) starts inside the goal region
-    eval_start(level, variable)  the near / mid / far test starts (DESIGN.md Sec. 5), fixed or perturbed
+    eval_start(level, variable)  the near / mid / far test starts (PRCG Sec. 5.2, Table 2), fixed or perturbed
     is_feasible(s)               inside W and not in the wall
     batch_step(S, A), batch_obs(S)  many states at once (the lockstep path of prcg_minimal/rcg.py)
 """
@@ -74,7 +74,7 @@ class PointEnvConfig:
         return cls()
 
 
-# Fixed starts of the six test experiments (near/mid/far; DESIGN.md Sec. 5): optimal steps 2, 4, 7.
+# Fixed starts of the six test experiments (near/mid/far; PRCG Table 2): optimal steps 2, 4, 7.
 EVAL_STARTS = {"near": (0.6, -0.1), "mid": (0.55, 0.6), "far": (-0.7, -0.7)}
 _CONTACT_GAP = 1e-6  # a blocked move stops this far (world units) before the wall
 

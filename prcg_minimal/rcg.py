@@ -27,9 +27,10 @@ reward, terminated, success)` and `batch_obs(starts) -> obs` (pure functions of 
 kinematic KUKA tasks and the point task) runs many walks and episodes at once: SampleNearby moves
 ceil(M / T_B) walkers in lockstep (a walker that terminates or reaches T_B restarts from a new seed), and
 the rollouts run `lanes` episodes side by side. Same distributions as the one-env loops, in another order
-of random draws; the one-env loops remain the reference and serve every other env.
+of random draws; the one-env loops remain the reference and serve every other env. Where the task draws its
+object anew at every reset (the grasp cube), a lockstep walk or episode draws it at its start (env.draw_objects).
 
-Decisions where the papers are loose (DESIGN.md Sec. 3):
+Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
 - Noise. Procedure 1 says a ~ N(0, Sigma); Florensa's code drew uniform random actions. We use a
   Gaussian with std `sigma` per action dimension (in the env's normalized action units), clipped to the
   action box, and say so in the config.
@@ -88,7 +89,7 @@ class RCGConfig:
     """Std of the Gaussian walk actions in normalized action units (ours: the best of 0.1 / 0.3 / 1.0 in grasp
     probes, results/grasp_probes.csv; the paper gives no value; Florensa drew uniform actions)."""
     return_estimate: str = "critic"
-    """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, DESIGN.md Sec. 3) or 'mc' (Monte Carlo)."""
+    """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc' (Monte Carlo)."""
     dedup_decimals: int = 6
     """Starts equal after rounding to this many decimals count as one in the pool (near-duplicates)."""
     lanes: int = 64
@@ -190,11 +191,18 @@ def lockstep(env) -> bool:
     return callable(getattr(env, "batch_step", None)) and bool(getattr(env, "batched", True))
 
 
+def _fresh(env, starts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """What reset() does to a start where the task draws its object anew (the grasp cube): batch_step never
+    resets, so the lockstep walks and episodes draw it here, from the learner's generator."""
+    draw = getattr(env, "draw_objects", None)
+    return draw(starts, rng) if draw is not None and getattr(env, "random_object", False) else starts
+
+
 def _sample_nearby_lockstep(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.random.Generator) -> np.ndarray:
     """Procedure 1 with W = ceil(M / T_B) walkers moving at once; the first M visited states count."""
     space = env.action_space
     W = math.ceil(cfg.n_visited / cfg.horizon)
-    s = seeds[rng.integers(len(seeds), size=W)]      # (W, start_dim)
+    s = _fresh(env, seeds[rng.integers(len(seeds), size=W)], rng)  # (W, start_dim)
     age = np.zeros(W, dtype=np.int64)
     visited, n = [], 0
     while n < cfg.n_visited:
@@ -206,7 +214,7 @@ def _sample_nearby_lockstep(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.rand
         restart = term | (age >= cfg.horizon)
         if restart.any():
             s = s.copy()
-            s[restart] = seeds[rng.integers(len(seeds), size=int(restart.sum()))]
+            s[restart] = _fresh(env, seeds[rng.integers(len(seeds), size=int(restart.sum()))], rng)
             age[restart] = 0
     visited = np.concatenate(visited)[:cfg.n_visited]
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
@@ -220,7 +228,8 @@ def collect_lockstep(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generat
     space = env.action_space
     policy, std = agent.actor.numpy_mean(), agent.actor.log_std.detach().exp().numpy()
     k = rng.integers(len(starts), size=lanes)
-    s, obs = starts[k], env.batch_obs(starts[k])
+    s = _fresh(env, starts[k], rng)
+    obs = env.batch_obs(s)
     t = np.zeros(lanes, dtype=np.int64)
     # per-lane buffers of the running episode: (lanes, t_max, .)
     B = {"obs": np.zeros((lanes, t_max, obs.shape[1]), np.float32), "act": np.zeros((lanes, t_max, *space.shape),
@@ -240,7 +249,7 @@ def collect_lockstep(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generat
         if len(idx):
             k[idx] = rng.integers(len(starts), size=len(idx))
             s = s.copy()
-            s[idx] = starts[k[idx]]
+            s[idx] = _fresh(env, starts[k[idx]], rng)
             obs2 = obs2.copy()
             obs2[idx] = env.batch_obs(s[idx])
             t[idx] = 0

@@ -16,8 +16,9 @@ a run is identified by its task, method, m, K, iterations and seed, and lives in
     runs/full/NAME/       config.json, progress.csv, checkpoint.pt: everything needed to resume (not committed)
     results/runs/NAME/    curves.csv (reported policy's success every 10 iterations), pool.csv (good starts:
                           gripper position, iteration found, model; a subsample of at most 2000), final.csv
-                          (100 test episodes per experiment, kinematic; for the main methods also physics),
-                          summary.json (wall time, env steps, coverage)
+                          (every policy of the run, 100 test episodes per experiment in kinematic and 20 in
+                          physics fidelity, outcome by outcome, with its selection score), policies.npz (the
+                          final actors, folded: policy_file.py), summary.json (wall time, env steps, coverage)
 and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% stratified-bootstrap interval over
 seeds), the paper's claims as differences, and PNGs (report.py). A reproduction can span sessions: kill it
 at any time; the next call resumes each run from its last checkpoint (every 25 iterations) and skips what is
@@ -45,14 +46,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from prcg_minimal import evaluate, report, runs
+from prcg_minimal import evaluate, report, runs, swap
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
 POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
 COVER_AT = (50, 100, 200, 300, 400)  # coverage and reach also of the starts found by these iterations
-SUMMARY_VERSION = 2  # summary.json's layout; an older one is recomputed from the checkpoint where there is one
+SUMMARY_VERSION = 3  # summary.json's layout; an older one is recomputed from the checkpoint where there is one
 MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
 FIGURES = {
     "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
@@ -65,7 +65,6 @@ FIGURES = {
     "training_strategies": {"tasks": ("grasp", "door", "key"),
                             "methods": [("prcg", 4, 20), ("prcg-i", 4, 20), ("prcg-ci", 4, 20), ("rcg-ci", 4, None)]},
 }
-PHYSICS = {m for m, _, _ in FIGURES["learning_curves"]["methods"]}  # main methods: evaluated again in physics
 @dataclass(frozen=True)
 class RunSpec:
     """One training run: a method on a task with one seed."""
@@ -129,7 +128,7 @@ def _finished(run_dir: Path, spec: RunSpec) -> bool:
         return False
     key = (str(ck), ck.stat().st_mtime_ns)
     if key not in _CK_ITERATION:
-        _CK_ITERATION[key] = torch.load(ck, weights_only=True)["iteration"]
+        _CK_ITERATION[key] = swap.load_checkpoint(ck)["iteration"]
     return _CK_ITERATION[key] >= spec.iterations
 
 
@@ -226,36 +225,58 @@ def _pool_metrics(spec: RunSpec, ck: dict, out: Path) -> dict:
             "reach_p90_at": {str(t): float(np.percentile(dist[all_found <= t], 90)) for t in at}}
 
 
+def _write_policies(spec: RunSpec, run_dir: Path, out: Path, chosen: str) -> None:
+    """out/policies.npz: the run's final actors, folded and small (policy_file.py), so that anyone can re-evaluate,
+    render or re-select them without the checkpoint."""
+    from prcg_minimal import policy_file
+
+    info, ck, env, agents, exchange = runs._load(run_dir, None)
+    env.close()
+    actors = {str(n): a.actor for n, a in enumerate(agents)}
+    if spec.method == "arcg":
+        actors["global"] = exchange.global_agent(agents[0]).actor
+    combined = {"ens": [str(n) for n in range(len(agents))]} if spec.method == "ensemble" else None
+    meta = {"task": spec.task, "method": spec.method, "label": spec.label, "m": spec.m, "K": spec.K,
+            "seed": spec.seed, "iteration": ck["iteration"], "reported_policy": chosen, "fidelity": info["fidelity"]}
+    policy_file.save(out / "policies.npz", actors, combined, meta=meta)
+
+
 def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100, physics_episodes: int = 20,
            verbose: bool = True) -> dict:
-    """Write results/runs/NAME/{curves,pool,final}.csv and summary.json from a finished run; returns the summary.
-    A current summary is returned as is; an older one is brought up to date (final.csv, the expensive part, is
-    kept when it exists)."""
+    """Write results/runs/NAME/{curves,pool,final}.csv, policies.npz and summary.json from a finished run; returns
+    the summary. final.csv holds every policy of the run in both fidelities (physics: physics_episodes per
+    experiment, the first episodes of the kinematic ones), each with its selection score and its outcomes
+    episode by episode. A current summary is returned as is; a missing piece is written again from the
+    checkpoint (final.csv, the expensive part, is kept when it is in the current format)."""
     out = Path(results_root) / "runs" / spec.name
     old = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else None
-    if old is not None and old.get("version") == SUMMARY_VERSION:
+    if old is not None and old.get("version") == SUMMARY_VERSION and (out / "policies.npz").exists():
         return old
     t0 = time.time()
-    ck = torch.load(run_dir / "checkpoint.pt", weights_only=True)
+    ck = swap.load_checkpoint(run_dir / "checkpoint.pt")
     hist = ck["history"]
     keys = ["iteration", "env_steps", "chosen"] + [f"exp{e}_rep" for e in evaluate.EXPERIMENTS]
     keys += [k for k in hist[-1] if k.startswith("pool_")]
     evaluate.write_rows(out / "curves.csv", [{k: r.get(k) for k in keys} for r in hist if "exp1_rep" in r])
     pool = _pool_metrics(spec, ck, out)
-    if (out / "final.csv").exists():
-        final = [{**r, "selected": r["selected"] == "True"} for r in report.read_csv(out / "final.csv")]
-    else:
-        final = runs.evaluate_run(run_dir, episodes, "kinematic", verbose=verbose)
+    final = report.read_csv(out / "final.csv") if (out / "final.csv").exists() else []
+    if not final or "out1" not in final[0]:
+        final = runs.evaluate_run(run_dir, episodes, "kinematic", verbose=verbose, write=False)
         chosen = next(r["policy"] for r in final if r["selected"])
-        if spec.method in PHYSICS and spec.task != "point" and physics_episodes > 0:
-            final += runs.evaluate_run(run_dir, physics_episodes, "physics", verbose=verbose, only=chosen)
+        if spec.task != "point" and physics_episodes > 0:
+            scores = {r["policy"]: r["selection_score"] for r in final}
+            final += runs.evaluate_run(run_dir, physics_episodes, "physics", verbose=verbose, reported=chosen,
+                                       selection_scores=scores, write=False)
         evaluate.write_rows(out / "final.csv", final)
-    chosen = next(r["policy"] for r in final if r["selected"] and r["fidelity"] == "kinematic")
+        final = report.read_csv(out / "final.csv")
+    chosen = next(r["policy"] for r in final if r["selected"] == "True" and r["fidelity"] == "kinematic")
+    _write_policies(spec, run_dir, out, chosen)
     summary = {"version": SUMMARY_VERSION, "name": spec.name, "label": spec.label, "task": spec.task,
                "method": spec.method, "m": spec.m, "K": spec.K, "seed": spec.seed, "iterations": ck["iteration"],
                "train_wall_s": float(sum(r["time_s"] for r in hist)),
                "env_steps": int(sum(r["env_steps"] for r in hist)), "reported_policy": chosen, **pool,
-               "eval_wall_s": old["eval_wall_s"] if old else time.time() - t0}
+               "eval_wall_s": old["eval_wall_s"] if old and old.get("version") == SUMMARY_VERSION
+               else time.time() - t0}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 

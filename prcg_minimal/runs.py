@@ -84,10 +84,11 @@ def reported_policy(method: str, names: list, selection: list | None) -> str:
 
 
 def make_evaluate_fn(method: str, env_fn, n_episodes: int, exchange=None):
-    """A swap.train hook: success rate of every policy on Experiments 1-6 (test seeds) -> columns exp{e}_{policy};
-    where a best-of-m choice is needed, each model's mean success on the selection set -> sel_{policy}; and
-    the reported policy's rates -> exp{e}_rep, its name -> chosen. The curves of the figures use exp{e}_rep:
-    taking the max over models on the test set itself would favour large m (the max of m noisy rates)."""
+    """A swap.train hook: success rate of every policy on Experiments 1-6 (test episodes) -> columns
+    exp{e}_{policy}; where a best-of-m choice is needed, each model's success on the selection episodes (n_episodes
+    per level; they share no episode with the test set) -> sel_{policy}; the reported policy's rates -> exp{e}_rep,
+    its name -> chosen. The curves of the figures use exp{e}_rep: the max over models on the test set itself
+    would favour large m (the max of m noisy rates) and would let the test episodes pick the model."""
     env = env_fn()
 
     def fn(learners) -> dict:
@@ -140,7 +141,7 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
 
 def _load(run: Path, fidelity: str | None):
     info = json.loads((run / "run.json").read_text())
-    ck = torch.load(run / "checkpoint.pt", weights_only=True)
+    ck = swap.load_checkpoint(run / "checkpoint.pt")
     meta = ck["meta"]
     ppo_cfg = ppo.PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["ppo"].items()})
     env_fn = env_fn_for(info["task"], fidelity or info["fidelity"])
@@ -158,38 +159,58 @@ def _load(run: Path, fidelity: str | None):
     return info, ck, env, agents, exchange
 
 
-def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = None, verbose: bool = True,
-                 only: str | None = None) -> list:
-    """Evaluate a run folder's final models on Experiments 1-6 (test seeds) and mark the reported policy
-    (`reported_policy`: best of m on the selection set, or the ensemble / ARCG global policy). Writes
-    evaluation_{fidelity}.csv there; returns its rows. only: evaluate just this policy, no selection (e.g.
-    the policy a kinematic evaluation chose, again in physics fidelity)."""
+def load_policies(run: str | Path) -> tuple[dict, dict, dict]:
+    """(run.json info, checkpoint, {name: policy}) of a run folder's final models (numpy mean-action callables;
+    plus the ensemble's combined policy or ARCG's global model)."""
     run = Path(run)
     if not (run / "checkpoint.pt").exists():
         raise FileNotFoundError(f"evaluate: no checkpoint.pt in {run}")
-    info, ck, env, agents, exchange = _load(run, fidelity)
-    pols = _policies(info["method"], agents, exchange)
+    info, ck, env, agents, exchange = _load(run, None)
+    env.close()
+    return info, ck, _policies(info["method"], agents, exchange)
+
+
+def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = None, verbose: bool = True,
+                 only: str | None = None, reported: str | None = None, selection_scores: dict | None = None,
+                 write: bool = True) -> list:
+    """Evaluate every final policy of a run folder on Experiments 1-6 (test episodes) in one fidelity. Returns one
+    row per policy: success rate exp{e}, episodes n{e} and outcomes out{e} ('0'/'1' per test episode, in order:
+    episode i is the same start and object pose in both fidelities), its selection score, and whether it is the
+    reported policy (`reported_policy`: best of m on the selection episodes, which share none with the test set,
+    scored in the run's training fidelity; or the ensemble / ARCG global policy). reported and selection_scores
+    given (e.g. from the kinematic evaluation) skip the selection. only: evaluate just this policy.
+    Writes evaluation_{fidelity}.csv in the run folder when write is True."""
+    run = Path(run)
+    info, ck, pols = load_policies(run)
+    fidelity = fidelity or info["fidelity"]
     if only is not None:
         if only not in pols:
             raise ValueError(f"evaluate: policy must be one of {list(pols)}; got {only!r}")
         pols = {only: pols[only]}
     names = list(pols)
-    sel = [float("nan")] * len(names)
-    if only is None:
-        _, sel = evaluate.select_best([pols[n] for n in names], env, max(1, n_episodes // 2))
-    best = only or reported_policy(info["method"], names, sel)
+    if selection_scores is None:
+        sel_env = env_fn_for(info["task"], info["fidelity"])()
+        _, sel = evaluate.select_best([pols[n] for n in names], sel_env, n_episodes)
+        sel_env.close()
+        selection_scores = dict(zip(names, sel))
+    if reported is None:
+        reported = only or reported_policy(info["method"], names, [selection_scores[n] for n in names])
+    env = env_fn_for(info["task"], fidelity)()
     rows = []
-    for name, s in zip(names, sel):
-        rates = evaluate.evaluate_policy(pols[name], env, n_episodes)
+    for name in names:
+        outs = {e: evaluate.experiment_outcomes(pols[name], env, e, n_episodes) for e in evaluate.EXPERIMENTS}
         rows.append({"task": info["task"], "method": info["method"], "seed": ck["meta"]["seed"],
-                     "iteration": ck["iteration"], "fidelity": fidelity or info["fidelity"], "policy": name,
-                     "selected": name == best, "selection_score": s,
-                     "episodes": n_episodes, **{f"exp{e}": r for e, r in rates.items()}})
+                     "iteration": ck["iteration"], "fidelity": fidelity, "policy": name,
+                     "selected": name == reported, "selection_score": selection_scores.get(name, float("nan")),
+                     "episodes": n_episodes, **{f"exp{e}": float(o.mean()) for e, o in outs.items()},
+                     **{f"n{e}": len(o) for e, o in outs.items()},
+                     **{f"out{e}": "".join("1" if x else "0" for x in o) for e, o in outs.items()}})
         if verbose:
-            mark = "  <- reported" if name == best else ""
-            print(f"policy {name:6s} selection {s:.2f} "
-                  + " ".join(f"exp{e} {r:.2f}" for e, r in rates.items()) + mark)
-    evaluate.write_rows(run / f"evaluation_{fidelity or info['fidelity']}.csv", rows)
+            mark = "  <- reported" if name == reported else ""
+            print(f"{fidelity:9s} policy {name:6s} selection {selection_scores.get(name, float('nan')):.2f} "
+                  + " ".join(f"exp{e} {rows[-1][f'exp{e}']:.2f}" for e in evaluate.EXPERIMENTS) + mark, flush=True)
+    if write:
+        evaluate.write_rows(run / f"evaluation_{fidelity}.csv", rows)
     env.close()
     return rows
 

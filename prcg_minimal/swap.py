@@ -30,6 +30,7 @@ SampleNearby of every learner grows from the union of all learners' good starts 
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -209,7 +210,7 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     if resume:
         if out is None or not (out / "checkpoint.pt").exists():
             raise FileNotFoundError(f"resume: no checkpoint.pt in {out}")
-        ck = torch.load(out / "checkpoint.pt", weights_only=True)
+        ck = load_checkpoint(out / "checkpoint.pt")
         if ck["meta"] != meta:
             raise ValueError(f"resume: {out}/checkpoint.pt was written with another config or seed")
         for ln, sd in zip(learners, ck["learners"]):
@@ -265,17 +266,38 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
             if out is not None:
                 ppo.write_progress(out / "progress.csv", history)
                 if it == last or (cfg.checkpoint_every and it % cfg.checkpoint_every == 0):
-                    torch.save({"meta": meta, "iteration": it, "history": history,
-                                "pair_rng": pair_rng.bit_generator.state,
-                                "learners": [ln.state_dict() for ln in team.local()],
-                                "exchange": exchange.state_dict() if exchange is not None else {}},
-                               out / "checkpoint.pt")
+                    save_checkpoint({"meta": meta, "iteration": it, "history": history,
+                                     "pair_rng": pair_rng.bit_generator.state,
+                                     "learners": [ln.state_dict() for ln in team.local()],
+                                     "exchange": exchange.state_dict() if exchange is not None else {}},
+                                    out / "checkpoint.pt")
         learners = team.local()
     finally:
         team.close()
     if verbose:
         print(f"done: {len(history)} iterations in this call, {time.time() - t_run:.0f} s", flush=True)
     return (history, learners) if return_learners else history
+
+
+def save_checkpoint(state: dict, path) -> None:
+    """torch.save to a temporary file beside `path`, then os.replace: a kill during the save leaves the last
+    complete checkpoint in place (a save in place would leave a truncated file and lose the run)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path) -> dict:
+    """torch.load(path, weights_only=True); a truncated or foreign file raises one ValueError naming it."""
+    try:
+        return torch.load(path, weights_only=True)
+    except FileNotFoundError:
+        raise
+    except Exception as err:  # torch raises RuntimeError, EOFError, UnpicklingError, KeyError... by the damage
+        first = (str(err).strip().split(". ")[0].splitlines() or [type(err).__name__])[0][:120]
+        raise ValueError(f"checkpoint {path} is corrupt or not a checkpoint ({first}); delete it to restart "
+                         "the run") from None
 
 
 def progress_line(row: dict, cfg: PRCGConfig) -> str:

@@ -38,3 +38,28 @@ def test_select_best_uses_the_selection_seeds_and_picks_the_better_policy():
 def test_bad_arguments_raise(kw, match):
     with pytest.raises(ValueError, match=match):
         evaluate.run_experiment(still, env(), **kw)
+
+
+@pytest.mark.parametrize("task", ["point", "grasp", "door", "key"])
+def test_selection_episodes_share_no_episode_with_the_test_set(task):
+    from prcg_minimal import runs
+
+    e = runs.env_fn_for(task)()
+    test = np.concatenate([evaluate.experiment_starts(e, x, 100) for x in evaluate.EXPERIMENTS])
+    sel = evaluate.selection_starts(e, 100)
+    assert len(sel) == 300 and len(np.unique(sel, axis=0)) == 300
+    # every selection start differs from every test start (its arm is perturbed and its generator is another)
+    gap = np.abs(sel[:, None, :] - test[None, :, :]).max(-1)  # (300, n_test)
+    assert gap.min() > 1e-6
+    fixed = {x: evaluate.is_deterministic(e, x) for x in (1, 2, 3)}
+    # door and key: a fixed experiment is one deterministic trial; grasp: the cube moves, so it is not
+    assert all(fixed.values()) == (task in ("door", "key", "point"))
+    if task == "grasp":
+        f = evaluate.experiment_starts(e, 2, 50)
+        assert np.ptp(f[:, :7], axis=0).max() == 0 and len(np.unique(f[:, 7:], axis=0)) == 50
+
+
+def test_deterministic_experiment_is_one_trial():
+    out = evaluate.experiment_outcomes(straight, env(), 1, 100)
+    assert out.shape == (1,) and out[0]
+    assert evaluate.experiment_outcomes(straight, env(), 4, 7).shape == (7,)

@@ -68,14 +68,14 @@ def test_batch_step_matches_step_loop(cls):
                       + [env.goal_starts()[-1]])
     phys = cls(fidelity="physics")
     assert batch.batched and not phys.batched
-    obs0 = env.reset(options={"start": starts[0]})[0]
+    obs0 = env.reset(options={"start": starts[0], "keep_object": True})[0]
     np.testing.assert_allclose(batch.batch_obs(starts)[0], obs0, atol=1e-6)
     s, n_term = starts, 0
     for _ in range(12):
         a = rng.uniform(-1, 1, (len(s), 7)).astype(np.float32)
         nxt, obs, r, term, succ = batch.batch_step(s, a)
         for i in range(len(s)):
-            env.reset(options={"start": s[i]})
+            env.reset(options={"start": s[i], "keep_object": True})
             o_i, r_i, term_i, _, info = env.step(a[i])
             np.testing.assert_allclose(nxt[i], env.get_start(), atol=1e-12)
             np.testing.assert_allclose(obs[i], o_i, atol=1e-6)
@@ -104,13 +104,13 @@ def test_render_rgb_array_both_fidelities():
 @pytest.mark.parametrize("cls", TASKS, ids=IDS)
 def test_start_round_trip(cls, fidelity):
     env = cls(fidelity=fidelity)
-    env.reset(seed=1, options={"start": env.eval_start("mid", True)})
+    env.reset(seed=1, options={"start": env.eval_start("mid", True), "keep_object": True})
     for _ in range(2):
         env.step(np.full(7, 0.3, np.float32))
     s = env.get_start()
     assert s.dtype == np.float64 and s.shape == (env.start_dim,)
     obs_a = env._obs()
-    obs_b, _ = env.reset(options={"start": s})
+    obs_b, _ = env.reset(options={"start": s, "keep_object": True})
     np.testing.assert_allclose(obs_b, obs_a, atol=1e-6)
     np.testing.assert_allclose(env.get_start(), s, atol=1e-12)
     env.close()
@@ -136,14 +136,14 @@ def test_goal_starts_succeed_and_home_never(cls):
     kin, phys = cls(), cls(fidelity="physics")
     wins = []
     for s in kin.goal_starts():
-        kin.reset(options={"start": s})
+        kin.reset(options={"start": s, "keep_object": True})
         _, r, term, _, info = kin.step(np.zeros(7, np.float32))
         assert r == 1.0 and term and info["is_success"]
-        phys.reset(options={"start": s})
+        phys.reset(options={"start": s, "keep_object": True})
         wins.append(phys.step(np.zeros(7, np.float32))[1] == 1.0)
     assert np.mean(wins) >= 0.9
     for env in (kin, phys):
-        env.reset(seed=0, options={"start": env.eval_start("far", False)})
+        env.reset(seed=0, options={"start": env.eval_start("far", False), "keep_object": True})
         for _ in range(10 if env is kin else 3):
             _, r, term, _, info = env.step(np.zeros(7, np.float32))
             assert r == 0.0 and not term and not info["is_success"]
@@ -152,13 +152,13 @@ def test_goal_starts_succeed_and_home_never(cls):
 
 def test_kinematic_collision_shortens_or_rejects_move():
     env = KukaGraspEnv()
-    env.reset(seed=0, options={"start": env.goal_starts()[0]})
+    env.reset(seed=0, options={"start": env.goal_starts()[0], "keep_object": True})
     q0 = env.q.copy()
     a = np.zeros(7, np.float32)
     a[1] = 1.0  # shoulder down: the fingertips would go through the table
     env.step(a)
     np.testing.assert_array_equal(env.q, q0)
-    env.reset(options={"start": env.eval_start("near", False)})
+    env.reset(options={"start": env.eval_start("near", False), "keep_object": True})
     dq = []
     for _ in range(6):  # shoulder down, again and again: the last moves stop short of the table
         q = env.q.copy()
@@ -170,7 +170,7 @@ def test_kinematic_collision_shortens_or_rejects_move():
     s[1] += 0.2
     assert not env.is_feasible(s)
     with pytest.raises(ValueError, match="infeasible"):
-        env.reset(options={"start": s})
+        env.reset(options={"start": s, "keep_object": True})
 
 
 def test_random_steps_no_nan_and_always_feasible():
@@ -213,10 +213,10 @@ def test_create_close_cycles_do_not_grow_memory():
 def test_resets_in_physics_do_not_grow_memory():
     env = KukaKeyEnv(fidelity="physics")  # the key re-creates its gripper constraint on every reset
     for _ in range(20):
-        env.reset(options={"start": env.goal_starts()[0]})
+        env.reset(options={"start": env.goal_starts()[0], "keep_object": True})
     m0 = _rss_mb()
     for _ in range(300):
-        env.reset(options={"start": env.goal_starts()[0]})
+        env.reset(options={"start": env.goal_starts()[0], "keep_object": True})
     assert _rss_mb() - m0 < 5.0
     env.close()
 
@@ -224,7 +224,7 @@ def test_resets_in_physics_do_not_grow_memory():
 def test_two_envs_are_independent():
     a, b = KukaGraspEnv(fidelity="physics"), KukaGraspEnv(fidelity="physics")
     a.reset(seed=0)
-    b.reset(seed=1, options={"start": a.eval_start("near", False)})
+    b.reset(seed=1, options={"start": a.eval_start("near", False), "keep_object": True})
     sb = b.get_start()
     for _ in range(3):
         a.step(np.ones(7, np.float32))
@@ -269,13 +269,13 @@ def test_eval_starts_ordered_and_feasible(cls):
     env.reset(seed=0)
     dist = []
     for lv in ("near", "mid", "far"):
-        env.reset(options={"start": env.eval_start(lv, False)})
+        env.reset(options={"start": env.eval_start(lv, False), "keep_object": True})
         dist.append(np.linalg.norm(env._obs()[13:16]))  # target - ee
     assert dist[0] < dist[1] < dist[2]
     rng = np.random.default_rng(0)
     v = [env.eval_start("far", True, rng) for _ in range(20)]
     assert all(env.is_feasible(s) for s in v)
-    assert 0 < np.abs(np.array(v) - env.eval_start("far", False)).max() <= env.cfg.perturbation
+    assert 0 < np.abs(np.array(v)[:, :7] - env.eval_start("far", False)[:7]).max() <= env.cfg.perturbation
     np.testing.assert_array_equal(env.eval_start("mid", True, np.random.default_rng(5)),
                                   env.eval_start("mid", True, np.random.default_rng(5)))
     with pytest.raises(ValueError, match="level must be one of"):
@@ -286,13 +286,13 @@ def test_bad_inputs():
     env = KukaGraspEnv()
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"start must have shape \(10,\) = 7 joint angles \+ cube x, y, yaw"):
-        env.reset(options={"start": np.zeros(7)})
+        env.reset(options={"start": np.zeros(7), "keep_object": True})
     with pytest.raises(ValueError, match="start must be finite"):
-        env.reset(options={"start": np.full(10, np.nan)})
+        env.reset(options={"start": np.full(10, np.nan), "keep_object": True})
     s = env.goal_starts()[0].copy()
     s[0] = 3.5  # beyond the joint limit
     with pytest.raises(ValueError, match="infeasible"):
-        env.reset(options={"start": s})
+        env.reset(options={"start": s, "keep_object": True})
     with pytest.raises(ValueError, match=r"action must have shape \(7,\)"):
         env.step(np.zeros(6, np.float32))
     with pytest.raises(ValueError, match="action must be finite"):
@@ -312,7 +312,7 @@ from kuka_envs import KukaGraspEnv, KukaDoorEnv, KukaKeyEnv
 for cls in (KukaGraspEnv, KukaDoorEnv, KukaKeyEnv):
     for fid in ("kinematic", "physics"):
         env = cls(fidelity=fid)
-        env.reset(seed=0, options={"start": env.goal_starts()[0]})
+        env.reset(seed=0, options={"start": env.goal_starts()[0], "keep_object": True})
         print(cls.__name__, fid, env.step(np.zeros(7, np.float32))[1])
         env.close()
 """)
@@ -323,7 +323,7 @@ def test_observation_layout_oracle():
     """At the key's goal pose (found by IK with the gripper straight down) the ee Euler angles are ~0, and the
     relative target entries are the keyhole minus the tool point, as the docstring lays them out."""
     env = KukaKeyEnv()
-    obs, _ = env.reset(options={"start": env.goal_starts()[0]})
+    obs, _ = env.reset(options={"start": env.goal_starts()[0], "keep_object": True})
     T = fk(env.GOAL_Q)[0, 6]
     tool = T[:3, 3] + T[:3, :3] @ ke.TOOL
     np.testing.assert_allclose(obs[:7], env.GOAL_Q, atol=1e-6)
@@ -342,19 +342,19 @@ def _ray(env, a, b):
 def test_kinematic_geometry_matches_the_pybullet_world():
     """Rays in the physics world hit the objects where the kinematic collision boxes say they are."""
     grasp = KukaGraspEnv(fidelity="physics")
-    grasp.reset(options={"start": grasp.eval_start("far", False)})  # the arm is far above the cube
+    grasp.reset(options={"start": grasp.eval_start("far", False), "keep_object": True})  # the arm is far above the cube
     c = grasp._cube(grasp.obj[None])[0][0]
     body, pt = _ray(grasp, c + [0, 0, 0.3], c - [0, 0, 0.3])
     assert body == grasp._cube_id and abs(pt[2] - (ke.TABLE_TOP + 2 * grasp.HALF)) < 1e-3
     body, pt = _ray(grasp, c + [0.1, 0.1, 0.3], c + [0.1, 0.1, -0.3])  # beside the cube: the table top
     assert body == grasp._table and abs(pt[2] - ke.TABLE_TOP) < 1e-3
     door = KukaDoorEnv(fidelity="physics")
-    door.reset(options={"start": door.eval_start("far", False)})
+    door.reset(options={"start": door.eval_start("far", False), "keep_object": True})
     for off, depth in ((np.zeros(3), -0.01), (door.u * 0.03 + [0, 0, 0.05], door.STANDOFF)):
         body, pt = _ray(door, door.knob + off - door.n * 0.3, door.knob + off + door.n * 0.3)
         assert body == door._door and abs((pt - door.knob - off) @ door.n - depth) < 1e-3
     key = KukaKeyEnv(fidelity="physics")
-    key.reset(options={"start": key.eval_start("far", False)})
+    key.reset(options={"start": key.eval_start("far", False), "keep_object": True})
     h = key.hole
     body, pt = _ray(key, h + [0, 0, 0.05], h - [0, 0, 0.3])  # straight down the hole: the table below it
     assert body == key._table and abs(pt[2] - ke.TABLE_TOP) < 1e-3
@@ -363,3 +363,30 @@ def test_kinematic_geometry_matches_the_pybullet_world():
     assert body not in (key._table, key._key) and abs(pt[2] - h[2]) < 1e-3
     for env in (grasp, door, key):
         env.close()
+
+
+@pytest.mark.parametrize("fidelity", ["kinematic", "physics"])
+def test_grasp_cube_drawn_at_every_reset_in_the_papers_square(fidelity):
+    env = KukaGraspEnv(fidelity=fidelity)
+    goal = env.goal_starts()[0]
+    cubes = []
+    for i in range(40 if fidelity == "kinematic" else 8):
+        env.reset(seed=i, options={"start": goal})  # the arm stays, the cube is drawn anew
+        np.testing.assert_array_equal(env.q, goal[:7])
+        cubes.append(env.obj.copy())
+        assert env.is_feasible(env.get_start())
+    c = np.array(cubes)
+    assert len(np.unique(c, axis=0)) == len(c)
+    assert (c[:, 0] >= 0.45).all() and (c[:, 0] <= 0.55).all() and (np.abs(c[:, 1]) <= 0.05).all()
+    assert (np.abs(c[:, 2]) <= np.pi).all()
+    if fidelity == "kinematic":
+        assert np.ptp(c[:, 0]) > 0.06 and np.ptp(c[:, 1]) > 0.06 and np.ptp(c[:, 2]) > 4.0
+        # the lockstep path's draw: the same region, from the generator it is handed
+        d = env.draw_objects(np.repeat(goal[None], 500, 0), np.random.default_rng(0))
+        np.testing.assert_array_equal(d[:, :7], np.repeat(goal[None, :7], 500, 0))
+        assert (d[:, 7] >= 0.45).all() and (d[:, 7] <= 0.55).all() and np.abs(d[:, 8]).max() <= 0.05
+        # with random_object=False a start's cube is kept
+        fixed = KukaGraspEnv(cfg=KukaConfig(random_object=False))
+        fixed.reset(seed=0, options={"start": goal})
+        np.testing.assert_array_equal(fixed.get_start(), goal)
+    env.close()

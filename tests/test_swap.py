@@ -176,3 +176,18 @@ def test_swap_rcg_ppo_run_alone_in_an_empty_folder(standalone):
         "               rcg_cfg=rcg.RCGConfig.tiny(), ppo_cfg=ppo.PPOConfig.tiny(batch_steps=128), verbose=False)\n"
         "print('ok', len(h), h[1]['swaps'])\n"))
     assert out.strip().endswith("ok 4 0-1")
+
+
+def test_checkpoint_written_atomically_and_corrupt_file_named(tmp_path):
+    from prcg_minimal import swap as sw
+
+    path = tmp_path / "checkpoint.pt"
+    sw.save_checkpoint({"iteration": 3, "w": torch.arange(5.0)}, path)
+    assert not (tmp_path / "checkpoint.pt.tmp").exists()
+    assert sw.load_checkpoint(path)["iteration"] == 3
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])  # a kill during a save in place would leave this
+    with pytest.raises(ValueError, match=r"checkpoint .*checkpoint\.pt is corrupt or not a checkpoint .*delete it"):
+        sw.load_checkpoint(path)
+    with pytest.raises(FileNotFoundError):
+        sw.load_checkpoint(tmp_path / "missing.pt")
