@@ -7,10 +7,13 @@
                progress.csv, learning_curve.png}
     train      one method on one task into a run folder (config.json, progress.csv, checkpoint.pt);
                --resume continues it from its checkpoint
-    evaluate   the six test experiments for a run folder's final models (evaluation_<fidelity>.csv)
+    evaluate   the six test experiments for a run folder's final models: from its checkpoint.pt
+               (evaluation_<fidelity>.csv there), or else from its policies.npz (printed; a CSV only to --out)
+    render     one test episode of one policy (checkpoint.pt or policies.npz) as a GIF
 
     python -m prcg_minimal train --task grasp --method prcg --m 4 --K 20 --iterations 500 --seed 0 --out runs/NAME
-    python -m prcg_minimal evaluate --run runs/NAME --episodes 100 [--fidelity physics]
+    python -m prcg_minimal evaluate --run runs/NAME --episodes 100 [--fidelity physics] [--model 0]
+    python -m prcg_minimal render --run results/runs/NAME --experiment 3 [--model ens] [--out ep.gif]
 """
 from __future__ import annotations
 
@@ -61,10 +64,21 @@ def _train(args) -> None:
 def _evaluate(args) -> None:
     import torch
 
-    from prcg_minimal import runs
+    from prcg_minimal import replay
 
     torch.set_num_threads(1)
-    runs.evaluate_run(args.run, n_episodes=args.episodes, fidelity=args.fidelity)
+    replay.evaluate_run_folder(args.run, n_episodes=args.episodes, fidelity=args.fidelity, model=args.model,
+                               out=args.out)
+
+
+def _render(args) -> None:
+    import torch
+
+    from prcg_minimal import replay
+
+    torch.set_num_threads(1)
+    replay.render_episode(args.run, model=args.model, experiment=args.experiment, fidelity=args.fidelity,
+                          out=args.out)
 
 
 def _reproduce(args) -> None:
@@ -137,7 +151,16 @@ def main(argv=None) -> None:
     e.add_argument("--run", required=True)
     e.add_argument("--episodes", type=_positive, default=100)
     e.add_argument("--fidelity", choices=["kinematic", "physics"], default=None, help="default: the run's")
+    e.add_argument("--model", default=None, help="only this policy ('0', '1', 'ens', 'global', ...); default: all")
+    e.add_argument("--out", default=None, help="CSV for a policies.npz evaluation (default: print only)")
     e.set_defaults(fn=_evaluate)
+    e = sub.add_parser("render", help="one test episode of a run folder's policy as a GIF")
+    e.add_argument("--run", required=True, help="run folder with checkpoint.pt or policies.npz")
+    e.add_argument("--model", default=None, help="policy name (default: the reported one)")
+    e.add_argument("--experiment", type=int, default=1, help="1..6: the episode starts at its first test start")
+    e.add_argument("--fidelity", choices=["kinematic", "physics"], default=None, help="default: the run's")
+    e.add_argument("--out", default=None, help="GIF path (default: RUNNAME_MODEL_expE.gif here)")
+    e.set_defaults(fn=_render)
     r = sub.add_parser("reproduce", help="train/resume, evaluate and plot the runs of one figure (notebooks 03-07)")
     r.add_argument("figure", choices=["rcg_bias", "initial_positions", "learning_curves", "parameter_search",
                                       "training_strategies", "all"])
