@@ -23,17 +23,20 @@ Besides the actors: `combined` names policies that are the mean of some actors' 
 baseline's "ens" = mean of "0" and "1"), `action_scale` (optional) multiplies every policy's output, and
 `meta` is a JSON string (task, method, seed, iteration, fidelity, the reported policy, ...).
 
-File layout (np.savez_compressed, no pickles; W_i stored (in, out) for the row-vector form above):
+File layout (np.savez_compressed, no pickles; W_i is (in, out), the transpose of nn.Linear's, for the
+row-vector form above):
 
-    format_version ()  int64           kind ()  str              meta ()  str (JSON)
-    actors (A,) str                    combined (C,) str          action_scale (act_dim,) float32 (optional)
-    <name>/W<i>  <name>/b<i>  float32  <name>/activations (L,) str (after each kept hidden layer)
-    <name>/obs_mean  <name>/obs_var  float64 (obs_dim,)  <name>/obs_clip ()  <name>/obs_norm () bool
-    <name>/log_std (act_dim,) float32  combined/<name> (k,) str: the member actors
+    format_version ()  int64      kind ()  str      meta ()  str (JSON)      actors (A,) str    combined (C,) str
+    action_scale ()|(act_dim,) float32 (only if given)
+    actor/<name>/W<i> (in, out), actor/<name>/b<i> (out,)  float32
+    actor/<name>/activations (L,) str: after each kept hidden layer
+    actor/<name>/obs_mean, obs_var (obs_dim,) float64;  obs_clip () float64;  obs_norm () bool
+    actor/<name>/log_std (act_dim,) float32
+    combined/<name> (k,) str: the member actors
 
     save(path, actors, combined=None, action_scale=None, meta=None) -> Path
     load(path) -> {name: MeanPolicy}   (actors and combined policies; obs (obs_dim,) or (N, obs_dim))
-    load_meta(path) -> dict
+    load_meta(path) -> dict;  sizes(path) -> {actor name: stored numbers}
 """
 from __future__ import annotations
 

@@ -275,3 +275,15 @@ def test_bad_replay_input_gets_a_clear_message(args, message, tmp_path, monkeypa
         cli.main(args)
     err = capsys.readouterr().err
     assert exc.value.code == 2 and message in err, err
+
+
+def test_arcg_file_holds_the_global_model(tmp_path):
+    _, learners, exchange = runs.train_run("point", "arcg", tmp_path / "arcg", iterations=2, tiny=True,
+                                           eval_every=0, verbose=False)
+    agents = [ln.agent for ln in learners]
+    actors, combined = replay.run_actors("arcg", agents, exchange)
+    assert list(actors) == ["0", "1", "global"] and combined == {}
+    pols = policy_file.load(policy_file.save(tmp_path / "p.npz", actors, combined))
+    obs = _obs(8, 4)
+    live = exchange.global_agent(agents[0]).actor.mean(torch.as_tensor(obs)).detach().numpy()
+    np.testing.assert_allclose(pols["global"](obs), live, rtol=0, atol=1e-5)
