@@ -1,4 +1,4 @@
-"""Env throughput of the KUKA tasks (the speed targets: docs/design.md, "Fast paths").
+"""Env throughput of the KUKA tasks (the speed targets: docs/design.md, "Tasks and the two fidelities").
 
 Dependencies: numpy, envs.kuka_envs.
 
