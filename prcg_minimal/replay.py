@@ -26,6 +26,11 @@ from prcg_minimal import policy_file
 POLICY_FILE = "policies.npz"
 
 
+def _reported(meta: dict):
+    """The reported policy's name in a file's meta ("reported"; exports also say "reported_policy")."""
+    return meta.get("reported", meta.get("reported_policy"))
+
+
 def run_actors(method: str, agents: list, exchange=None) -> tuple[dict, dict]:
     """The actors and combined policies a method is judged by, as policy_file.save takes them: each model
     "0".."m-1", the ensemble's "ens" = mean of "0" and "1", ARCG's global model "global"."""
@@ -91,10 +96,10 @@ def evaluate_policies(path: str | Path, n_episodes: int = 100, fidelity: str | N
             rates = evaluate.evaluate_policy(pol, env, n_episodes)
             rows.append({"task": meta["task"], "method": meta.get("method", ""), "seed": meta.get("seed", ""),
                          "iteration": meta.get("iteration", ""), "fidelity": fidelity, "policy": name,
-                         "reported": name == meta.get("reported"), "episodes": n_episodes,
+                         "reported": name == _reported(meta), "episodes": n_episodes,
                          **{f"exp{e}": r for e, r in rates.items()}})
             if verbose:
-                mark = "  <- reported" if name == meta.get("reported") else ""
+                mark = "  <- reported" if name == _reported(meta) else ""
                 print(f"policy {name:6s} " + " ".join(f"exp{e} {r:.2f}" for e, r in rates.items()) + mark,
                       flush=True)
     finally:
@@ -166,7 +171,7 @@ def render_episode(run: str | Path, model: str | None = None, experiment: int = 
     pols, meta = _policies_of(run, "render", fidelity)
     task = _task_of(meta, run)
     if model is None:
-        model = meta.get("reported") if meta.get("reported") in pols else next(iter(pols))
+        model = _reported(meta) if _reported(meta) in pols else next(iter(pols))
     pol = _pick(pols, model)[model]
     fidelity = fidelity or meta.get("fidelity", "kinematic")
     out = Path(out) if out is not None else Path(f"{run.resolve().name}_{model}_exp{experiment}.gif")

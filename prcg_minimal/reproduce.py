@@ -228,16 +228,13 @@ def _pool_metrics(spec: RunSpec, ck: dict, out: Path) -> dict:
 def _write_policies(spec: RunSpec, run_dir: Path, out: Path, chosen: str) -> None:
     """out/policies.npz: the run's final actors, folded and small (policy_file.py), so that anyone can re-evaluate,
     render or re-select them without the checkpoint."""
-    from prcg_minimal import policy_file
+    from prcg_minimal import policy_file, replay
 
     info, ck, env, agents, exchange = runs._load(run_dir, None)
     env.close()
-    actors = {str(n): a.actor for n, a in enumerate(agents)}
-    if spec.method == "arcg":
-        actors["global"] = exchange.global_agent(agents[0]).actor
-    combined = {"ens": [str(n) for n in range(len(agents))]} if spec.method == "ensemble" else None
+    actors, combined = replay.run_actors(spec.method, agents, exchange)
     meta = {"task": spec.task, "method": spec.method, "label": spec.label, "m": spec.m, "K": spec.K,
-            "seed": spec.seed, "iteration": ck["iteration"], "reported_policy": chosen, "fidelity": info["fidelity"]}
+            "seed": spec.seed, "iteration": ck["iteration"], "reported": chosen, "fidelity": info["fidelity"]}
     policy_file.save(out / "policies.npz", actors, combined, meta=meta)
 
 
