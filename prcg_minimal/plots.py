@@ -2,15 +2,25 @@
 
 Project dependencies: none (numpy, matplotlib).
 
-Statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statistical precipice":
-- IQM, the interquartile mean: the mean of the middle 50% of the scores (robust to one bad seed,
-  less noisy than the median);
-- a 95% stratified bootstrap interval: resample runs with replacement *within* each task/experiment
-  (the strata), recompute the statistic, and take the 2.5% and 97.5% percentiles.
-With 3 to 5 seeds such intervals are wide; that width is the honest answer.
+Statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statistical precipice", with the run
+(one training seed) as the unit of every interval:
+- IQM, the interquartile mean: the mean of the middle 50% of the scores (robust to one bad seed, less
+  noisy than the median);
+- a run's score: aggregate the run over the listed experiments first (its mean success rate over them);
+  the six experiments of a run are six measurements of the same policy, not six samples;
+- a 95% percentile bootstrap interval over runs: resample the runs with replacement, recompute the IQM
+  of their scores, take the 2.5% and 97.5% percentiles;
+- a difference between two methods: each method's runs are resampled on their own (different seeds,
+  independent), the IQM difference per resample gives the interval.
 
-    scores: (runs,) or (runs, strata)     one score per run (and per task/experiment)
-    curves: (runs, T)                     one learning curve per run
+    per_run: (runs,)      one score per run: bootstrap_ci, diff_ci
+    curves:  (runs, T)    one learning curve per run: iqm_band resamples whole runs, jointly over T
+
+Why not resample each experiment's column on its own (the stratified bootstrap, meant for tasks whose
+runs are independent): here the columns come from the same policies, so a resample that mixes seed 2's
+Experiment 1 with seed 4's Experiment 2 averages away the seed-to-seed variation that the interval is
+about. With six identical columns that interval is about 0.41 times as wide (1/sqrt(6)) as the honest one.
+With 3 to 5 seeds the run-level interval is wide; that width is the honest answer.
 """
 from __future__ import annotations
 
@@ -32,51 +42,66 @@ def iqm(scores, axis: int = 0) -> np.ndarray:
     return kept.mean(axis=axis)
 
 
-def stratified_bootstrap_ci(scores, stat=None, n_boot: int = 2000, alpha: float = 0.05,
-                            rng: np.random.Generator | None = None) -> tuple[float, float]:
-    """(low, high) percentile interval of `stat` over bootstrap resamples of runs within each stratum.
+def _per_run(values, name: str) -> np.ndarray:
+    """`values` as a finite (runs,) float array, or a ValueError naming the argument."""
+    x = np.asarray(values, dtype=float)
+    if x.ndim != 1 or len(x) == 0:
+        raise ValueError(f"{name} must be (runs,) with at least one run (one score per run: aggregate each run "
+                         f"over its experiments first); got shape {x.shape}")
+    if not np.isfinite(x).all():
+        raise ValueError(f"{name} must be finite; got {x.tolist()}")
+    return x
 
-    scores: (runs,) or (runs, strata). stat maps a (runs, strata) array to a scalar; default: IQM over
-    all entries (the aggregate IQM across strata).
-    """
-    x = np.asarray(scores, dtype=float)
-    if x.ndim == 1:
-        x = x[:, None]
-    if x.ndim != 2 or x.shape[0] < 1:
-        raise ValueError(f"scores must be (runs,) or (runs, strata); got shape {np.shape(scores)}")
+
+def _check(n_boot: int, alpha: float) -> None:
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"alpha must be in (0, 1); got {alpha}")
-    stat = stat or (lambda a: float(iqm(a.reshape(-1))))
+    if int(n_boot) != n_boot or n_boot < 1:
+        raise ValueError(f"n_boot must be an integer >= 1; got {n_boot}")
+
+
+def _boot_iqm(x: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
+    """(n_boot,) IQMs of resamples of the runs of x (runs,) with replacement."""
+    idx = rng.integers(0, len(x), size=(int(n_boot), len(x)))  # (n_boot, runs): one resample per row
+    return iqm(x[idx], axis=1)
+
+
+def bootstrap_ci(per_run, n_boot: int = 2000, alpha: float = 0.05,
+                 rng: np.random.Generator | None = None) -> tuple[float, float, float]:
+    """(IQM, low, high) of one score per run, with a 1 - alpha percentile bootstrap interval over runs.
+
+    per_run: (runs,), e.g. each run's mean success over the experiments of a claim, or its coverage. The
+    runs are the unit: a run's experiments must be averaged into its score before, not resampled apart.
+    One run gives a zero-width interval (nothing to resample); 3 to 5 runs give a wide one, honestly.
+    """
+    x = _per_run(per_run, "per_run")
+    _check(n_boot, alpha)
     rng = rng if rng is not None else np.random.default_rng(0)
-    runs, strata = x.shape
-    # (n_boot, runs, strata) indices: each stratum is resampled on its own.
-    idx = rng.integers(0, runs, size=(n_boot, runs, strata))
-    boots = np.array([stat(np.take_along_axis(x, idx[b], axis=0)) for b in range(n_boot)])
-    return float(np.percentile(boots, 100 * alpha / 2)), float(np.percentile(boots, 100 * (1 - alpha / 2)))
+    boots = _boot_iqm(x, n_boot, rng)
+    lo, hi = np.percentile(boots, [100 * alpha / 2, 100 * (1 - alpha / 2)])
+    return float(iqm(x)), float(lo), float(hi)
 
 
 def diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
             rng: np.random.Generator | None = None) -> tuple[float, float, float]:
-    """S(a) - S(b) and its (low, high) percentile interval, where S is the IQM over runs in each stratum,
-    averaged over the strata (e.g. experiments). The runs of each group are resampled on their own (the
-    groups are independent: different methods, their own seeds), within each stratum.
-    a: (runs_a,) or (runs_a, strata); b: (runs_b,) or (runs_b, strata) with the same strata."""
-    xa, xb = (np.asarray(v, dtype=float) for v in (a, b))
-    xa, xb = (x[:, None] if x.ndim == 1 else x for x in (xa, xb))
-    if xa.ndim != 2 or xb.ndim != 2 or xa.shape[1] != xb.shape[1] or min(len(xa), len(xb)) < 1:
-        raise ValueError(f"a and b must be (runs,) or (runs, strata) with equal strata; got {xa.shape}, {xb.shape}")
+    """(IQM(a) - IQM(b), low, high): the difference of two methods and its 1 - alpha bootstrap interval.
+
+    a: (runs_a,), b: (runs_b,): one score per run (a run's mean over the claim's experiments). a's runs and
+    b's runs are resampled on their own (different methods, their own seeds); the interval is the
+    percentile interval of the resampled IQM differences.
+    """
+    xa, xb = _per_run(a, "a"), _per_run(b, "b")
+    _check(n_boot, alpha)
     rng = rng if rng is not None else np.random.default_rng(0)
-    stat = lambda x: float(iqm(x, axis=0).mean())  # noqa: E731
-    ia = rng.integers(0, len(xa), size=(n_boot,) + xa.shape)
-    ib = rng.integers(0, len(xb), size=(n_boot,) + xb.shape)
-    boots = [stat(np.take_along_axis(xa, ia[k], 0)) - stat(np.take_along_axis(xb, ib[k], 0)) for k in range(n_boot)]
-    return (stat(xa) - stat(xb), float(np.percentile(boots, 100 * alpha / 2)),
-            float(np.percentile(boots, 100 * (1 - alpha / 2))))
+    boots = _boot_iqm(xa, n_boot, rng) - _boot_iqm(xb, n_boot, rng)
+    lo, hi = np.percentile(boots, [100 * alpha / 2, 100 * (1 - alpha / 2)])
+    return float(iqm(xa) - iqm(xb)), float(lo), float(hi)
 
 
 def iqm_band(curves, n_boot: int = 1000, alpha: float = 0.05,
              rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per time point IQM over runs and its bootstrap interval. curves: (runs, T) -> three (T,) arrays."""
+    """Per time point IQM over runs and its bootstrap interval. curves: (runs, T) -> three (T,) arrays.
+    A resample draws whole runs (the same runs at every time point): the run is the unit here too."""
     c = np.asarray(curves, dtype=float)
     if c.ndim != 2:
         raise ValueError(f"curves must be (runs, T); got shape {c.shape}")

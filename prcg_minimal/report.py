@@ -1,19 +1,37 @@
 """The tables and figures of one `reproduce` figure, from the runs it exported to results/runs/ (reproduce.py).
 
-Project dependencies: prcg_minimal.evaluate, .plots, .runs (the goal position of each task).
+Project dependencies: prcg_minimal.evaluate, .plots, .runs (the goal position of each task); .reproduce (the
+figures' methods, imported inside fidelity_agreement_onpolicy: reproduce imports this module).
 
-    results/FIGURE/final.csv      per task, method, fidelity and experiment: the final success rate of the
-                                  reported policy, IQM over seeds with a 95% stratified-bootstrap interval
+The run (one seed) is the unit of every interval (plots.py says why):
+    per experiment   each run's reported policy (selected == "True") gives one success rate per fidelity;
+                     IQM over runs, 95% bootstrap interval over runs
+    per claim        a - b over experiments E: each run's score is its mean over E, then plots.diff_ci over
+                     the runs of a and the runs of b
+    one trial        where an experiment is one deterministic trial per seed (n{e} == 1 in every run of the
+                     group: door and key Experiments 1-3), also "k/S": seeds solved out of S
+    per run already  coverage, reach, drawdown: one number per run, bootstrap_ci / diff_ci on them
+
+    results/FIGURE/final.csv      per task, method, fidelity and experiment: IQM [CI] over runs, episodes per
+                                  run, solved ("k/S" for a one-trial experiment, else empty)
     results/FIGURE/coverage.csv   the same statistics of coverage and reach (final, and by iteration); for
                                   training_strategies also the curves' drawdown (drawdown(): Q3's stability)
     results/FIGURE/walltime.csv   mean training wall time and env steps per run
     results/FIGURE/compare.csv    the paper's claims (COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
-markdown() and markdown_compare() render final.csv and compare.csv for the notebooks and the README.
+    results/fidelity_agreement_onpolicy.csv
+                                  the reported policies' test episodes in both fidelities, outcome by outcome
+                                  (fidelity_agreement_onpolicy): does a kinematic success stay one in physics?
+markdown(), markdown_compare() and markdown_fidelity() render them for the notebooks and the README.
+
+A run's final.csv (one row per policy and fidelity): task, method, seed, iteration, fidelity, policy, selected,
+selection_score, exp1..exp6 (success rates), n1..n6 (episodes per experiment; older exports: one `episodes`
+column), out1..out6 (outcomes '0'/'1' in test order; physics char i is the same episode as kinematic char i).
 """
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -56,15 +74,39 @@ def read_csv(path: Path) -> list:
 
 
 def _ci_row(values, **key) -> dict:
+    """One table row: the IQM over runs of one number per run and its 95% bootstrap interval over runs."""
     v = np.asarray(values, float)
-    lo, hi = plots.stratified_bootstrap_ci(v) if len(v) > 1 else (float(v[0]), float(v[0]))
-    return {**key, "seeds": len(v), "iqm": float(plots.iqm(v)), "ci_low": lo, "ci_high": hi}
+    mid, lo, hi = plots.bootstrap_ci(v)
+    return {**key, "seeds": len(v), "iqm": mid, "ci_low": lo, "ci_high": hi}
+
+
+def _episodes(row: dict, e: int) -> int:
+    """Episodes behind a final.csv row's exp{e}: n{e}, or the single `episodes` column of older exports."""
+    return int(float(row[f"n{e}"] if row.get(f"n{e}") not in (None, "") else row["episodes"]))
+
+
+def _reported(path: Path, fid: str) -> dict | None:
+    """The reported policy's row of one fidelity in a run's final.csv (None where that fidelity was not run)."""
+    rows = [r for r in read_csv(path) if r["fidelity"] == fid and r["selected"] == "True"]
+    if len(rows) > 1:
+        raise ValueError(f"{path}: {len(rows)} reported policies in {fid} fidelity; expected one")
+    return rows[0] if rows else None
+
+
+def _solved(rates: np.ndarray, n: np.ndarray) -> str:
+    """'k/S' where every run's experiment is one trial (n == 1): k of S seeds solved it; else ''."""
+    return f"{int((rates >= 0.5).sum())}/{len(rates)}" if (n == 1).all() else ""
+
+
+def _span(n: np.ndarray) -> str:
+    """Episodes per run: '100', or '20-100' where the runs differ."""
+    return str(int(n.min())) if n.min() == n.max() else f"{int(n.min())}-{int(n.max())}"
 
 
 def tables(figure: str, done: list, results_root: Path) -> dict:
     """Aggregate the exported runs `done` [(spec, summary)] into results/FIGURE/{final,coverage,walltime}.csv, and
-    the figure's claims (COMPARE) into compare.csv: IQM difference a - b over seeds with a 95% bootstrap interval,
-    over the claim's experiments together (the experiments as strata) and one by one."""
+    the figure's claims (COMPARE) into compare.csv: IQM difference a - b over runs with a 95% bootstrap interval
+    over runs, where a run's score is its mean over the claim's experiments (together, and one by one)."""
     root = Path(results_root)
     groups: dict = {}
     for spec, summ in done:
@@ -72,18 +114,16 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
     final_rows, cov_rows, wall_rows, per = [], [], [], {}
     for (task, label), members in groups.items():
         for fid in ("kinematic", "physics"):
-            per_seed = []
-            for spec, _ in members:
-                rows = [r for r in read_csv(root / "runs" / spec.name / "final.csv")
-                        if r["fidelity"] == fid and r["selected"] == "True"]
-                if rows:
-                    per_seed.append([float(rows[0][f"exp{e}"]) for e in evaluate.EXPERIMENTS])
-            if not per_seed:
+            rows = [r for r in (_reported(root / "runs" / sp.name / "final.csv", fid) for sp, _ in members) if r]
+            if not rows:
                 continue
-            per_seed = np.array(per_seed)  # (seeds, 6)
-            per[(task, label, fid)] = per_seed
-            for e in evaluate.EXPERIMENTS:
-                final_rows.append(_ci_row(per_seed[:, e - 1], task=task, method=label, fidelity=fid, experiment=e))
+            exps = list(evaluate.EXPERIMENTS)
+            rates = np.array([[float(r[f"exp{e}"]) for e in exps] for r in rows])  # (runs, 6)
+            n = np.array([[_episodes(r, e) for e in exps] for r in rows])            # (runs, 6) episodes each
+            per[(task, label, fid)] = (rates, n)
+            for e in exps:
+                final_rows.append({**_ci_row(rates[:, e - 1], task=task, method=label, fidelity=fid, experiment=e),
+                                   "episodes": _span(n[:, e - 1]), "solved": _solved(rates[:, e - 1], n[:, e - 1])})
         for k in ("coverage_union", "coverage_mean_model", "reach_p90", "reach_max"):
             cov_rows.append(_ci_row([s[k] for _, s in members], task=task, method=label, metric=k))
         if figure == "training_strategies":  # Q3: the curves' stability on the claim's experiments
@@ -98,16 +138,20 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
                           "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
     cmp_rows = []
     for a, b, exps in COMPARE.get(figure, []):
-        for (task, label, fid), xa in per.items():
-            xb = per.get((task, b, fid))
-            if label != a or xb is None:
+        for (task, label, fid), (ra, na) in per.items():
+            if label != a or (task, b, fid) not in per:
                 continue
+            rb, nb = per[(task, b, fid)]
             cols = [e - 1 for e in exps]
             for name, ca in [("success, exps " + ",".join(map(str, exps)), cols)] + [
                     (f"success, exp {e + 1}", [e]) for e in cols]:
-                d, lo, hi = plots.diff_ci(xa[:, ca], xb[:, ca])
+                # the run is the unit: its mean over the measure's experiments is its one score
+                d, lo, hi = plots.diff_ci(ra[:, ca].mean(1), rb[:, ca].mean(1))
+                one = len(ca) == 1 and (na[:, ca] == 1).all() and (nb[:, ca] == 1).all()
                 cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": fid, "measure": name,
-                                 "seeds_a": len(xa), "seeds_b": len(xb), "iqm_diff": d, "ci_low": lo, "ci_high": hi})
+                                 "seeds_a": len(ra), "seeds_b": len(rb), "iqm_diff": d, "ci_low": lo, "ci_high": hi,
+                                 "solved_a": _solved(ra[:, ca[0]], na[:, ca[0]]) if one else "",
+                                 "solved_b": _solved(rb[:, ca[0]], nb[:, ca[0]]) if one else ""})
         if figure not in ("initial_positions", "training_strategies"):
             continue
         for task in dict.fromkeys(t for t, _ in groups):  # Q1: how far and how fast the good starts spread
@@ -197,8 +241,9 @@ def figures(figure: str, done: list, results_root: Path) -> list:
 
 
 def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -> str:
-    """A markdown table of results/FIGURE/final.csv: per task and method, the success rate IQM [95% CI] on each
-    experiment and the number of seeds; then coverage and reach, and the mean training wall time."""
+    """A markdown table of results/FIGURE/final.csv: per task and method, the success rate IQM [95% CI] over seeds
+    on each experiment ("k/S" seeds solved where the experiment is one deterministic trial per seed) and the number
+    of seeds; then coverage and reach, and the mean training wall time."""
     root = Path(results_root) / figure
     if not (root / "final.csv").exists():
         return f"(no results for {figure} yet: run `python -m prcg_minimal reproduce {figure}`)"
@@ -206,6 +251,7 @@ def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -
     cov = {(r["task"], r["method"], r["metric"]): r for r in read_csv(root / "coverage.csv")}
     wall = {(r["task"], r["method"]): r for r in read_csv(root / "walltime.csv")}
     cell = lambda r: f"{float(r['iqm']):.2f} [{float(r['ci_low']):.2f}, {float(r['ci_high']):.2f}]"  # noqa: E731
+    exp_cell = lambda r: r.get("solved") or cell(r)  # noqa: E731
     head = ("| task | method | seeds | " + " | ".join(f"Exp {e}" for e in evaluate.EXPERIMENTS)
             + " | coverage | reach p90 (m) | train min |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
@@ -213,14 +259,16 @@ def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -
         exps = {int(r["experiment"]): r for r in rows if (r["task"], r["method"]) == (task, method)}
         c, rp = cov.get((task, method, "coverage_union")), cov.get((task, method, "reach_p90"))
         w = wall.get((task, method))
-        lines.append(f"| {task} | {method} | {exps[1]['seeds']} | " + " | ".join(cell(exps[e]) for e in sorted(exps))
+        lines.append(f"| {task} | {method} | {exps[1]['seeds']} | "
+                     + " | ".join(exp_cell(exps[e]) for e in sorted(exps))
                      + f" | {cell(c) if c else '-'} | {cell(rp) if rp else '-'} | "
                      + (f"{float(w['train_minutes_mean']):.1f}" if w else "-") + " |")
     return "\n".join(lines)
 
 
 def markdown_compare(figure: str, results_root="results", measures=None) -> str:
-    """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals.
+    """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals over
+    runs (a run's score: its mean over the measure's experiments); on a one-trial experiment also the seeds solved.
     measures: keep only these measure names (e.g. the headline "success, exps 2,3,5,6"); None keeps all."""
     path = Path(results_root) / figure / "compare.csv"
     if not path.exists():
@@ -230,7 +278,123 @@ def markdown_compare(figure: str, results_root="results", measures=None) -> str:
     for r in read_csv(path):
         if measures is not None and r["measure"] not in measures:
             continue
-        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | "
+        solved = f" (solved {r['solved_a']} vs {r['solved_b']})" if r.get("solved_a") else ""
+        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']}{solved} | "
                      f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}] | "
                      f"{r['seeds_a']} / {r['seeds_b']} |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------------
+# On-policy fidelity agreement: the reported policies' own test episodes in both fidelities
+# ---------------------------------------------------------------------------------------------------
+AGREEMENT_KEYS = ("both_success", "kin_only", "phys_only", "both_fail")
+
+
+def _outcomes(row: dict, e: int, path: Path) -> str:
+    """A row's out{e} as a checked string of '0'/'1' (n{e} long where the row says n{e})."""
+    out = row.get(f"out{e}") or ""
+    if set(out) - {"0", "1"}:
+        raise ValueError(f"{path}: out{e} must hold only '0' and '1'; got {out[:20]!r}")
+    if row.get(f"n{e}") not in (None, "") and len(out) != _episodes(row, e):
+        raise ValueError(f"{path}: out{e} holds {len(out)} outcomes but n{e} = {row[f'n{e}']}")
+    return out
+
+
+def run_agreement(final_csv) -> np.ndarray | None:
+    """(4,) counts both_success, kin_only, phys_only, both_fail of one run's reported policy over its test
+    episodes in both fidelities (physics episode i is kinematic episode i; physics runs the first n of them).
+    None where the run has no physics rows or no outcome strings (an older export)."""
+    path = Path(final_csv)
+    kin, phys = _reported(path, "kinematic"), _reported(path, "physics")
+    if kin is None or phys is None or not phys.get("out1"):
+        return None
+    if kin["policy"] != phys["policy"]:
+        raise ValueError(f"{path}: the reported policy differs between fidelities ({kin['policy']!r} kinematic, "
+                         f"{phys['policy']!r} physics)")
+    counts = np.zeros(4, dtype=int)
+    for e in evaluate.EXPERIMENTS:
+        k, p = _outcomes(kin, e, path), _outcomes(phys, e, path)
+        if len(k) < len(p):
+            raise ValueError(f"{path}: exp{e} has {len(p)} physics outcomes but only {len(k)} kinematic ones")
+        k = np.array([c == "1" for c in k[:len(p)]], dtype=bool)
+        p = np.array([c == "1" for c in p], dtype=bool)
+        counts += [(k & p).sum(), (k & ~p).sum(), (~k & p).sum(), (~k & ~p).sum()]
+    return counts
+
+
+def _ratio_ci(num, den, n_boot: int = 2000, rng: np.random.Generator | None = None) -> tuple[float, float]:
+    """95% interval of sum(num) / sum(den) with the runs resampled (the run is the unit, not the episode)."""
+    num, den = np.asarray(num, float), np.asarray(den, float)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    idx = rng.integers(0, len(num), size=(n_boot, len(num)))  # (n_boot, runs)
+    d = den[idx].sum(1)
+    r = np.divide(num[idx].sum(1), d, out=np.full(n_boot, np.nan), where=d > 0)
+    if np.isnan(r).all():
+        return float("nan"), float("nan")
+    lo, hi = np.nanpercentile(r, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def _agreement_row(task: str, method: str, counts: np.ndarray) -> dict:
+    """One table row from (runs, 4) per-run counts: pooled counts, agreement and kept with run-level intervals."""
+    bs, ko, po, bf = counts.sum(0)
+    eps, kin_wins = int(counts.sum()), int(bs + ko)
+    a_lo, a_hi = _ratio_ci(counts[:, 0] + counts[:, 3], counts.sum(1))
+    k_lo, k_hi = _ratio_ci(counts[:, 0] + counts[:, 2], counts[:, 0] + counts[:, 1])
+    return {"task": task, "method": method, "runs": len(counts), "episodes": eps,
+            **dict(zip(AGREEMENT_KEYS, map(int, (bs, ko, po, bf)))),
+            "agreement": (bs + bf) / eps if eps else float("nan"), "agreement_ci_low": a_lo, "agreement_ci_high": a_hi,
+            "kept": (bs + po) / kin_wins if kin_wins else float("nan"), "kept_ci_low": k_lo, "kept_ci_high": k_hi}
+
+
+def fidelity_agreement_onpolicy(results_root="results", figures=("learning_curves",)) -> list[dict]:
+    """Agreement of the kinematic and physics outcomes of the reported policies' test episodes, episode by episode,
+    for every exported run of the figures' methods (at the figures' iterations, tiny runs left out) that has
+    physics rows with outcome strings. Summed over runs per (task, method), plus a row per task with method "all";
+    kept = physics successes / kinematic successes over the same episodes. Writes
+    results_root/fidelity_agreement_onpolicy.csv (when there is a row); returns the rows."""
+    from prcg_minimal import reproduce  # here, not at the top: reproduce imports this module
+
+    root, wanted = Path(results_root), {}
+    for fig in figures:
+        if fig not in reproduce.FIGURES:
+            raise ValueError(f"figures must be among {sorted(reproduce.FIGURES)}; got {fig!r}")
+        for meth, m, K in reproduce.FIGURES[fig]["methods"]:
+            wanted.setdefault((meth, m, K), []).append(reproduce.FIGURES[fig].get("iterations"))
+    per: dict = {}  # (task, label) -> [(order, counts (4,))]
+    for sp in sorted((root / "runs").glob("*/summary.json")):
+        s = json.loads(sp.read_text())
+        key = (s["method"], s["m"], s.get("K"))
+        its = [it or runs.PAPER_ITERATIONS.get(s["task"]) for it in wanted.get(key, [])]
+        if s["iterations"] not in its or s.get("name", sp.parent.name).endswith("_tiny"):
+            continue
+        counts = run_agreement(sp.parent / "final.csv")
+        if counts is not None:
+            per.setdefault((s["task"], s["label"]), []).append((list(wanted).index(key), counts))
+    rows = []
+    for task in sorted({t for t, _ in per}):
+        labels = sorted((lab for t, lab in per if t == task), key=lambda lab: per[(task, lab)][0][0])
+        for lab in labels:
+            rows.append(_agreement_row(task, lab, np.array([c for _, c in per[(task, lab)]])))
+        rows.append(_agreement_row(task, "all", np.array([c for lab in labels for _, c in per[(task, lab)]])))
+    if rows:
+        evaluate.write_rows(root / "fidelity_agreement_onpolicy.csv", rows)
+    return rows
+
+
+def markdown_fidelity(results_root="results") -> str:
+    """A markdown table of results/fidelity_agreement_onpolicy.csv: per task and method, the reported policies' test
+    episodes in both fidelities (the counts, agreement, and kept = physics / kinematic successes, each with a 95%
+    interval over runs)."""
+    path = Path(results_root) / "fidelity_agreement_onpolicy.csv"
+    if not path.exists():
+        return "(no on-policy fidelity agreement yet: it needs exported runs with physics outcomes)"
+    iv = lambda r, k: (f"{float(r[k]):.2f} [{float(r[k + '_ci_low']):.2f}, {float(r[k + '_ci_high']):.2f}]"  # noqa: E731
+                       if r[k] not in ("", "nan") else "-")
+    lines = ["| task | method | runs | episodes | both succeed | kinematic only | physics only | both fail | "
+             "agreement [95% CI] | kept [95% CI] |", "|" + "---|" * 10]
+    for r in read_csv(path):
+        lines.append(f"| {r['task']} | {r['method']} | {r['runs']} | {r['episodes']} | "
+                     + " | ".join(r[k] for k in AGREEMENT_KEYS) + f" | {iv(r, 'agreement')} | {iv(r, 'kept')} |")
     return "\n".join(lines)

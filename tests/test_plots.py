@@ -1,4 +1,4 @@
-"""The statistics behind every reported number: IQM, stratified bootstrap intervals, differences, curve bands."""
+"""The statistics helpers for curves: IQM, and the learning-curve bands (run-level intervals: test_stats.py)."""
 from __future__ import annotations
 
 import numpy as np
@@ -16,25 +16,9 @@ def test_iqm_oracle():
         plots.iqm([])
 
 
-def test_stratified_bootstrap_ci():
-    assert plots.stratified_bootstrap_ci([0.7, 0.7, 0.7]) == pytest.approx((0.7, 0.7))
-    lo, hi = plots.stratified_bootstrap_ci([0.0, 0.5, 1.0], rng=np.random.default_rng(1))
-    assert 0.0 <= lo < 0.5 < hi <= 1.0
-    with pytest.raises(ValueError, match="alpha must be in"):
-        plots.stratified_bootstrap_ci([1.0], alpha=1.5)
-
-
-def test_diff_ci_oracle():
-    a, b = np.full((3, 4), 0.9), np.full((5, 4), 0.4)
-    d, lo, hi = plots.diff_ci(a, b)
-    assert (d, lo, hi) == pytest.approx((0.5, 0.5, 0.5))
-    # per-stratum IQM averaged over strata: ((1 + 0) / 2) - ((0.5 + 0.5) / 2) = 0
-    assert plots.diff_ci([[1, 0], [1, 0]], [[0.5, 0.5]])[0] == pytest.approx(0.0)
-    d, lo, hi = plots.diff_ci([0.0, 1.0, 1.0], [0.0, 0.0, 1.0], rng=np.random.default_rng(2))
-    assert d == pytest.approx(1 / 3) and lo < 0 < d < hi        # three seeds each: the interval straddles 0
-    assert plots.diff_ci([1.0, 0.9], [0.0, 0.1])[1] > 0          # a clear gap: the interval excludes 0
-    with pytest.raises(ValueError, match="equal strata"):
-        plots.diff_ci(np.zeros((3, 2)), np.zeros((3, 3)))
+def test_per_column_helpers_are_gone():
+    # the experiments of a run are not independent samples: no per-column (stratified) interval is offered
+    assert not hasattr(plots, "stratified_bootstrap_ci")
 
 
 def test_iqm_band_shapes_and_constant_curves():
@@ -43,3 +27,12 @@ def test_iqm_band_shapes_and_constant_curves():
         np.testing.assert_allclose(x, [0, 0.5, 1])
     with pytest.raises(ValueError, match=r"curves must be \(runs, T\)"):
         plots.iqm_band([1.0, 2.0])
+
+
+def test_iqm_band_resamples_whole_runs():
+    # two runs that are each constant over time: every resample picks whole runs, so at every time point the
+    # resampled IQM is one of 0, 0.5, 1 and the band is the same at all points
+    curves = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+    mid, lo, hi = plots.iqm_band(curves, rng=np.random.default_rng(3))
+    np.testing.assert_allclose(mid, 0.5)
+    assert lo.tolist() == [lo[0]] * 3 and hi.tolist() == [hi[0]] * 3 and lo[0] == 0.0 and hi[0] == 1.0

@@ -1,0 +1,162 @@
+"""report.tables / markdown / fidelity_agreement_onpolicy on hand-made exported runs (no training).
+
+Each fake run is written in the export format: results/runs/NAME/final.csv (every policy in both fidelities,
+rates exp1..6, episodes n1..6, outcome strings out1..6), summary.json, curves.csv.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from prcg_minimal import evaluate, plots, report
+from prcg_minimal.reproduce import RunSpec
+
+
+def _write_run(root, spec: RunSpec, outs: dict, selected: str, coverage: float = 0.5) -> tuple:
+    """outs: {policy: {fidelity: [6 outcome strings]}}; `selected` is the reported policy. Returns (spec, summary)."""
+    d = root / "runs" / spec.name
+    d.mkdir(parents=True)
+    rows = []
+    for pol, by_fid in outs.items():
+        for fid, strings in by_fid.items():
+            rows.append({"task": spec.task, "method": spec.method, "seed": spec.seed, "iteration": spec.iterations,
+                         "fidelity": fid, "policy": pol, "selected": pol == selected,
+                         "selection_score": 0.5 if fid == "kinematic" else float("nan"),
+                         **{f"exp{e}": np.mean([c == "1" for c in s]) for e, s in zip(evaluate.EXPERIMENTS, strings)},
+                         **{f"n{e}": len(s) for e, s in zip(evaluate.EXPERIMENTS, strings)},
+                         **{f"out{e}": s for e, s in zip(evaluate.EXPERIMENTS, strings)}})
+    evaluate.write_rows(d / "final.csv", rows)
+    evaluate.write_rows(d / "curves.csv", [{"iteration": it, **{f"exp{e}_rep": 0.1 * it for e in evaluate.EXPERIMENTS}}
+                                           for it in (10, 20)])
+    summ = {"name": spec.name, "label": spec.label, "task": spec.task, "method": spec.method, "m": spec.m,
+            "K": spec.K, "seed": spec.seed, "iterations": spec.iterations, "train_wall_s": 60.0, "env_steps": 1000,
+            "coverage_union": coverage, "coverage_mean_model": coverage / 2, "reach_p90": 0.3, "reach_max": 0.4,
+            "coverage_at": {"100": coverage / 2, "200": coverage}, "reach_p90_at": {"100": 0.2, "200": 0.3}}
+    (d / "summary.json").write_text(json.dumps(summ))
+    return spec, summ
+
+
+def _door_outcomes(det: str, k_var: int, n: int = 10) -> list:
+    """Door: Experiments 1-3 one deterministic trial each (det: three '0'/'1'), 4-6 n episodes with k_var wins."""
+    return list(det) + ["1" * k_var + "0" * (n - k_var)] * 3
+
+
+@pytest.fixture
+def door_runs(tmp_path):
+    """3 RCG and 3 PRCG(4,20) runs on door. The unreported models score 0 everywhere: using them would show."""
+    done, zero = [], _door_outcomes("000", 0)
+    # RCG seeds: deterministic trials (exps 1, 2, 3) and wins of 10 on exps 4-6
+    for seed, (det, k) in enumerate([("100", 2), ("000", 4), ("110", 3)]):
+        spec = RunSpec("door", "rcg", 1, None, 200, seed)
+        done.append(_write_run(tmp_path, spec, {"0": {"kinematic": _door_outcomes(det, k)}}, "0", 0.3 + 0.1 * seed))
+    for seed, (det, k) in enumerate([("111", 9), ("101", 7), ("111", 10)]):
+        spec = RunSpec("door", "prcg", 4, 20, 200, seed)
+        outs = {str(p): {"kinematic": zero} for p in range(4)}
+        outs[str(seed)] = {"kinematic": _door_outcomes(det, k)}
+        done.append(_write_run(tmp_path, spec, outs, str(seed), 0.6 + 0.1 * seed))
+    return tmp_path, done
+
+
+def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
+    root, done = door_runs
+    tab = report.tables("learning_curves", done, root)
+    final = {(r["method"], r["experiment"]): r for r in tab["final"] if r["fidelity"] == "kinematic"}
+    assert len(tab["final"]) == 2 * 6 and not [r for r in tab["final"] if r["fidelity"] == "physics"]
+    # Experiment 4: per-run rates 0.9, 0.7, 1.0 of the reported policy -> IQM and interval over these 3 runs
+    r = final[("PRCG(4,20)", 4)]
+    assert (r["seeds"], r["episodes"], r["solved"]) == (3, "10", "")
+    assert (r["iqm"], r["ci_low"], r["ci_high"]) == pytest.approx(plots.bootstrap_ci([0.9, 0.7, 1.0]))
+    # Experiment 1 is one trial per seed: seeds solved out of S
+    assert final[("RCG", 1)]["solved"] == "2/3" and final[("PRCG(4,20)", 1)]["solved"] == "3/3"
+    assert final[("RCG", 3)]["solved"] == "0/3" and final[("RCG", 1)]["episodes"] == "1"
+    # the headline claim: a run's score is its mean over exps 2, 3, 5, 6, then the IQM difference over runs
+    a = np.mean([[1, 1, .9, .9], [0, 1, .7, .7], [1, 1, 1, 1]], axis=1)
+    b = np.mean([[0, 0, .2, .2], [0, 0, .4, .4], [1, 0, .3, .3]], axis=1)
+    cmp = {(r["a"], r["b"], r["measure"]): r for r in tab["compare"]}
+    head = cmp[("PRCG(4,20)", "RCG", "success, exps 2,3,5,6")]
+    assert head["iqm_diff"] == pytest.approx(plots.iqm(a) - plots.iqm(b))
+    assert (head["iqm_diff"], head["ci_low"], head["ci_high"]) == pytest.approx(plots.diff_ci(a, b))
+    assert head["seeds_a"] == head["seeds_b"] == 3 and head["solved_a"] == ""
+    one = cmp[("PRCG(4,20)", "RCG", "success, exp 2")]
+    assert (one["solved_a"], one["solved_b"], one["iqm_diff"]) == ("2/3", "1/3", pytest.approx(2 / 3 - 1 / 3))
+    cov = {(r["method"], r["metric"]): r for r in tab["coverage"]}
+    assert cov[("RCG", "coverage_union")]["iqm"] == pytest.approx(0.4)  # 0.3, 0.4, 0.5: one number per run
+    assert (root / "learning_curves" / "final.csv").exists() and (root / "learning_curves" / "compare.csv").exists()
+
+
+def test_markdown_shows_seeds_solved_on_one_trial_experiments(door_runs):
+    root, done = door_runs
+    report.tables("learning_curves", done, root)
+    md = report.markdown("learning_curves", root).splitlines()
+    rcg = next(line for line in md if line.startswith("| door | RCG |"))
+    cells = [c.strip() for c in rcg.split("|")[1:-1]]
+    assert cells[3:6] == ["2/3", "1/3", "0/3"] and cells[6] == "0.30 [0.20, 0.40]"  # exp 4: 0.2, 0.4, 0.3
+    cmp = report.markdown_compare("learning_curves", root, measures=("success, exp 2",)).splitlines()
+    assert len(cmp) == 2 + 1 and "success, exp 2 (solved 2/3 vs 1/3)" in cmp[2] and "+0.33" in cmp[2]
+    assert report.markdown("learning_curves", root, fidelity="physics").count("\n") == 1  # header only
+    assert [p.name for p in report.figures("learning_curves", done, root)] == ["curves_door.png"]
+
+
+# ---------------------------------------------------------------------------------------------------
+# On-policy fidelity agreement
+# ---------------------------------------------------------------------------------------------------
+def _both(kin: list, phys: list) -> dict:
+    return {"kinematic": kin, "physics": phys}
+
+
+def test_fidelity_agreement_onpolicy_counts(tmp_path):
+    # grasp RCG seed 0, every experiment: kinematic "110100", physics "1001" = the first 4 episodes again:
+    # pairs (1,1) (1,0) (0,0) (1,1) -> both 2, kin only 1, phys only 0, both fail 1; times 6 experiments
+    _write_run(tmp_path, RunSpec("grasp", "rcg", 1, None, 500, 0),
+               {"0": _both(["110100"] * 6, ["1001"] * 6)}, "0")
+    # seed 1: physics "0110" against kinematic "0010": (0,0) (0,1) (1,1) (0,0) -> 1, 0, 1, 2 per experiment
+    _write_run(tmp_path, RunSpec("grasp", "rcg", 1, None, 500, 1), {"0": _both(["001011"] * 6, ["0110"] * 6)}, "0")
+    # PRCG(4,20): the reported model "2" agrees everywhere (all wins); model "0" (not reported) never would
+    _write_run(tmp_path, RunSpec("grasp", "prcg", 4, 20, 500, 0),
+               {"0": _both(["000000"] * 6, ["1111"] * 6), "2": _both(["111111"] * 6, ["1111"] * 6)}, "2")
+    # left out: kinematic only; a 100-iteration run (parameter_search, not learning_curves); a tiny run
+    _write_run(tmp_path, RunSpec("grasp", "prcg", 2, 20, 500, 0), {"0": {"kinematic": ["1"] * 6}}, "0")
+    _write_run(tmp_path, RunSpec("grasp", "prcg", 4, 20, 100, 0), {"0": _both(["1"] * 6, ["0"] * 6)}, "0")
+    _write_run(tmp_path, RunSpec("grasp", "rcg", 1, None, 500, 0, tiny=True), {"0": _both(["1"] * 6, ["0"] * 6)}, "0")
+    # door: deterministic Experiments 1-3 (one trial in both fidelities), 4-6 "1100" vs "10"
+    _write_run(tmp_path, RunSpec("door", "rcg", 1, None, 200, 0),
+               {"0": _both(["1", "1", "0"] + ["1100"] * 3, ["1", "0", "1"] + ["10"] * 3)}, "0")
+    rows = report.fidelity_agreement_onpolicy(tmp_path)
+    got = {(r["task"], r["method"]): r for r in rows}
+    assert list(got) == [("door", "RCG"), ("door", "all"), ("grasp", "RCG"), ("grasp", "PRCG(4,20)"),
+                         ("grasp", "all")]
+    cnt = lambda r: [r[k] for k in report.AGREEMENT_KEYS]  # noqa: E731
+    assert cnt(got[("grasp", "RCG")]) == [18, 6, 6, 18] and got[("grasp", "RCG")]["runs"] == 2
+    assert got[("grasp", "RCG")]["episodes"] == 48
+    assert got[("grasp", "RCG")]["agreement"] == pytest.approx(36 / 48)
+    assert got[("grasp", "RCG")]["kept"] == pytest.approx(24 / 24)      # physics wins / kinematic wins: 24 / 24
+    assert cnt(got[("grasp", "PRCG(4,20)")]) == [24, 0, 0, 0] and got[("grasp", "PRCG(4,20)")]["kept"] == 1.0
+    assert cnt(got[("grasp", "all")]) == [42, 6, 6, 18] and got[("grasp", "all")]["runs"] == 3
+    # door: exp 1 (1,1), exp 2 (1,0), exp 3 (0,1); exps 4-6 (1,1) (1,0) each
+    assert cnt(got[("door", "RCG")]) == [1 + 3, 1 + 3, 1, 0] and got[("door", "RCG")]["kept"] == pytest.approx(5 / 8)
+    assert got[("door", "RCG")]["kept_ci_low"] == got[("door", "RCG")]["kept_ci_high"] == pytest.approx(5 / 8)
+    assert (tmp_path / "fidelity_agreement_onpolicy.csv").exists()
+    md = report.markdown_fidelity(tmp_path).splitlines()
+    assert len(md) == 2 + 5 and md[4].startswith("| grasp | RCG | 2 | 48 | 18 | 6 | 6 | 18 | 0.75 [")
+
+
+def test_fidelity_agreement_onpolicy_bad_input(tmp_path):
+    with pytest.raises(ValueError, match=r"^figures must be among \['initial_positions', 'learning_curves', "
+                                         r"'parameter_search', 'rcg_bias', 'training_strategies'\]; got 'curves'$"):
+        report.fidelity_agreement_onpolicy(tmp_path, figures=("curves",))
+    assert report.fidelity_agreement_onpolicy(tmp_path) == []  # nothing exported: no rows, no file
+    assert not (tmp_path / "fidelity_agreement_onpolicy.csv").exists()
+    assert "no on-policy fidelity agreement yet" in report.markdown_fidelity(tmp_path)
+    spec = RunSpec("grasp", "rcg", 1, None, 500, 0)
+    _write_run(tmp_path, spec, {"0": _both(["10"] * 6, ["101"] * 6)}, "0")
+    with pytest.raises(ValueError, match=r"final.csv: exp1 has 3 physics outcomes but only 2 kinematic ones$"):
+        report.fidelity_agreement_onpolicy(tmp_path)
+
+
+def test_run_agreement_rejects_a_bad_outcome_string(tmp_path):
+    spec = RunSpec("grasp", "rcg", 1, None, 500, 0)
+    _write_run(tmp_path, spec, {"0": _both(["1x"] * 6, ["1"] * 6)}, "0")
+    with pytest.raises(ValueError, match=r"final.csv: out1 must hold only '0' and '1'; got '1x'$"):
+        report.run_agreement(tmp_path / "runs" / spec.name / "final.csv")

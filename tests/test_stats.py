@@ -1,0 +1,99 @@
+"""Run-level intervals (plots.bootstrap_ci, plots.diff_ci): oracles, bad input, and coverage on correlated data.
+
+Coverage setting: per run a latent skill u ~ N(mu, 0.1^2); the run's six experiment columns are
+clip(u + N(0, 0.02^2), 0, 1). With mu = 0.6 and 0.5 clipping is 20 sd away, so a run's mean over its columns is
+symmetric around mu, and the population IQM equals the population mean: the true difference is 0.1 (of both).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prcg_minimal import plots
+
+
+def test_bootstrap_ci_oracle():
+    assert plots.bootstrap_ci([0.7, 0.7, 0.7]) == pytest.approx((0.7, 0.7, 0.7))  # constant: zero width
+    assert plots.bootstrap_ci([0.3]) == pytest.approx((0.3, 0.3, 0.3))            # one run: nothing to resample
+    mid, lo, hi = plots.bootstrap_ci([0.0, 1.0, 2.0, 3.0, 100.0], rng=np.random.default_rng(1))
+    assert mid == pytest.approx(2.0)                                              # IQM: drops 0 and 100
+    assert 0.0 <= lo < 2.0 < hi <= 100.0
+    # seeded: the same generator state gives the same interval
+    assert plots.bootstrap_ci([0.1, 0.5, 0.9], rng=np.random.default_rng(5)) == \
+        plots.bootstrap_ci([0.1, 0.5, 0.9], rng=np.random.default_rng(5))
+
+
+def test_bootstrap_ci_bad_input():
+    with pytest.raises(ValueError, match=r"^per_run must be \(runs,\) with at least one run \(one score per run: "
+                                         r"aggregate each run over its experiments first\); got shape \(0,\)$"):
+        plots.bootstrap_ci([])
+    with pytest.raises(ValueError, match=r"^per_run must be \(runs,\) with at least one run .*got shape \(3, 6\)$"):
+        plots.bootstrap_ci(np.zeros((3, 6)))
+    with pytest.raises(ValueError, match=r"^per_run must be finite; got \[0.5, nan\]$"):
+        plots.bootstrap_ci([0.5, float("nan")])
+    with pytest.raises(ValueError, match=r"^alpha must be in \(0, 1\); got 1.5$"):
+        plots.bootstrap_ci([1.0], alpha=1.5)
+    with pytest.raises(ValueError, match=r"^n_boot must be an integer >= 1; got 0$"):
+        plots.bootstrap_ci([1.0], n_boot=0)
+
+
+def test_diff_ci_oracle():
+    assert plots.diff_ci([0.9] * 3, [0.4] * 5) == pytest.approx((0.5, 0.5, 0.5))
+    d, lo, hi = plots.diff_ci([0.0, 1.0, 1.0], [0.0, 0.0, 1.0], rng=np.random.default_rng(2))
+    assert d == pytest.approx(1 / 3) and lo < 0 < d < hi        # three seeds each: the interval straddles 0
+    d, lo, hi = plots.diff_ci([1.0, 0.9], [0.0, 0.1])
+    assert d == pytest.approx(0.9) and lo == pytest.approx(0.8) and hi == pytest.approx(1.0)  # the extremes
+    d = plots.diff_ci([0, 1, 2, 3, 100], [1, 1, 1])[0]
+    assert d == pytest.approx(2.0 - 1.0)                        # IQM(a) - IQM(b)
+
+
+def test_diff_ci_bad_input():
+    with pytest.raises(ValueError, match=r"^a must be \(runs,\) with at least one run .*got shape \(3, 2\)$"):
+        plots.diff_ci(np.zeros((3, 2)), np.zeros(3))
+    with pytest.raises(ValueError, match=r"^b must be \(runs,\) with at least one run .*got shape \(0,\)$"):
+        plots.diff_ci([0.5], [])
+    with pytest.raises(ValueError, match=r"^alpha must be in \(0, 1\); got 0.0$"):
+        plots.diff_ci([0.5], [0.5], alpha=0.0)
+
+
+def _per_column_diff(xa, xb, n_boot, rng):
+    """The scheme this project no longer uses: every experiment column's runs resampled on their own, the
+    statistic the per-column IQM averaged over columns. xa: (runs_a, cols), xb: (runs_b, cols) -> (lo, hi)."""
+    def boots(x):
+        idx = rng.integers(0, len(x), size=(n_boot,) + x.shape)          # (n_boot, runs, cols)
+        return plots.iqm(np.take_along_axis(x[None], idx, axis=1), axis=1).mean(1)
+    lo, hi = np.percentile(boots(xa) - boots(xb), [2.5, 97.5])
+    return lo, hi
+
+
+def _runs(rng, mu, runs, sd=0.1, noise=0.02):
+    """(runs, 6) correlated columns: one latent skill per run, small per-experiment noise."""
+    u = rng.normal(mu, sd, runs)
+    return np.clip(u[:, None] + rng.normal(0, noise, (runs, 6)), 0, 1)
+
+
+def test_run_level_interval_covers_the_true_difference_and_per_column_does_not():
+    rng, reps, runs, n_boot, true = np.random.default_rng(0), 200, 5, 1000, 0.1
+    hit_run = hit_col = 0
+    for _ in range(reps):
+        xa, xb = _runs(rng, 0.6, runs), _runs(rng, 0.5, runs)
+        _, lo, hi = plots.diff_ci(xa.mean(1), xb.mean(1), n_boot=n_boot, rng=rng)
+        hit_run += lo <= true <= hi
+        lo, hi = _per_column_diff(xa, xb, n_boot, rng)
+        hit_col += lo <= true <= hi
+    print(f"coverage of the true difference over {reps} repetitions, {runs} runs per method: "
+          f"run-level {hit_run / reps:.3f}, per-column {hit_col / reps:.3f}")
+    assert hit_run / reps >= 0.90
+    assert hit_col / reps < 0.80
+
+
+def test_identical_columns_shrink_the_per_column_interval():
+    # six copies of one column: the run-level interval is that of one column; the per-column one shrinks by
+    # about 1/sqrt(6) = 0.41 although no information was added
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(0.6, 0.1, 5), rng.normal(0.5, 0.1, 5)
+    _, lo, hi = plots.diff_ci(a, b, n_boot=4000, rng=np.random.default_rng(0))
+    clo, chi = _per_column_diff(np.tile(a[:, None], 6), np.tile(b[:, None], 6), 4000, np.random.default_rng(0))
+    ratio = (chi - clo) / (hi - lo)
+    print(f"per-column / run-level width with six identical columns: {ratio:.3f}")
+    assert 0.3 < ratio < 0.55
