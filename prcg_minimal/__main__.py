@@ -1,6 +1,6 @@
 """Command line: `python -m prcg_minimal COMMAND ...`. It only parses arguments and calls the modules.
 
-    demo       the main job in a few minutes: PRCG(4, 20) on the kinematic grasp task, 40 iterations;
+    demo       the main job in a few minutes: PRCG(4, 20) on the kinematic door task, 40 iterations;
                writes runs/demo/{config.json, progress.csv, checkpoint.pt, initial_positions.png,
                learning_curves.png}
     demo-ppo   PPO on InvertedPendulum-v5 for a short budget; writes runs/demo-ppo/{config.json,
@@ -112,10 +112,10 @@ def _nonneg(text: str) -> int:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m prcg_minimal", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="PRCG(4,20) on the kinematic grasp task for a few minutes, with plots")
+    d = sub.add_parser("demo", help="PRCG(4,20) on the kinematic door task for a few minutes, with plots")
     d.add_argument("--iterations", type=_positive, default=40)
     d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--task", default="grasp", choices=["grasp", "door", "key", "point"])
+    d.add_argument("--task", default="door", choices=["grasp", "door", "key", "point"])
     d.add_argument("--out", default="runs/demo")
     d.set_defaults(fn=_demo)
     d = sub.add_parser("demo-ppo", help="train PPO on InvertedPendulum-v5 briefly and plot its learning curve")

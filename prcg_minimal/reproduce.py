@@ -325,6 +325,8 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
         print(f"[{figure}] no exported runs yet")
         return {"runs": 0, "of": len(todo), "pngs": [], "summaries": []}
     tab = report.tables(figure, done, Path(results_root))
+    if figure == "learning_curves":  # the fidelities' agreement on the reported policies' own test episodes
+        report.fidelity_agreement_onpolicy(results_root, figures=(figure,))
     pngs = report.figures(figure, done, Path(results_root))
     if verbose:
         print(f"[{figure}] {len(done)}/{len(todo)} runs; wrote {Path(results_root) / figure}/ "

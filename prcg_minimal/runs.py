@@ -245,10 +245,12 @@ def target_position(task: str) -> np.ndarray:
         env.close()
 
 
-def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, task: str = "grasp") -> dict:
-    """The project's main job in a few minutes: PRCG(4, 20) on the kinematic grasp task, evaluated on
-    Experiments 1-6 every 5 iterations; writes the learned initial positions and the learning curves as
-    PNGs into `out` (besides the run folder's config.json, progress.csv and checkpoint.pt)."""
+def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, task: str = "door") -> dict:
+    """The project's main job in a few minutes: PRCG(4, 20) on the kinematic door task (it learns within tens of
+    iterations), evaluated on Experiments 1-6 every 5 iterations (5 test episodes; the fixed door experiments are
+    one deterministic trial); writes the learned initial positions and the learning curves as PNGs into `out`
+    (besides the run folder's config.json, progress.csv and checkpoint.pt). Returns the reported policy's final
+    success per experiment (the model chosen on the selection episodes, never on the test ones)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -268,15 +270,17 @@ def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, tas
     fig.colorbar(sc, ax=ax, label="iteration found", shrink=0.7)
     fig.savefig(out / "initial_positions.png", dpi=100)
     plt.close(fig)
-    curves = {f"model {n}": {e: (its, vals[None]) for e, (its, vals) in success_columns(hist, str(n)).items()}
-              for n in range(len(learners))}
+    curves = {"reported policy": {e: (its, vals[None]) for e, (its, vals) in success_columns(hist, "rep").items()}}
+    curves.update({f"model {n}": {e: (its, vals[None]) for e, (its, vals) in success_columns(hist, str(n)).items()}
+                   for n in range(len(learners))})
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
     plots.plot_experiment_curves(axes, curves)
-    fig.suptitle(f"PRCG(4,20) on {task}: success rate of each model (5 episodes per experiment)")
+    fig.suptitle(f"PRCG(4,20) on {task}: success rate on the test episodes (5 per experiment)")
     fig.tight_layout()
     fig.savefig(out / "learning_curves.png", dpi=100)
     plt.close(fig)
-    final = {e: max(float(hist[-1][f"exp{e}_{n}"]) for n in range(len(learners))) for e in range(1, 7)}
-    print(f"best model's final success per experiment: {final}")
+    final = {e: float(hist[-1][f"exp{e}_rep"]) for e in evaluate.EXPERIMENTS}
+    print(f"reported policy (model {hist[-1]['chosen']}, chosen on the selection episodes): final success per "
+          f"experiment {final}; good starts found: {len(starts)}")
     print(f"wrote {out}/config.json, progress.csv, checkpoint.pt, initial_positions.png, learning_curves.png")
     return final
