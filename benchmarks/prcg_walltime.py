@@ -1,9 +1,10 @@
 """Wall time of PRCG iterations on the kinematic grasp task, broken into its parts, and the projection to
 the paper's 500-iteration run.
 
-For m = 4 (PRCG(4, 20), batched update) and m = 1 (RCG) in one process with one torch thread, for PRCG(4, 20)
-with its learners in two worker processes (parallel.py: the two cores each run two learners), and for RCG with
-two torch threads (both cores for one model: the fair baseline of the two-worker m=4 / m=1 ratio), it trains a
+For m = 4 (PRCG(4, 20)) and m = 1 (RCG) in one process with one torch thread, for PRCG(4, 20) with its
+learners in two worker processes (fast/parallel.py: the two cores each run two learners), and for RCG with
+two torch threads (both cores for one model: the fair baseline of the two-worker m=4 / m=1 ratio), all on the
+fast path the figure runs use (prcg_minimal/fast/), and for PRCG(4, 20) on the plain path, it trains a
 few iterations with the paper's settings (PPO batch 2056, N_new 200, N_old 100, M = 10,000 Brownian steps) and
 reports, per iteration and summed over the models: SampleNearby (Procedure 1), the PPO rollouts, the start
 evaluation and filter (critic pass + Alg. 1 l. 10-12), and the PPO update (Alg. 1 l. 13-14; with workers,
@@ -13,7 +14,7 @@ wall time. The first iteration is a warm-up and is left out of the means when th
     python benchmarks/prcg_walltime.py [--task grasp] [--iterations 4] [--out results/prcg_walltime.csv]
 
 It also times the update's unavoidable arithmetic alone: the forward and backward matrix products of the m
-actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in stacked.py's
+actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in fast/stacked.py's
 formulation (the linear second hidden layer folded into the output layer; no loss, optimizer or data
 movement). That floor, plus the measured non-update parts, is the fastest this iteration could run in float32
 on this core with this formulation; it says how far the implementation is from the hardware.
@@ -33,20 +34,24 @@ import numpy as np
 import torch
 
 from prcg_minimal import runs
+from prcg_minimal.fast import FastPath
 
 
-def measure(task: str, method: str, m: int, iterations: int, workers: int = 1, threads: int = 1) -> dict:
+def measure(task: str, method: str, m: int, iterations: int, workers: int = 1, threads: int = 1,
+            plain: bool = False) -> dict:
     torch.set_num_threads(threads)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.time()
+        fast = None if plain else FastPath(workers=workers)  # the figure runs' path unless plain
         hist, _, _ = runs.train_run(task, method, tmp, seed=0, m=m, K=20, iterations=500, eval_every=0,
-                                    checkpoint_every=0, stop_after=iterations, verbose=True, workers=workers)
+                                    checkpoint_every=0, stop_after=iterations, verbose=True, fast=fast)
         total = time.time() - t0
     rows = hist[1:] if len(hist) >= 3 else hist
     part = lambda key: float(np.mean([sum(r[f"{key}_{n}"] for n in range(m)) for r in rows]))  # noqa: E731
     it = float(np.mean([r["time_s"] for r in rows]))
     torch.set_num_threads(1)
-    return {"task": task, "method": method, "m": m, "workers": workers, "threads": threads,
+    return {"task": task, "method": method, "m": m, "path": fast.name if fast else "plain", "workers": workers,
+            "threads": threads,
             "iterations_timed": len(rows),
             "sample_nearby_s": part("nearby_s"), "rollouts_s": part("rollout_s"), "start_filter_s": part("filter_s"),
             "update_s": float(np.mean([r["update_s"] for r in rows])), "iteration_s": it,
@@ -92,7 +97,8 @@ def main() -> None:
     torch.set_num_threads(1)
     res = [measure(args.task, "prcg", 4, args.iterations), measure(args.task, "rcg", 1, args.iterations),
            measure(args.task, "prcg", 4, args.iterations, workers=2),
-           measure(args.task, "rcg", 1, args.iterations, threads=2)]  # RCG given both cores: torch threads
+           measure(args.task, "rcg", 1, args.iterations, threads=2),  # RCG given both cores: torch threads
+           measure(args.task, "prcg", 4, args.iterations, plain=True)]  # the plain path the modules describe
     for r in res:
         r["update_matmul_floor_s"] = matmul_floor(r["m"] // r["workers"])  # each worker updates m / W models
         r["floor_500_min"] = (r["iteration_s"] - r["update_s"] + r["update_matmul_floor_s"]) * 500 / 60
@@ -109,7 +115,9 @@ def main() -> None:
           f"PRCG(4,20) 500 iterations projected: one process {res[0]['projected_500_min']:.1f} min, "
           f"two worker processes {res[2]['projected_500_min']:.1f} min (target < 10)\n"
           f"float32 floor with the update's matmuls alone: one process {res[0]['floor_500_min']:.1f} min, "
-          f"two {res[2]['floor_500_min']:.1f} min")
+          f"two {res[2]['floor_500_min']:.1f} min\n"
+          f"the fast path (lockstep walks and rollouts, batched update) against the plain path, PRCG(4,20) in one "
+          f"process: {res[4]['iteration_s'] / res[0]['iteration_s']:.2f}x faster per iteration")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w", newline="") as f:

@@ -26,11 +26,12 @@ def _demo(args) -> None:
     import torch
 
     from prcg_minimal import runs
+    from prcg_minimal.fast import FastPath
 
     torch.set_num_threads(1)
     print(f"demo: PRCG(4,20) on the kinematic {args.task} task, {args.iterations} iterations, seed {args.seed} "
           f"-> {args.out}/")
-    runs.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task)
+    runs.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task, fast=FastPath())
 
 
 def _demo_ppo(args) -> None:
@@ -43,7 +44,7 @@ def _demo_ppo(args) -> None:
     out = Path(args.out)
     print(f"demo: PPO (paper settings) on InvertedPendulum-v5, {args.steps} env steps, seed {args.seed} -> {out}/")
     ppo.train(ppo.PPOConfig(), lambda: gym.make("InvertedPendulum-v5"), seed=args.seed, total_steps=args.steps,
-              eval_every=5000, out_dir=out)
+              eval_every=5000, out_dir=out, numpy_policy=True)
     png = plots.learning_curve_png(out / "progress.csv", out / "learning_curve.png",
                                    title=f"PPO on InvertedPendulum-v5 (seed {args.seed})")
     print(f"wrote {out / 'config.json'}, {out / 'progress.csv'}, {png}")
@@ -53,12 +54,14 @@ def _train(args) -> None:
     import torch
 
     from prcg_minimal import runs
+    from prcg_minimal.fast import FastPath
 
     torch.set_num_threads(1)
     runs.train_run(args.task, args.method, args.out, seed=args.seed, m=args.m, K=args.K, iterations=args.iterations,
                    fidelity=args.fidelity, resume=args.resume, eval_every=args.eval_every,
                    eval_episodes=args.eval_episodes, checkpoint_every=args.checkpoint_every, tiny=args.tiny,
-                   stop_after=args.stop_after, bootstrap_truncation=args.bootstrap_truncation, workers=args.workers)
+                   stop_after=args.stop_after, bootstrap_truncation=args.bootstrap_truncation,
+                   fast=None if args.plain else FastPath(workers=args.workers))
 
 
 def _evaluate(args) -> None:
@@ -144,6 +147,9 @@ def main(argv=None) -> None:
     t.add_argument("--tiny", action="store_true", help="tiny networks and curriculum (smoke tests)")
     t.add_argument("--workers", type=_positive, default=1,
                    help="processes for the m learners (a divisor of m; 2 on a 2-core machine; not -ci or arcg)")
+    t.add_argument("--plain", action="store_true",
+                   help="the plain path (one env step at a time, autograd updates): the code the modules describe; "
+                        "default: the fast path of prcg_minimal/fast/, proved equal by parity tests")
     t.add_argument("--bootstrap-truncation", action="store_true",
                    help="bootstrap V(s_T) at the time limit (default: T_max is the task's horizon, as in the paper)")
     t.set_defaults(fn=_train)

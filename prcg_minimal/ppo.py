@@ -280,6 +280,14 @@ class Batch:
     ep_complete: list = field(default_factory=list)  # False if the batch end cut the episode
 
 
+def _torch_mean(actor: Actor):
+    """obs (obs_dim,) float32 -> the actor's mean action (act_dim,), through the torch module itself."""
+    def f(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return actor.mean(torch.as_tensor(obs)).numpy()
+    return f
+
+
 def _reset(env, rng: np.random.Generator, starts, seed):
     """Reset `env`, at a start drawn uniformly from `starts` when given (RCG: rho = Unif(starts))."""
     if starts is None:
@@ -289,17 +297,20 @@ def _reset(env, rng: np.random.Generator, starts, seed):
 
 
 def collect(agent: Agent, env, n_steps: int, rng: np.random.Generator, starts=None,
-            finish_episodes: bool = False, state: dict | None = None, seed=None) -> Batch:
+            finish_episodes: bool = False, state: dict | None = None, seed=None,
+            numpy_policy: bool = False) -> Batch:
     """Run the actor in `env` for n_steps (plus the rest of the last episode if finish_episodes).
 
     starts: optional (N, start_dim) start states; every episode then resets at one drawn uniformly.
     state: a dict that carries the env's current observation across calls (plain PPO continues episodes
     across iterations); None resets first. seed: passed to the first reset only.
     rng draws the action noise and the starts.
+    numpy_policy: act with a numpy snapshot of the actor's mean (Actor.numpy_mean: the same numbers up to float
+    rounding, several times faster per step; a speed switch for long runs) instead of the torch actor.
     """
     state = {} if state is None else state
     low, high = env.action_space.low, env.action_space.high
-    policy = agent.actor.numpy_mean()
+    policy = agent.actor.numpy_mean() if numpy_policy else _torch_mean(agent.actor)
     std = agent.actor.log_std.detach().exp().numpy()
     if "obs" not in state:
         obs, k = _reset(env, rng, starts, seed)
@@ -464,9 +475,10 @@ def evaluate_policy(agent: Agent, env, n_episodes: int, seed: int) -> list:
 
 
 def train(cfg: PPOConfig, env_fn, seed: int, total_steps: int, eval_every: int = 0, eval_episodes: int = 10,
-          out_dir: str | Path | None = None, verbose: bool = True, return_agent: bool = False):
+          out_dir: str | Path | None = None, verbose: bool = True, return_agent: bool = False,
+          numpy_policy: bool = False):
     """Plain PPO for total_steps env steps. Returns the history (one dict per iteration), and the
-    trained Agent too if return_agent.
+    trained Agent too if return_agent. numpy_policy: the rollouts' speed switch (see collect).
 
     env_fn() -> a Gymnasium env (called twice: training and evaluation). Evaluation, every eval_every
     steps (0: never), uses seeds 10**6 + seed * 1000 + i, disjoint from training. With out_dir, writes
@@ -486,7 +498,8 @@ def train(cfg: PPOConfig, env_fn, seed: int, total_steps: int, eval_every: int =
     recent = []
     for it in range(1, n_iter + 1):
         t0, c0 = time.time(), time.process_time()
-        batch = collect(agent, env, cfg.batch_steps, rng, state=state, seed=seed if it == 1 else None)
+        batch = collect(agent, env, cfg.batch_steps, rng, state=state, seed=seed if it == 1 else None,
+                        numpy_policy=numpy_policy)
         frac = 1.0 - (it - 1) / n_iter if cfg.lr_schedule == "linear" else 1.0
         t1 = time.time()
         row = {"iteration": it, **ppo_update(agent, batch, cfg, gen, frac)}

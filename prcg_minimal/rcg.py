@@ -22,13 +22,10 @@ PRCG (Chiu et al. 2018), Algorithm 1, lines 2-3 and 6-12, for learner n; Procedu
         for up to T_B steps (until terminated): a ~ N(0, Sigma); s <- step(s, a); visited.append(s)
       return N_new states drawn uniformly from the visited ones
 
-Lockstep fast path. An env that offers `batch_step(starts (N, d), actions (N, a)) -> (next_starts, obs,
-reward, terminated, success)` and `batch_obs(starts) -> obs` (pure functions of the start vectors: the
-kinematic KUKA tasks and the point task) runs many walks and episodes at once: SampleNearby moves
-ceil(M / T_B) walkers in lockstep (a walker that terminates or reaches T_B restarts from a new seed), and
-the rollouts run `lanes` episodes side by side. Same distributions as the one-env loops, in another order
-of random draws; the one-env loops remain the reference and serve every other env. Where the task draws its
-object anew at every reset (the grasp cube), a lockstep walk or episode draws it at its start (env.draw_objects).
+This file is the plain path: one env, one step at a time, the code a reader studies and the default.
+prcg_minimal/fast/lockstep.py replaces the two methods RCGLearner.sample_nearby and RCGLearner.rollouts
+with batched versions for envs that step many states at once (the runs of the figures switch it on; tests
+prove it draws the same distributions).
 
 Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
 - Noise. Procedure 1 says a ~ N(0, Sigma); Florensa's code drew uniform random actions. We use a
@@ -93,7 +90,7 @@ class RCGConfig:
     dedup_decimals: int = 6
     """Starts equal after rounding to this many decimals count as one in the pool (near-duplicates)."""
     lanes: int = 64
-    """Episodes run side by side by the lockstep rollouts (envs with batch_step only; ours)."""
+    """Episodes run side by side by the lockstep fast path (fast/lockstep.py; unused by the plain path)."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -167,8 +164,6 @@ def sample_nearby(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.random.Generat
 
     env: the unwrapped env (a walk of T_B = 50 steps outlives the registered T_max = 10).
     """
-    if lockstep(env):
-        return _sample_nearby_lockstep(env, seeds, cfg, rng)
     space = env.action_space
     low, high = space.low, space.high
     visited = []
@@ -184,112 +179,6 @@ def sample_nearby(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.random.Generat
                 break
     visited = np.stack(visited)
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
-
-
-def lockstep(env) -> bool:
-    """True if the (unwrapped) env offers the batched, state-free step of the lockstep fast path."""
-    return callable(getattr(env, "batch_step", None)) and bool(getattr(env, "batched", True))
-
-
-def _fresh(env, starts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """What reset() does to a start where the task draws its object anew (the grasp cube): batch_step never
-    resets, so the lockstep walks and episodes draw it here, from the learner's generator."""
-    draw = getattr(env, "draw_objects", None)
-    return draw(starts, rng) if draw is not None and getattr(env, "random_object", False) else starts
-
-
-def _sample_nearby_lockstep(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.random.Generator) -> np.ndarray:
-    """Procedure 1 with W = ceil(M / T_B) walkers moving at once; the first M visited states count."""
-    space = env.action_space
-    W = math.ceil(cfg.n_visited / cfg.horizon)
-    s = _fresh(env, seeds[rng.integers(len(seeds), size=W)], rng)  # (W, start_dim)
-    age = np.zeros(W, dtype=np.int64)
-    visited, n = [], 0
-    while n < cfg.n_visited:
-        a = np.clip(rng.normal(0.0, cfg.sigma, size=(W, *space.shape)), space.low, space.high)
-        s, _, _, term, _ = env.batch_step(s, a.astype(space.dtype))
-        visited.append(s)                             # terminating states too (see above)
-        n += len(s)
-        age += 1
-        restart = term | (age >= cfg.horizon)
-        if restart.any():
-            s = s.copy()
-            s[restart] = _fresh(env, seeds[rng.integers(len(seeds), size=int(restart.sum()))], rng)
-            age[restart] = 0
-    visited = np.concatenate(visited)[:cfg.n_visited]
-    return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
-
-
-def collect_lockstep(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generator, starts: np.ndarray,
-                     t_max: int, lanes: int) -> ppo.Batch:
-    """ppo.collect(..., starts=starts) for a batch_step env: `lanes` episodes at once, each from a start drawn
-    uniformly, truncated at t_max; episodes are stored one after the other, in the order they end, and the
-    one that crosses n_steps is cut there (bootstrapped), so the batch holds exactly n_steps."""
-    space = env.action_space
-    policy, std = agent.actor.numpy_mean(), agent.actor.log_std.detach().exp().numpy()
-    k = rng.integers(len(starts), size=lanes)
-    s = _fresh(env, starts[k], rng)
-    obs = env.batch_obs(s)
-    t = np.zeros(lanes, dtype=np.int64)
-    # per-lane buffers of the running episode: (lanes, t_max, .)
-    B = {"obs": np.zeros((lanes, t_max, obs.shape[1]), np.float32), "act": np.zeros((lanes, t_max, *space.shape),
-         np.float32), "rew": np.zeros((lanes, t_max)), "next": np.zeros((lanes, t_max, obs.shape[1]), np.float32)}
-    eps, total, rows = [], 0, np.arange(lanes)
-    while total < n_steps:
-        a = (policy(obs) + std * rng.standard_normal((lanes, *space.shape))).astype(np.float32)
-        s, obs2, r, term, succ = env.batch_step(s, np.clip(a, space.low, space.high))
-        B["obs"][rows, t], B["act"][rows, t], B["rew"][rows, t], B["next"][rows, t] = obs, a, r, obs2
-        t += 1
-        idx = np.flatnonzero(term | (t >= t_max))  # lanes whose episode ended: store it, start a new one
-        for i in idx:
-            n = int(t[i])
-            eps.append((B["obs"][i, :n].copy(), B["act"][i, :n].copy(), B["rew"][i, :n].copy(),
-                        B["next"][i, :n].copy(), bool(term[i]), bool(succ[i]), int(k[i])))
-            total += n
-        if len(idx):
-            k[idx] = rng.integers(len(starts), size=len(idx))
-            s = s.copy()
-            s[idx] = _fresh(env, starts[k[idx]], rng)
-            obs2 = obs2.copy()
-            obs2[idx] = env.batch_obs(s[idx])
-            t[idx] = 0
-        obs = obs2
-    return _episodes_to_batch(agent, eps, n_steps)
-
-
-def _time_limit(env) -> int:
-    """T_max of a wrapped env: the max_episode_steps of its TimeLimit wrapper."""
-    e = env
-    while e is not None:
-        if getattr(e, "_max_episode_steps", None):
-            return int(e._max_episode_steps)
-        e = getattr(e, "env", None)
-    raise ValueError("lockstep rollouts need the env wrapped in a TimeLimit (gymnasium.make with max_episode_steps)")
-
-
-def _episodes_to_batch(agent: ppo.Agent, eps: list, n_steps: int) -> ppo.Batch:
-    obs, act, rew, nxt = [], [], [], []
-    b = ppo.Batch(*([None] * 7))
-    t0, last, last_term, last_cut = 0, [], [], []  # each episode's last step: its index, terminated, cut
-    for o, a, r, nx, terminated, success, k in eps:
-        n = min(len(o), n_steps - t0)
-        cut = n < len(o)
-        obs.append(o[:n]), act.append(a[:n]), rew.append(r[:n]), nxt.append(nx[:n])
-        last.append(t0 + n - 1), last_term.append(terminated and not cut), last_cut.append(cut)
-        b.ep_t0.append(t0), b.ep_len.append(n), b.ep_return.append(float(r[:n].sum()))
-        b.ep_success.append(success and not cut), b.ep_start.append(k), b.ep_complete.append(not cut)
-        t0 += n
-        if t0 >= n_steps:
-            break
-    b.obs, b.actions = torch.as_tensor(np.concatenate(obs)), torch.as_tensor(np.concatenate(act))
-    with torch.no_grad():
-        b.logp = agent.actor.log_prob(b.obs, b.actions)
-    b.rewards = torch.as_tensor(np.concatenate(rew), dtype=torch.float32)
-    term, ends, cuts = (np.zeros(t0, bool) for _ in range(3))  # (T,) flags, set at episode ends only
-    term[last], ends[last], cuts[last] = last_term, True, last_cut
-    b.terminated, b.ends, b.cut = torch.as_tensor(term), torch.as_tensor(ends), torch.as_tensor(cuts)
-    b.next_obs = torch.as_tensor(np.concatenate(nxt))
-    return b
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -338,18 +227,12 @@ class RCGLearner:
 
     def collect(self, iteration: int) -> dict:
         """Alg. 1, l. 6-12 for this learner; the PPO update is left to `update` (l. 13-14)."""
-        cfg, base = self.cfg, self.env.unwrapped
+        cfg = self.cfg
         t0 = time.perf_counter()
-        new = sample_nearby(base, self.seeds, cfg, self.rng)                     # l. 6
+        new = self.sample_nearby(self.seeds)                                     # l. 6
         starts = np.concatenate([new, self.pool.sample(cfg.n_old, self.rng)])    # l. 7
         t1 = time.perf_counter()
-        # exactly batch_steps (the last episode is cut and bootstrapped): equal batch lengths let the m
-        # models share one batched update (stacked.py)
-        if lockstep(base):                                                        # l. 8-9
-            batch = collect_lockstep(self.agent, base, self.ppo_cfg.batch_steps, self.rng, starts,
-                                     _time_limit(self.env), cfg.lanes)
-        else:
-            batch = ppo.collect(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts=starts)
+        batch = self.rollouts(starts)                                            # l. 8-9
         t2 = time.perf_counter()
         # the critic *before* this iteration's update
         ppo.evaluate_values(self.agent.critic, batch, self.ppo_cfg.bootstrap_truncation)
@@ -366,6 +249,15 @@ class RCGLearner:
                 "train_success": float(np.mean(batch.ep_success)), "episodes": len(batch.ep_t0),
                 "steps": int(batch.obs.shape[0]), "mean_R": float(np.nanmean(rews)) if evaluated.any() else 0.0,
                 "nearby_s": t1 - t0, "rollout_s": t2 - t1, "filter_s": time.perf_counter() - t2}
+
+    def sample_nearby(self, seeds: np.ndarray) -> np.ndarray:
+        """Alg. 1, l. 6: Procedure 1 from this learner's seeds (a fast path may replace this method)."""
+        return sample_nearby(self.env.unwrapped, seeds, self.cfg, self.rng)
+
+    def rollouts(self, starts: np.ndarray) -> ppo.Batch:
+        """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the batch end
+        cuts is bootstrapped. Equal batch lengths let a fast path update the m models in one pass."""
+        return ppo.collect(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts=starts)
 
     def update(self, lr_frac: float) -> dict:
         """Alg. 1, l. 13-14: the PPO update on this iteration's batch."""

@@ -1,7 +1,8 @@
 """`python -m prcg_minimal reproduce FIGURE`: train (or resume) the runs behind one figure, evaluate them, and
 write the figure's small tables and PNGs to results/.
 
-Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figures); envs (through runs).
+Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figures), .swap (checkpoints), .fast
+(the figure runs take the fast path), .policy_file and .replay (the exported policies); envs (through runs).
 
     FIGURE               runs, per task and seed                                           notebook
     rcg_bias             RCG (grasp only)                                                  03
@@ -48,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from prcg_minimal import evaluate, report, runs, swap
+from prcg_minimal.fast import FastPath
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
 POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
@@ -78,14 +80,8 @@ class RunSpec:
 
     @property
     def label(self) -> str:
-        """The paper's name: RCG, PRCG(4,20), PRCG(4,20)-i, RCG(4)-ci, Ensemble(2), ARCG(2,10)."""
-        base = {"rcg": "RCG", "ensemble": "Ensemble(2)", "rcg-ci": f"RCG({self.m})-ci",
-                "rcg-best": f"RCG best-of-{self.m}"}.get(self.method)
-        if base:
-            return base
-        if self.method == "arcg":
-            return f"ARCG({self.m},{self.K})"
-        return f"PRCG({self.m},{self.K})" + self.method[4:]
+        """The paper's name: RCG, PRCG(4,20), PRCG(4,20)-i, RCG(4)-ci, Ensemble(2), ARCG(2,10) (runs.METHODS)."""
+        return runs.label(self.method, self.m, self.K)
 
     @property
     def name(self) -> str:
@@ -169,9 +165,11 @@ def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool
         if verbose:
             print(f"== {spec.name}: {'resume' if resume else 'start'} ({spec.label}, {spec.iterations} iterations)",
                   flush=True)
+        # the figure runs take the fast path (prcg_minimal/fast/), proved equal to the plain one by parity tests
         runs.train_run(spec.task, spec.method, run_dir, seed=spec.seed, m=spec.m, K=spec.K,
                        iterations=spec.iterations, resume=resume, eval_every=min(10, spec.iterations),
-                       eval_episodes=eval_episodes, checkpoint_every=25, tiny=spec.tiny, verbose=verbose)
+                       eval_episodes=eval_episodes, checkpoint_every=25, tiny=spec.tiny, verbose=verbose,
+                       fast=FastPath())
     finally:
         (run_dir / ".lock").unlink(missing_ok=True)
     return True

@@ -8,21 +8,29 @@ Project dependencies: prcg_minimal.swap, .baselines, .evaluate, .rcg, .ppo; envs
     door     prcg/KukaDoor-v0      kinematic | physics
     key      prcg/KukaKey-v0       kinematic | physics
 
-    method     models            exchange every K iterations
-    rcg        1                 none (RCG, Florensa et al. 2017)
-    prcg       m (even)          swap critics                 PRCG(m, K)
-    prcg-i     m (even)          swap start pools             PRCG(m, K)-i
-    prcg-ci    m (even)          swap critics, one pool       PRCG(m, K)-ci
-    rcg-ci     m                 none, one pool               RCG(m)-ci
-    rcg-best   m (default 4)     none; reported: the best of the m on the selection set (a control: PRCG's
-                                 best-of-m selection without any swap)
-    ensemble   2                 none; policy = mean of the two actors' mean actions
-    arcg       m (default 2)     A3C-style sync through a global model, K default 10
+    method     models            exchange every K iterations           label (the paper's name)
+    rcg        1                 none (RCG, Florensa et al. 2017)       RCG
+    prcg       m (even)          swap critics                           PRCG(m,K)
+    prcg-i     m (even)          swap start pools                       PRCG(m,K)-i
+    prcg-ci    m (even)          swap critics, one pool                 PRCG(m,K)-ci
+    rcg-ci     m                 none, one pool                         RCG(m)-ci
+    rcg-best   m (default 4)     none; reported: the best of the m on   RCG best-of-m
+                                 the selection episodes (a control: PRCG's best-of-m without any swap)
+    ensemble   2                 none; policy = mean of the two         Ensemble(2)
+                                 actors' mean actions
+    arcg       m (default 2)     A3C-style sync through a global        ARCG(m,K)
+                                 model, K default 10
+METHODS is the one registry of these names: the CLI's choices, swap.py's strategy, the defaults and the labels
+that tables and figures print all come from it.
+
+train_run is the plain path unless fast is given: the CLI's train and reproduce pass prcg_minimal.fast.FastPath()
+(lockstep walks and rollouts, the batched update; --workers) so that the figure runs are quick.
 """
 from __future__ import annotations
 
 import dataclasses
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -34,9 +42,41 @@ from prcg_minimal import baselines, evaluate, ppo, rcg, swap
 
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
          "key": "prcg/KukaKey-v0"}
-METHODS = {"rcg": "none", "prcg": "critics", "prcg-i": "pools", "prcg-ci": "common-critics",
-           "rcg-ci": "common-none", "rcg-best": "none", "ensemble": "none", "arcg": "none"}
+
+
+@dataclass(frozen=True)
+class Method:
+    """One entry of the registry: how a method name maps onto swap.PRCGConfig, and its printed label."""
+
+    strategy: str
+    """swap.STRATEGIES entry."""
+    m: int | None
+    """The fixed or default number of models (None: 4)."""
+    K: int | None
+    """The default exchange period (None: 20; unused by methods that never exchange)."""
+    label: str
+    """Format of the paper's name, with {m} and {K}."""
+    fixed_m: bool = False
+    """True where m cannot be changed (RCG: 1; the ensemble: 2)."""
+
+
+METHODS = {"rcg": Method("none", 1, None, "RCG", fixed_m=True),
+           "prcg": Method("critics", 4, 20, "PRCG({m},{K})"),
+           "prcg-i": Method("pools", 4, 20, "PRCG({m},{K})-i"),
+           "prcg-ci": Method("common-critics", 4, 20, "PRCG({m},{K})-ci"),
+           "rcg-ci": Method("common-none", 4, None, "RCG({m})-ci"),
+           "rcg-best": Method("none", 4, None, "RCG best-of-{m}"),
+           "ensemble": Method("none", 2, None, "Ensemble(2)", fixed_m=True),
+           "arcg": Method("none", 2, 10, "ARCG({m},{K})")}
 PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200}
+
+
+def label(method: str, m: int | None = None, K: int | None = None) -> str:
+    """The paper's name of a method with m models and exchange period K: RCG, PRCG(4,20), RCG(4)-ci, ..."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {sorted(METHODS)}; got {method!r}")
+    spec = METHODS[method]
+    return spec.label.format(m=m if m is not None else spec.m, K=K if K is not None else (spec.K or 20))
 
 
 def env_fn_for(task: str, fidelity: str = "kinematic"):
@@ -52,13 +92,13 @@ def method_config(method: str, m: int | None, K: int | None, iterations: int, **
     """The PRCGConfig a method name stands for; m and K None take the method's defaults."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {sorted(METHODS)}; got {method!r}")
-    fixed_m = {"rcg": 1, "ensemble": 2}
-    if method in fixed_m and m not in (None, fixed_m[method]):
-        raise ValueError(f"--m must be {fixed_m[method]} for method {method!r} (got {m}); "
+    spec = METHODS[method]
+    if spec.fixed_m and m not in (None, spec.m):
+        raise ValueError(f"--m must be {spec.m} for method {method!r} (got {m}); "
                          "for RCG with several models and one pool use rcg-ci")
-    m = fixed_m.get(method, m if m is not None else (2 if method == "arcg" else 4))
-    K = K if K is not None else (10 if method == "arcg" else 20)
-    return swap.PRCGConfig(m=m, K=K, strategy=METHODS[method], iterations=iterations, **kw)
+    m = spec.m if spec.fixed_m or m is None else m
+    K = K if K is not None else (spec.K or 20)
+    return swap.PRCGConfig(m=m, K=K, strategy=spec.strategy, iterations=iterations, **kw)
 
 
 def _policies(method: str, agents: list, exchange) -> dict:
@@ -112,18 +152,18 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
               iterations: int | None = None, fidelity: str = "kinematic", resume: bool = False,
               eval_every: int = 10, eval_episodes: int = 10, checkpoint_every: int = 25, tiny: bool = False,
               stop_after: int | None = None, verbose: bool = True, bootstrap_truncation: bool = False,
-              workers: int = 1):
+              fast=None):
     """Train `method` on `task` into the run folder `out`. Returns (history, learners, exchange).
 
     bootstrap_truncation=False (default) makes T_max the task's horizon, as PRCG defines R (Sec. 5.1) and as
     Baselines ppo1 treated time limits. With True the critic bootstraps V(s_T) at the time limit; on the
     kinematic grasp its lambda-returns then overestimated R (0.85-0.89 against 0.00-0.03 actual success
     after 20 PRCG(4,20) iterations), so the filter kept failing starts.
-    workers > 1 spreads the m learners over that many processes (parallel.py; not for -ci or arcg).
+    fast: None (the plain path: ppo.py, rcg.py, swap.py as they read) or a prcg_minimal.fast.FastPath (the CLI's
+    train and reproduce use one: lockstep, the batched update, and FastPath(workers=W) for W processes).
     """
     iterations = iterations or PAPER_ITERATIONS.get(task, 100)
-    cfg = method_config(method, m, K, iterations, eval_every=eval_every, checkpoint_every=checkpoint_every,
-                        workers=workers)
+    cfg = method_config(method, m, K, iterations, eval_every=eval_every, checkpoint_every=checkpoint_every)
     rcg_cfg, ppo_cfg = (rcg.RCGConfig.tiny(), ppo.PPOConfig.tiny()) if tiny else (rcg.RCGConfig(), ppo.PPOConfig())
     ppo_cfg = dataclasses.replace(ppo_cfg, bootstrap_truncation=bootstrap_truncation)
     env_fn = env_fn_for(task, fidelity)
@@ -135,7 +175,7 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
                                               "eval_episodes": eval_episodes}, indent=1))
     hist, learners = swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, out_dir=out, resume=resume,
                                 evaluate_fn=hook if eval_every else None, stop_after=stop_after,
-                                verbose=verbose, return_learners=True, exchange=exchange)
+                                verbose=verbose, return_learners=True, exchange=exchange, fast=fast)
     return hist, learners, exchange
 
 
@@ -245,7 +285,7 @@ def target_position(task: str) -> np.ndarray:
         env.close()
 
 
-def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, task: str = "door") -> dict:
+def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, task: str = "door", fast=None) -> dict:
     """The project's main job in a few minutes: PRCG(4, 20) on the kinematic door task (it learns within tens of
     iterations), evaluated on Experiments 1-6 every 5 iterations (5 test episodes; the fixed door experiments are
     one deterministic trial); writes the learned initial positions and the learning curves as PNGs into `out`
@@ -260,7 +300,7 @@ def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, tas
 
     out = Path(out)
     hist, learners, _ = train_run(task, "prcg", out, seed=seed, m=4, K=20, iterations=iterations, eval_every=5,
-                                  eval_episodes=5, checkpoint_every=0)
+                                  eval_episodes=5, checkpoint_every=0, fast=fast)
     starts = np.concatenate([ln.pool.starts for ln in learners])
     found = np.concatenate([ln.pool.found for ln in learners])
     fig = plt.figure(figsize=(6, 5))

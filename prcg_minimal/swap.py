@@ -1,14 +1,12 @@
 """PRCG: m RCG learners trained side by side, swapping critics every K iterations (Alg. 1, l. 4-17).
 
-Project dependencies: prcg_minimal.rcg, prcg_minimal.stacked (the batched update of the m models) and,
-through them, prcg_minimal.ppo; copy rcg.py, stacked.py and ppo.py beside this file and the imports fall
-back to `rcg` / `stacked` / `ppo`. With workers > 1 also prcg_minimal.parallel (the learners in W processes).
+Project dependencies: prcg_minimal.rcg and, through it, prcg_minimal.ppo; copy rcg.py and ppo.py beside this
+file and the imports fall back to `rcg` / `ppo`.
 
     M = {(A_1, C_1), ..., (A_m, C_m)}, each with its own starts[n] and starts_old[n]   (l. 1-3)
     for iteration = 1 .. I:
         for n = 1 .. m: RCG l. 6-12 for learner n (rcg.RCGLearner.collect)           (l. 5-12)
-        for n = 1 .. m: PPO update of A_n, C_n (rcg.RCGLearner.update, or all m at
-                        once in one batched pass: stacked.ppo_update_stacked)        (l. 13-14)
+        for n = 1 .. m: PPO update of A_n, C_n (rcg.RCGLearner.update)               (l. 13-14)
         if iteration % K == 0:                                                      (l. 15)
             a random perfect matching of the m models into m/2 pairs (i, j)         (l. 16)
             swap C_i and C_j                                                        (l. 17)
@@ -26,6 +24,11 @@ Strategies (PRCG Sec. 4.3):
     common-none     RCG(m)-ci: one shared pool, no swap
 With a common pool every learner adds to and replays from the same starts_old, and the next
 SampleNearby of every learner grows from the union of all learners' good starts of this iteration.
+
+This file is the plain path: the learners one after the other, each updated by ppo.ppo_update. `train(...,
+fast=...)` takes a fast path from outside (prcg_minimal/fast/: lockstep walks and rollouts, the m updates in
+one batched pass, the learners in worker processes), through three plug points: the learner class, the
+update of the m learners, and the team that holds them. The checkpoint records which path ran.
 """
 from __future__ import annotations
 
@@ -39,11 +42,10 @@ import numpy as np
 import torch
 
 try:
-    from prcg_minimal import ppo, rcg, stacked
-except ImportError:  # copied beside rcg.py, stacked.py and ppo.py into another project
+    from prcg_minimal import ppo, rcg
+except ImportError:  # copied beside rcg.py and ppo.py into another project
     import ppo
     import rcg
-    import stacked
 
 STRATEGIES = ("none", "critics", "pools", "common-critics", "common-none")
 SWAPPING = ("critics", "pools", "common-critics")
@@ -65,10 +67,6 @@ class PRCGConfig:
     """Write checkpoint.pt every this many iterations (and at the end); 0 only at the end."""
     eval_every: int = 0
     """Call the evaluation hook every this many iterations (and at the end); 0 never."""
-    batched: bool = True
-    """Update the m models in one batched pass (stacked.py; same math, float rounding aside)."""
-    workers: int = 1
-    """Processes holding the m learners (parallel.py): 1 keeps all in this one; W > 1 puts m/W in each."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -83,9 +81,6 @@ class PRCGConfig:
         need(self.iterations >= 1, "iterations", ">= 1")
         need(self.checkpoint_every >= 0, "checkpoint_every", ">= 0")
         need(self.eval_every >= 0, "eval_every", ">= 0")
-        need(1 <= self.workers <= self.m and self.m % self.workers == 0, "workers", "a divisor of m")
-        if self.workers > 1:
-            need(not self.strategy.startswith("common"), "strategy", "'none', 'critics' or 'pools' with workers > 1")
 
     @classmethod
     def tiny(cls, **kw) -> PRCGConfig:
@@ -119,14 +114,17 @@ def swap_pools(a: rcg.RCGLearner, b: rcg.RCGLearner) -> None:
 # ---------------------------------------------------------------------------------------------------
 # Training
 # ---------------------------------------------------------------------------------------------------
-def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig):
+def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
+                 learner_cls=None):
     """Learner n of m, with its own env and generators: child n of the run's seed sequence."""
-    return rcg.RCGLearner(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
+    cls = learner_cls or rcg.RCGLearner
+    return cls(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
 
 
-def make_learners(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig):
+def make_learners(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
+                  learner_cls=None):
     """The m learners (each with its own env and generators, all from one seed) and the pairing RNG."""
-    learners = [make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg) for n in range(cfg.m)]
+    learners = [make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learner_cls) for n in range(cfg.m)]
     _link_common_pool(cfg, learners)
     return learners, np.random.default_rng(np.random.SeedSequence(seed).spawn(cfg.m + 1)[cfg.m])
 
@@ -137,9 +135,15 @@ def _link_common_pool(cfg: PRCGConfig, learners) -> None:
             ln.pool = learners[0].pool
 
 
+def update_each(learners: list, frac: float, ppo_cfg: ppo.PPOConfig) -> list:
+    """Alg. 1, l. 13-14: each learner's PPO update on its own batch (ppo.ppo_update, autograd)."""
+    return [ln.update(frac) for ln in learners]
+
+
 def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
-         pair_rng: np.random.Generator):
-    """Alg. 1, l. 5-14 for these learners: collect (RCG l. 6-12), then the PPO updates. -> (rows, ups, update s)."""
+         pair_rng: np.random.Generator, update=None):
+    """Alg. 1, l. 5-14 for these learners: collect (RCG l. 6-12), then the PPO updates (`update`, default
+    update_each; a fast path hands in a batched one). -> (rows, ups, update seconds)."""
     rows = [ln.collect(it) for ln in learners]                                   # l. 5-12
     if cfg.strategy.startswith("common"):  # every learner grows from the union of good starts
         good = np.concatenate([ln.good for ln in learners])
@@ -147,13 +151,7 @@ def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCG
         for ln in learners:
             ln.seeds = seeds
     t_up = time.perf_counter()
-    if cfg.batched:  # m = 1 too: the hand-written update is ~2x faster than autograd    # l. 13-14
-        ups = stacked.ppo_update_stacked([ln.agent for ln in learners], [ln.batch for ln in learners],
-                                         ppo_cfg, [ln.gen for ln in learners], frac)
-        for ln in learners:
-            ln.batch = None
-    else:
-        ups = [ln.update(frac) for ln in learners]
+    ups = (update or update_each)(learners, frac, ppo_cfg)                       # l. 13-14
     return rows, ups, time.perf_counter() - t_up
 
 
@@ -166,13 +164,14 @@ def swap_pair(a: rcg.RCGLearner, b: rcg.RCGLearner, strategy: str) -> None:
 
 
 class Team:
-    """The m learners, all in this process (workers = 1). parallel.ProcessTeam has the same four methods."""
+    """The m learners, all in this process. fast/parallel.ProcessTeam has the same four methods."""
 
-    def __init__(self, cfg, learners, rcg_cfg, ppo_cfg, pair_rng):
+    def __init__(self, cfg, learners, rcg_cfg, ppo_cfg, pair_rng, update=None):
         self.cfg, self.learners, self.rcg_cfg, self.ppo_cfg, self.pair_rng = cfg, learners, rcg_cfg, ppo_cfg, pair_rng
+        self.update = update
 
     def step(self, it: int, frac: float):
-        return step(self.learners, it, frac, self.cfg, self.rcg_cfg, self.ppo_cfg, self.pair_rng)
+        return step(self.learners, it, frac, self.cfg, self.rcg_cfg, self.ppo_cfg, self.pair_rng, self.update)
 
     def swap(self, pairs: list) -> None:
         for i, j in pairs:
@@ -188,7 +187,8 @@ class Team:
 
 def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = None,
           ppo_cfg: ppo.PPOConfig | None = None, out_dir=None, resume: bool = False, evaluate_fn=None,
-          stop_after: int | None = None, verbose: bool = True, return_learners: bool = False, exchange=None):
+          stop_after: int | None = None, verbose: bool = True, return_learners: bool = False, exchange=None,
+          fast=None):
     """Train cfg.m RCG learners with the chosen strategy. Returns the history (one dict per iteration).
 
     env_fn() -> a wrapped env with the start-state API (one per learner). evaluate_fn(learners) -> dict
@@ -198,21 +198,23 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     checkpoint), to split a run over sessions. exchange: an optional hook that replaces the swap
     (baselines.AsyncExchange for ARCG): exchange(iteration, learners) -> event text, with start(learners),
     state_dict() and load_state_dict(); its state travels in the checkpoint.
+    fast: None (the plain path) or a fast path (prcg_minimal.fast.FastPath): its `learner_cls`, `update`
+    and `make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, pair_rng, exchange)`, and its `name`, which
+    the checkpoint records (a run resumes only on the path that wrote it).
     """
     rcg_cfg, ppo_cfg = rcg_cfg or rcg.RCGConfig(), ppo_cfg or ppo.PPOConfig()
-    learners, pair_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg)
+    learners, pair_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg, fast.learner_cls if fast else None)
     out = Path(out_dir) if out_dir is not None else None
     history, first = [], 1
     # plain JSON types (tuples become lists), so that a loaded checkpoint's copy compares equal
-    # workers enters the config only when > 1: W = 1 checkpoints keep the layout they had before parallel.py
-    prcg_meta = {k: v for k, v in asdict(cfg).items() if k != "workers" or cfg.workers > 1}
-    meta = json.loads(json.dumps({"prcg": prcg_meta, "rcg": asdict(rcg_cfg), "ppo": asdict(ppo_cfg), "seed": seed}))
+    meta = json.loads(json.dumps({"prcg": asdict(cfg), "rcg": asdict(rcg_cfg), "ppo": asdict(ppo_cfg), "seed": seed,
+                                  "path": fast.name if fast else "plain"}))
     if resume:
         if out is None or not (out / "checkpoint.pt").exists():
             raise FileNotFoundError(f"resume: no checkpoint.pt in {out}")
         ck = load_checkpoint(out / "checkpoint.pt")
-        if ck["meta"] != meta:
-            raise ValueError(f"resume: {out}/checkpoint.pt was written with another config or seed")
+        if _current_meta(ck["meta"]) != meta:
+            raise ValueError(f"resume: {out}/checkpoint.pt was written with another config, seed or path")
         for ln, sd in zip(learners, ck["learners"]):
             ln.load_state_dict(sd)
         _link_common_pool(cfg, learners)
@@ -225,15 +227,8 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(meta, indent=1))
-    if cfg.workers > 1:
-        if exchange is not None:
-            raise ValueError("PRCGConfig.workers must be 1 with an exchange hook (ARCG); got "
-                             f"{cfg.workers}")
-        try:
-            from prcg_minimal import parallel
-        except ImportError:  # copied beside swap.py
-            import parallel
-        team = parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners)
+    if fast is not None:
+        team = fast.make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, pair_rng, exchange)
     else:
         team = Team(cfg, learners, rcg_cfg, ppo_cfg, pair_rng)
     t_run, it_times = time.time(), []
@@ -277,6 +272,17 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     if verbose:
         print(f"done: {len(history)} iterations in this call, {time.time() - t_run:.0f} s", flush=True)
     return (history, learners) if return_learners else history
+
+
+def _current_meta(meta: dict) -> dict:
+    """A checkpoint's meta in today's layout. Older checkpoints carried the fast path inside the PRCG config
+    (batched, workers) and always ran lockstep where the env allowed it."""
+    if "path" in meta:
+        return meta
+    prcg_meta = dict(meta["prcg"])
+    batched, workers = prcg_meta.pop("batched", False), prcg_meta.pop("workers", 1)
+    path = "lockstep" + ("+stacked" if batched else "") + (f"+{workers} workers" if workers > 1 else "")
+    return {**meta, "prcg": prcg_meta, "path": path}
 
 
 def save_checkpoint(state: dict, path) -> None:

@@ -36,7 +36,7 @@ def test_train_evaluate_and_resume_on_point(tmp_path, capsys):
     (["train", "--task", "point", "--method", "prcg", "--out", "nowhere", "--resume"], "no checkpoint.pt"),
     (["evaluate", "--run", "nowhere"], "no checkpoint.pt in nowhere"),
     (["train", "--task", "point", "--method", "prcg", "--m", "4", "--workers", "3", "--out", "x"],
-     "PRCGConfig.workers must be a divisor of m; got 3"),
+     "workers must be a divisor of m = 4; got 3"),
     (["train", "--task", "point", "--method", "arcg", "--workers", "2", "--out", "x"],
      "workers must be 1 with an exchange hook"),
 ])

@@ -1,4 +1,4 @@
-"""PRCG over worker processes (parallel.py): the same computation as one process, swaps across processes,
+"""PRCG over worker processes (fast/parallel.py): the same computation as one process, swaps across processes,
 determinism, bit-identical resume, and the configurations it refuses."""
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import torch
 
 from envs.point_env import PointEnv
 from prcg_minimal import baselines, ppo, rcg, swap
+from prcg_minimal.fast import FastPath
 
 PPO_T, RCG_T = ppo.PPOConfig.tiny(batch_steps=128), rcg.RCGConfig.tiny()
 
@@ -20,8 +21,9 @@ def point_env():
 def run(workers, out=None, **kw):
     fields = {k: kw.pop(k) for k in list(kw) if k not in ("resume", "stop_after")}
     cfg = swap.PRCGConfig(**{"m": 4, "K": 1, "strategy": "critics", "iterations": 2, "checkpoint_every": 1,
-                             "workers": workers, **fields})
-    return swap.train(cfg, point_env, 3, RCG_T, PPO_T, out_dir=out, verbose=False, return_learners=True, **kw)
+                             **fields})
+    return swap.train(cfg, point_env, 3, RCG_T, PPO_T, out_dir=out, verbose=False, return_learners=True,
+                      fast=FastPath(workers=workers), **kw)
 
 
 def _nets(learners, part):
@@ -81,36 +83,42 @@ def test_two_worker_runs_are_deterministic_and_resume_bit_identically(tmp_path):
     assert _counters(h_a) == _counters(h_c)
     assert all(torch.equal(x, y) for x, y in zip(_nets(a, "actor") + _nets(a, "critic"),
                                                  _nets(c, "actor") + _nets(c, "critic")))
-    with pytest.raises(ValueError, match="another config or seed"):  # the worker count is part of the config
+    with pytest.raises(ValueError, match="another config, seed or path"):  # the worker count is part of the path
         run(1, tmp_path / "split", iterations=3, resume=True)
 
 
-@pytest.mark.parametrize("kw, match", [
-    ({"m": 4, "workers": 3}, r"PRCGConfig.workers must be a divisor of m; got 3"),
-    ({"m": 2, "workers": 4}, r"PRCGConfig.workers must be a divisor of m; got 4"),
-    ({"m": 4, "workers": 0}, r"PRCGConfig.workers must be a divisor of m; got 0"),
-    ({"m": 4, "workers": 2, "strategy": "common-critics"},
-     r"PRCGConfig.strategy must be 'none', 'critics' or 'pools' with workers > 1; got 'common-critics'"),
+@pytest.mark.parametrize("kw, workers, match", [
+    ({"m": 4}, 3, r"workers must be a divisor of m = 4; got 3"),
+    ({"m": 2}, 4, r"workers must be a divisor of m = 2; got 4"),
+    ({"m": 4, "strategy": "common-critics"}, 2,
+     r"workers must be 1 for the common-pool strategy 'common-critics'; got 2"),
 ])
-def test_bad_worker_configs_raise(kw, match):
+def test_bad_worker_configs_raise(kw, workers, match):
     with pytest.raises(ValueError, match=match):
-        swap.PRCGConfig(**kw)
+        swap.train(swap.PRCGConfig(**{"K": 1, "iterations": 1, **kw}), point_env, 0, RCG_T, PPO_T, verbose=False,
+                   fast=FastPath(workers=workers))
+    with pytest.raises(ValueError, match=r"FastPath.workers must be >= 1; got 0"):
+        FastPath(workers=0)
 
 
 def test_arcg_refuses_workers():
     with pytest.raises(ValueError, match="workers must be 1 with an exchange hook"):
-        swap.train(swap.PRCGConfig(m=2, K=1, strategy="none", iterations=1, workers=2), point_env, 0, RCG_T, PPO_T,
-                   exchange=baselines.AsyncExchange(1), verbose=False)
+        swap.train(swap.PRCGConfig(m=2, K=1, strategy="none", iterations=1), point_env, 0, RCG_T, PPO_T,
+                   exchange=baselines.AsyncExchange(1), verbose=False, fast=FastPath(workers=2))
 
 
-def test_parallel_runs_alone_beside_swap_rcg_stacked_ppo(standalone):
-    out = standalone(["prcg_minimal/parallel.py", "prcg_minimal/swap.py", "prcg_minimal/rcg.py",
-                      "prcg_minimal/stacked.py", "prcg_minimal/ppo.py", "envs/point_env.py"], (
-        "import torch, gymnasium as gym, ppo, rcg, swap\n"
+def test_parallel_runs_alone_beside_swap_rcg_ppo(standalone):
+    out = standalone(["prcg_minimal/fast/parallel.py", "prcg_minimal/swap.py", "prcg_minimal/rcg.py",
+                      "prcg_minimal/ppo.py", "envs/point_env.py"], (
+        "import torch, gymnasium as gym, ppo, rcg, swap, parallel\n"
         "from point_env import PointEnv\n"
         "torch.set_num_threads(1)\n"
-        "h = swap.train(swap.PRCGConfig.tiny(m=4, workers=2), lambda: gym.wrappers.TimeLimit(PointEnv(), 10),\n"
+        "class TwoWorkers:\n"
+        "    name, learner_cls, update = 'plain+2 workers', None, None\n"
+        "    def make_team(self, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, pair_rng, exchange=None):\n"
+        "        return parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, 2)\n"
+        "h = swap.train(swap.PRCGConfig.tiny(m=4), lambda: gym.wrappers.TimeLimit(PointEnv(), 10),\n"
         "               seed=0, rcg_cfg=rcg.RCGConfig.tiny(), ppo_cfg=ppo.PPOConfig.tiny(batch_steps=128),\n"
-        "               verbose=False)\n"
+        "               verbose=False, fast=TwoWorkers())\n"
         "print('ok', len(h), h[1]['swaps'])\n"))
     assert out.strip().split("\n")[-1].startswith("ok 4 ") and "-" in out.strip().split("\n")[-1]

@@ -8,7 +8,8 @@ import pytest
 import torch
 from toy_envs import TrackEnv
 
-from prcg_minimal import ppo, stacked
+from prcg_minimal import ppo
+from prcg_minimal.fast import stacked
 
 
 def _setup(m=3, seed=0, **kw):

@@ -134,7 +134,7 @@ def test_resume_is_bit_identical_to_an_uninterrupted_run(tmp_path):
 
 def test_resume_refuses_another_config(tmp_path):
     tiny_run(tmp_path, iterations=4, stop_after=2)
-    with pytest.raises(ValueError, match="another config or seed"):
+    with pytest.raises(ValueError, match="another config, seed or path"):
         tiny_run(tmp_path, iterations=4, resume=True, seed=5)
     with pytest.raises(FileNotFoundError, match="no checkpoint.pt"):
         tiny_run(tmp_path / "empty", resume=True)
@@ -154,11 +154,15 @@ def test_bad_prcg_config_raises(kw, match):
 
 
 def test_batched_and_plain_updates_train_alike(tmp_path):
+    """Parity of the stacked update inside the training loop: with lockstep off both paths draw the same
+    numbers, so the learners end equal up to float rounding; a broken update would not."""
+    from prcg_minimal.fast import FastPath
+
     runs = {}
-    for batched in (True, False):
-        cfg = swap.PRCGConfig.tiny(batched=batched)
-        runs[batched] = swap.train(cfg, point_env, 0, RCG_T, PPO_T, verbose=False, return_learners=True)[1]
-    for a, b in zip(_weights(runs[True]), _weights(runs[False])):
+    for name, fast in (("stacked", FastPath(lockstep=False)), ("plain", None)):
+        runs[name] = swap.train(swap.PRCGConfig.tiny(), point_env, 0, RCG_T, PPO_T, verbose=False,
+                                return_learners=True, fast=fast)[1]
+    for a, b in zip(_weights(runs["stacked"]), _weights(runs["plain"])):
         torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-4)  # same math; only float rounding differs
 
 
@@ -167,8 +171,7 @@ def test_rcg_m1_is_allowed_without_swapping():
 
 
 def test_swap_rcg_ppo_run_alone_in_an_empty_folder(standalone):
-    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/stacked.py", "prcg_minimal/ppo.py",
-                      "envs/point_env.py"], (
+    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "envs/point_env.py"], (
         "import torch, gymnasium as gym, ppo, rcg, swap\n"
         "from point_env import PointEnv\n"
         "torch.set_num_threads(1)\n"

@@ -266,3 +266,12 @@ def ppo_update_stacked(agents: list, batches: list, cfg: ppo.PPOConfig, gens: li
         a.critic.norm.update(b.obs)
         out.append(row)
     return out
+
+
+def update_learners(learners: list, lr_frac: float, cfg: ppo.PPOConfig) -> list:
+    """swap.update_each for m rcg.RCGLearner at once: ppo_update_stacked on their batches and generators."""
+    ups = ppo_update_stacked([ln.agent for ln in learners], [ln.batch for ln in learners], cfg,
+                             [ln.gen for ln in learners], lr_frac)
+    for ln in learners:
+        ln.batch = None
+    return ups

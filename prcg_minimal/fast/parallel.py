@@ -1,6 +1,6 @@
 """PRCG's m learners spread over W worker processes: the "parallelized" of the paper, on a W-core machine.
 
-Project dependencies: prcg_minimal.swap (and through it .rcg, .stacked, .ppo); copy it beside them.
+Project dependencies: prcg_minimal.swap (and through it .rcg, .ppo); copy it beside them.
 
 One torch thread per process is the fast layout for these small networks, so on a 2-core machine PRCG(4, 20)
 runs its four learners as two processes of two. Worker w holds the learners n with n * W // m == w (contiguous
@@ -19,9 +19,10 @@ The same computation as W = 1: every learner owns its generators, and the learne
 interact only through the swaps. The numbers agree up to float rounding, not bit for bit: the batched update
 over a stack of m / W models rounds a few layer-1 weights differently from a stack of m (about 1e-10 after one
 update, tested), and RL amplifies such differences over a run. So each worker count is deterministic on its
-own, resume is bit-identical, and a checkpoint resumes only with the worker count that wrote it (the config
-records it). The common-pool strategies (-ci) couple the learners inside an iteration (they add to and sample
-from one pool in turn) and ARCG's exchange edits all models at once: both stay at W = 1.
+own, resume is bit-identical, and a checkpoint resumes only with the worker count that wrote it (the
+checkpoint records the path, workers included). The common-pool strategies (-ci) couple the learners inside
+an iteration (they add to and sample from one pool in turn) and ARCG's exchange edits all models at once:
+both stay at W = 1.
 
 A critic travels between processes as its state_dict (parameters and normalizer buffers) and its Adam
 state_dict, so a swap across processes moves exactly what swap.swap_critics moves within one.
@@ -73,10 +74,10 @@ def _set_part(ln, part: str, sd) -> None:
         ln.load_state_dict(sd)
 
 
-def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg) -> None:
+def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_cls, update) -> None:
     """A worker: builds its learners (the same ones swap.make_learners builds) and answers the parent."""
     torch.set_num_threads(1)
-    learners = {n: swap.make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg) for n in owned}
+    learners = {n: swap.make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learner_cls) for n in owned}
     while True:
         cmd, *args = _recv(conn)
         try:
@@ -85,7 +86,8 @@ def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg) -> None:
                 return
             if cmd == "step":
                 it, frac = args
-                rows, ups, t_up = swap.step([learners[n] for n in owned], it, frac, cfg, rcg_cfg, ppo_cfg, None)
+                rows, ups, t_up = swap.step([learners[n] for n in owned], it, frac, cfg, rcg_cfg, ppo_cfg, None,
+                                            update)
                 out = (rows, ups, t_up)
             elif cmd == "swap":
                 i, j = args
@@ -106,19 +108,20 @@ def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg) -> None:
 
 
 class ProcessTeam:
-    """swap.Team's four methods (step, swap, local, close) over cfg.workers processes."""
+    """swap.Team's four methods (step, swap, local, close) over `workers` processes."""
 
-    def __init__(self, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learners: list):
+    def __init__(self, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learners: list, workers: int, learner_cls=None,
+                 update=None):
         self.cfg, self.learners = cfg, learners
-        W, m = cfg.workers, cfg.m
+        W, m = workers, cfg.m
         self.owner = [n * W // m for n in range(m)]
         self.owned = [[n for n in range(m) if self.owner[n] == w] for w in range(W)]
         ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         self.conns, self.procs = [], []
         for w in range(W):
             here, there = ctx.Pipe()
-            p = ctx.Process(target=_serve, args=(there, self.owned[w], cfg, env_fn, seed, rcg_cfg, ppo_cfg),
-                            daemon=True)
+            p = ctx.Process(target=_serve, args=(there, self.owned[w], cfg, env_fn, seed, rcg_cfg, ppo_cfg,
+                                                 learner_cls, update), daemon=True)
             p.start()
             self.conns.append(here), self.procs.append(p)
         for n, ln in enumerate(learners):  # the parent's learners may come from a checkpoint: they lead
