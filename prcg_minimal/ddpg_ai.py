@@ -104,7 +104,9 @@ class DDPGConfig:
     gamma: float = 0.99
     """Discount (Baselines gamma=0.99)."""
     hidden: int = 64
-    """Width of both hidden layers, layer norm + ReLU (Baselines models.py, layer_norm=True)."""
+    """Width of the first hidden layer, layer norm + ReLU (Baselines models.py, layer_norm=True)."""
+    hidden2: int = 0
+    """Width of the second hidden layer; 0 -> hidden (Baselines 64-64; SB3's default is 400-300)."""
     normalize_obs: bool = True
     """Running mean/std obs normalization; off: raw obs, still clipped (Baselines True; SB3 has none)."""
     obs_clip: float = 5.0
@@ -118,7 +120,7 @@ class DDPGConfig:
     warmup_steps: int = 0
     """First env steps per model with uniform random actions, no updates before (Baselines 0; SB3 100)."""
     n_eval_episodes: int = 10
-    """Deterministic evaluation episodes per epoch, on evaluation seeds (issue 5)."""
+    """Deterministic evaluation episodes per epoch, on evaluation seeds (disjoint from selection seeds)."""
     n_select_episodes: int = 5
     """Episodes per model on selection seeds to pick the best of m (our choice)."""
     seed: int = 0
@@ -137,6 +139,8 @@ class DDPGConfig:
                      "batch_size", "buffer_size", "hidden", "n_eval_episodes", "n_select_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
+        if self.hidden2 < 0:
+            raise ValueError(f"hidden2 must be >= 0 (0: same as hidden); got {self.hidden2}")
         if self.warmup_steps < 0:
             raise ValueError(f"warmup_steps must be >= 0; got {self.warmup_steps}")
         for name in ("actor_lr", "critic_lr", "z_std", "obs_clip"):
@@ -259,9 +263,10 @@ class Agent:
 
     def __init__(self, cfg: DDPGConfig, obs_dim: int, act_dim: int, g: torch.Generator):
         m, H, zin = cfg.n_models, cfg.hidden, obs_dim + (cfg.z_dim if cfg.uses_z else 0)
+        H2 = cfg.hidden2 or H
         self.cfg, self.m, self.obs_dim = cfg, m, obs_dim
-        self.actor = init_mlp([(zin, H), (H, H), (H, act_dim)], m, g)
-        self.critic = init_mlp([(zin, H), (H + act_dim, H), (H, 1)], m, g)  # layer 2 takes [h1, a]
+        self.actor = init_mlp([(zin, H), (H, H2), (H2, act_dim)], m, g)
+        self.critic = init_mlp([(zin, H), (H + act_dim, H2), (H2, 1)], m, g)  # layer 2 takes [h1, a]
         self.actor_t = [p.detach().clone() for p in self.actor]
         self.critic_t = [p.detach().clone() for p in self.critic]
         self.actor_opt = torch.optim.Adam(self.actor, lr=cfg.actor_lr)
@@ -440,7 +445,10 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
     ckpt = os.path.join(run_dir, "checkpoint.pt") if run_dir else None
     if ckpt and os.path.exists(ckpt):  # resume: everything that the next step depends on
         with open(os.path.join(run_dir, "config.json")) as f:
-            saved = {k: v for k, v in json.load(f).items() if k != "epochs"}
+            saved = json.load(f)
+        # A field added after the run was saved counts as its default, so older runs still resume.
+        saved = {**{f.name: f.default for f in dataclasses.fields(cfg) if f.name not in saved}, **saved}
+        saved.pop("epochs")
         if saved != {k: v for k, v in dataclasses.asdict(cfg).items() if k != "epochs"}:
             raise ValueError(f"run_dir {run_dir} holds a run with another config; only epochs may change")
         c = torch.load(ckpt, weights_only=True)

@@ -197,6 +197,7 @@ def test_module_runs_alone_in_an_empty_folder(standalone):
     ({"seed": 1000}, r"seed must be in \[0, 999\]"),
     ({"warmup_steps": -1}, "warmup_steps must be >= 0"),
     ({"action_noise_std": -0.1}, "action_noise_std must be >= 0"),
+    ({"hidden2": -1}, r"hidden2 must be >= 0 \(0: same as hidden\)"),
 ])
 def test_bad_configs_raise(kw, msg):
     with pytest.raises(ValueError, match=msg):
@@ -223,6 +224,27 @@ def test_sweep_writes_finished_curves_and_skips_them_on_rerun(tmp_path, capsys):
     capsys.readouterr()
     sweep(out, res, ["InvertedPendulum-v5"], ["ddpg", "p-ddpg-ai"], range(2), epochs=1, make=DDPGConfig.tiny)
     assert capsys.readouterr().out == "" and Path(res).read_text() == first  # finished runs are not redone
+
+
+def test_hidden2_sets_the_second_layer_and_zero_keeps_it_equal_to_the_first():
+    g = torch.Generator().manual_seed(0)
+    a = Agent(DDPGConfig.tiny(method="p-ddpg-ai", hidden=12, hidden2=7), 4, 1, g)
+    # actor: W1 (m, 8, 12), W2 (m, 12, 7), W3 (m, 7, 1); critic layer 2 takes [h1, a]: (m, 13, 7)
+    assert [tuple(a.actor[i].shape) for i in (0, 4, 8)] == [(4, 8, 12), (4, 12, 7), (4, 7, 1)]
+    assert [tuple(a.critic[i].shape) for i in (0, 4, 8)] == [(4, 8, 12), (4, 13, 7), (4, 7, 1)]
+    same = Agent(DDPGConfig.tiny(hidden=12), 4, 1, g)
+    assert tuple(same.actor[4].shape) == (1, 12, 12)
+
+
+def test_a_run_saved_before_a_field_existed_still_resumes(tmp_path):
+    import json
+    train(DDPGConfig.tiny(epochs=1), run_dir=str(tmp_path))
+    saved = json.loads((tmp_path / "config.json").read_text())
+    del saved["hidden2"]  # as written before hidden2 was added; its default must stand in for it
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    assert len(train(DDPGConfig.tiny(epochs=2), run_dir=str(tmp_path))) == 2
+    with pytest.raises(ValueError, match="another config"):  # a non-default value is still a change
+        train(DDPGConfig.tiny(epochs=3, hidden2=8), run_dir=str(tmp_path))
 
 
 def test_resume_with_another_config_is_refused(tmp_path):
