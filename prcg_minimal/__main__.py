@@ -92,10 +92,17 @@ def _reproduce(args) -> None:
     torch.set_num_threads(1)
     figs = sorted(reproduce.FIGURES) if args.figure == "all" else [args.figure]
     tasks = args.tasks.split(",") if args.tasks else None
+    kw = dict(seeds=args.seeds, tasks=tasks, runs_root=args.runs, results_root=args.results, episodes=args.episodes,
+              physics_episodes=args.physics_episodes, iterations=args.iterations, tiny=args.tiny,
+              first_seed=args.first_seed)
+    if args.backend == "ray" and not args.no_train:
+        from prcg_minimal import cluster
+
+        for fig in figs:
+            cluster.reproduce_ray(fig, address=args.address, cpus_per_run=args.cpus_per_run, **kw)
+        return
     for fig in figs:
-        reproduce.reproduce(fig, seeds=args.seeds, tasks=tasks, train_runs=not args.no_train, runs_root=args.runs,
-                            results_root=args.results, episodes=args.episodes, physics_episodes=args.physics_episodes,
-                            iterations=args.iterations, tiny=args.tiny, first_seed=args.first_seed)
+        reproduce.reproduce(fig, train_runs=not args.no_train, **kw)
 
 
 def _positive(text: str) -> int:
@@ -183,6 +190,12 @@ def main(argv=None) -> None:
                    help="final test episodes per experiment in physics fidelity for the main methods (0: skip)")
     r.add_argument("--iterations", type=_positive, default=None, help="override the paper's iteration counts")
     r.add_argument("--tiny", action="store_true", help="tiny networks and curriculum (smoke tests)")
+    r.add_argument("--backend", choices=["serial", "ray"], default="serial",
+                   help="serial: the runs one after another in this process; ray: one Ray task per run "
+                        "(pip install -r requirements-cluster.txt)")
+    r.add_argument("--address", default=None,
+                   help="ray backend: join this cluster ('auto' or HOST:PORT); default: a local Ray for this call")
+    r.add_argument("--cpus-per-run", type=_positive, default=1, help="ray backend: CPUs reserved per run")
     r.set_defaults(fn=_reproduce)
     args = ap.parse_args(argv)
     try:

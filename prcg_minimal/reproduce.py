@@ -150,9 +150,10 @@ def _lock(run_dir: Path) -> bool:
     return False
 
 
-def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool = True) -> bool:
-    """Train spec into runs_root/NAME, resuming from its checkpoint if one exists. Returns whether it is finished
-    (False: another process is training it)."""
+def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool = True,
+          checkpoint_every: int = 25) -> bool:
+    """Train spec into runs_root/NAME, resuming from its checkpoint if one exists (written every checkpoint_every
+    iterations and at the end). Returns whether it is finished (False: another process is training it)."""
     run_dir = Path(runs_root) / spec.name
     if _finished(run_dir, spec):
         return True
@@ -168,7 +169,7 @@ def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool
         # the figure runs take the fast path (prcg_minimal/fast/), proved equal to the plain one by parity tests
         runs.train_run(spec.task, spec.method, run_dir, seed=spec.seed, m=spec.m, K=spec.K,
                        iterations=spec.iterations, resume=resume, eval_every=min(10, spec.iterations),
-                       eval_episodes=eval_episodes, checkpoint_every=25, tiny=spec.tiny, verbose=verbose,
+                       eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, tiny=spec.tiny, verbose=verbose,
                        fast=FastPath())
     finally:
         (run_dir / ".lock").unlink(missing_ok=True)
