@@ -1,7 +1,7 @@
 """Throughput of `reproduce` with the serial backend against the Ray backend on one small matrix, side by side.
 
     pip install -r requirements-cluster.txt
-    python benchmarks/cluster_throughput.py [--cpus 2] [--seeds 4] [--iterations 30] [--out results/cluster_throughput.csv]
+    python benchmarks/cluster_throughput.py [--cpus 2] [--seeds 4] [--iterations 30]
 
 Both backends train the same runs (RCG on the point task, tiny networks, `seeds` seeds) from scratch into their
 own temporary folders, in one invocation: serial first, then Ray with `cpus` CPUs (a local Ray started for the
