@@ -57,9 +57,9 @@ def outcomes(cls, starts: np.ndarray) -> dict:
     _, R7, tool = kin._geom(starts[:, :7])
     res["trig"] = kin.attempt_condition(R7, tool, starts[:, 7:])
     for s in starts:
-        kin.reset(options={"start": s})
+        kin.reset(options={"start": s, "keep_object": True})
         res["kin"].append(kin.attempt())
-        phys.reset(options={"start": s})
+        phys.reset(options={"start": s, "keep_object": True})
         res["phys"].append(phys.attempt())
     kin.close()
     phys.close()
@@ -77,7 +77,7 @@ def episode_agreement(cls, n: int, seed: int = 4) -> dict:
     rng = np.random.default_rng(seed)
     goals, out = kin.goal_starts(), {"kin": [], "phys": []}
     for _ in range(n):
-        kin.reset(options={"start": goals[rng.integers(len(goals))]})
+        kin.reset(options={"start": goals[rng.integers(len(goals))], "keep_object": True})
         for _ in range(rng.integers(1, 4)):
             kin.step(rng.normal(0, 0.5, 7))
         s0, q, acts = kin.get_start(), kin.q.copy(), []
@@ -85,7 +85,7 @@ def episode_agreement(cls, n: int, seed: int = 4) -> dict:
             acts.append(np.clip((kin.GOAL_Q - q) / ACTION_SCALE, -1, 1) + rng.normal(0, 0.1, 7))
             q = q + ACTION_SCALE * np.clip(acts[-1], -1, 1)
         for name, env in (("kin", kin), ("phys", phys)):
-            env.reset(options={"start": s0})
+            env.reset(options={"start": s0, "keep_object": True})
             r = 0.0
             for a in acts:
                 _, r, term, _, _ = env.step(a)

@@ -186,7 +186,7 @@ def render_episode(run: str | Path, model: str | None = None, experiment: int = 
         level, variable = evaluate.EXPERIMENTS[experiment]
         seed = evaluate.TEST_SEED + 1000 * experiment
         start = env.unwrapped.eval_start(level, variable, np.random.default_rng(seed))
-        obs, info = env.reset(seed=seed, options={"start": start})
+        obs, info = env.reset(seed=seed, options={"start": start, "keep_object": True})
         low, high = env.action_space.low, env.action_space.high
         frames, done, steps = [env.render()], False, 0
         while not done:
