@@ -1,7 +1,7 @@
 """Physics vs kinematic agreement on success of the KUKA tasks (target: >= 90% per task;
 docs/design.md, "Tasks and the two fidelities").
 
-Dependencies: numpy, envs.kuka_envs.
+Dependencies: numpy, envs.kuka_envs; --attempts also prcg_minimal.evaluate, .policy_file, .runs.
 
     agreement:  N starts per task sampled around the goal by random joint motion (as SampleNearby does:
                 Gaussian joint steps from the goal starts, a move that would collide is rejected), the same
@@ -10,9 +10,15 @@ Dependencies: numpy, envs.kuka_envs.
                 from the same starts: do the rewards agree? (a policy trained kinematic, evaluated in physics)
     calibrate:  fits the kinematic success predicate's tolerances (env.TOL) to physics outcomes on a
                 separate sample (seed 1; agreement uses seed 2), by coordinate descent over scale factors
+    attempts:   on-policy: the states from which trained policies (exported runs' policies.npz, the reported
+                policy) attempt on their own test episodes, each attempt judged by the kinematic predicate and
+                run in physics from the same state; writes every attempt state with both outcomes, the data a
+                calibration held out by seed needs (fit on some runs' attempts, check on other seeds')
 
     python benchmarks/fidelity_agreement.py [--quick] [--calibrate TASK] [--n 500]
-Writes results/fidelity_agreement.csv (--quick writes to results/tmp/).
+    python benchmarks/fidelity_agreement.py --attempts results/runs/NAME [...] [--episodes 40]
+Writes results/fidelity_agreement.csv (--quick writes to results/tmp/); --attempts writes
+results/fidelity_attempts_onpolicy.csv.
 """
 from __future__ import annotations
 
@@ -131,12 +137,61 @@ def calibrate(cls, n: int, seed: int = 1) -> dict:
     return best
 
 
+def onpolicy_attempts(run_dirs: list, episodes: int) -> list:
+    """One row per attempt of a run's reported policy on its first `episodes` test episodes per experiment:
+    run, experiment, episode, kin (the predicate), phys (the physics attempt from the same state), state."""
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers the tasks)
+    from prcg_minimal import evaluate, policy_file, runs
+
+    rows = []
+    for run in map(Path, run_dirs):
+        meta = policy_file.load_meta(run / "policies.npz")
+        pol = policy_file.load(run / "policies.npz")[meta.get("reported", meta.get("reported_policy"))]
+        kin = gym.make(runs.TASKS[meta["task"]])
+        phys = TASKS[meta["task"]](fidelity="physics")
+        for e in evaluate.EXPERIMENTS:
+            for i, s in enumerate(evaluate.experiment_starts(kin, e, episodes)):
+                obs, _ = kin.reset(seed=evaluate.TEST_SEED + 1000 * e + i, options={"start": s, "keep_object": True})
+                done = term = False
+                while not done:
+                    obs, _, term, trunc, info = kin.step(np.clip(pol(obs), -1, 1))
+                    done = term or trunc
+                if not term:
+                    continue  # no attempt: both fidelities fail this episode's end the same way
+                st = kin.unwrapped.get_start()
+                phys.reset(options={"start": st, "keep_object": True})
+                rows.append({"run": run.name, "task": meta["task"], "experiment": e, "episode": i,
+                             "kin": bool(info["is_success"]), "phys": bool(phys.attempt()),
+                             "state": " ".join(f"{v:.6f}" for v in st)})
+        kin.close()
+        phys.close()
+        k, ph = np.array([r["kin"] for r in rows if r["run"] == run.name]), \
+            np.array([r["phys"] for r in rows if r["run"] == run.name])
+        c = confusion(ph, k)
+        print(f"{run.name}: {len(k)} attempts, agreement {c['agreement']:.3f} (both {c['both_success']}, "
+              f"kinematic only {c['kin_only']}, physics only {c['phys_only']}, neither {c['both_fail']})", flush=True)
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small numbers; writes to results/tmp/")
     ap.add_argument("--calibrate", choices=sorted(TASKS), help="fit one task's predicate tolerances and stop")
     ap.add_argument("--n", type=int, default=500, help="sampled starts per task for the agreement")
+    ap.add_argument("--attempts", nargs="+", help="exported run folders: their policies' attempt states, both outcomes")
+    ap.add_argument("--episodes", type=int, default=40, help="--attempts: test episodes per experiment and run")
     args = ap.parse_args()
+    if args.attempts:
+        rows = onpolicy_attempts(args.attempts, args.episodes)
+        path = ROOT / "results" / "fidelity_attempts_onpolicy.csv"
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        print(f"wrote {path}")
+        return
     if args.calibrate:
         calibrate(TASKS[args.calibrate], 60 if args.quick else 400)
         return
