@@ -1,24 +1,34 @@
-"""Our DDPG (prcg_minimal.ddpg_ai, Baselines-2018 defaults) against Stable-Baselines3 DDPG (its defaults).
+"""Our DDPG (prcg_minimal.ddpg_ai) against Stable-Baselines3 DDPG: speed like for like, and returns.
 
-InvertedPendulum-v5, the same env-step budget, 3 seeds, one torch thread, run one after the other, interleaved.
-Both are scored the same way every 2000 env steps: the deterministic policy's mean return over 10
-episodes on the evaluation seeds of ddpg_ai (EVAL_SEED0 + i). Env steps per second count training
-only (rollout + updates), not evaluation. Ratios (ours / SB3) come last. Saves results/ddpg_vs_sb3.csv.
+Speed (default; writes results/ddpg_vs_sb3.csv). InvertedPendulum-v5, one torch thread, training only.
+Both sides get the same network sizes (--sizes, default 64-64 and SB3's default 400-300; ours via
+DDPGConfig(hidden, hidden2)) and the same work per env step: ours runs DDPGConfig.sb3() (SB3's batch 256,
+one gradient step per env step, 100 random warm-up steps, no observation normalization), so the step count
+and the update count match. What still differs is the architecture detail: our nets have layer norm and
+our critic takes the action at its second layer (Baselines 2018); SB3's has neither.
 
+    m = 1   ours DDPG (one model)                     vs  one SB3 DDPG model
+    m = 4   ours P-DDPG-AI(4, 20): 4 models in one    vs  4 SB3 DDPG models trained one after another
+            process, one batched network pass               (seeds 0..3), the same sizes
+    score   total env steps per CPU-second = m * steps per model / training CPU time (process time, one
+            thread; evaluation excluded). CPU time, because this machine is shared and the wall clock
+            measures the other jobs as much as ours; the wall-second rate is reported beside it.
+
+Every (size, m) pair runs interleaved, ours then SB3, --reps times, so both sides see the same load;
+ratios (ours / SB3) are of the mean rates over the reps, each printed with both sizes. The 64-64 vs
+400-300 figure (ours at Baselines' size against SB3 at its default size) is printed only as such.
+
+Returns (--returns; writes results/ddpg_ai/vs_sb3_returns.csv): the earlier comparison of final returns at
+20k env steps, 3 seeds, evaluated every 2000 steps on ddpg_ai's evaluation seeds:
     ours        DDPGConfig() defaults: OpenAI Baselines 2018 (what the paper used), 0.5 updates per env step
     sb3         stable_baselines3.DDPG("MlpPolicy") defaults: 400-300 nets, 1 update per env step, no noise,
                 learning_starts=100 uniform-random steps
-    ours_sb3hp  DDPGConfig.sb3(): our code with SB3's lr, update ratio, batch, tau, exploration (none),
-                100 random warmup steps and no observation normalization, on our 64-64 layer-norm nets,
-                10 env steps then 10 updates. The run that matches SB3's final return.
-    Ablations (--impls): DDPGConfig.sb3() with one change back: ours_sb3hp_nowarm (no random warmup),
-    ours_sb3hp_obsnorm (Baselines' observation normalization), ours_sb3hp_chunk100 (100 steps, 100 updates).
-    Before the warmup was found, ours_sb3hp was all three at once and failed 2 of 3 seeds.
-    In the CSV's ablation rows the warmup matters most (without it 2 of 3 seeds stall below 500); the
-    normalization and the 100-step chunks cost stability after learning (lower last3_return), not the final.
+    ours_sb3hp  DDPGConfig.sb3() on our 64-64 nets; ablations: ours_sb3hp_nowarm, ours_sb3hp_obsnorm,
+                ours_sb3hp_chunk100 (one change back each)
+Its steps_per_s column compares unequal networks and update ratios: it is not a speed comparison.
 
-    nice .venv/bin/python benchmarks/ddpg_vs_sb3.py [--steps 20000] [--seeds 3] [--impls ours,sb3,ours_sb3hp]
-    (--reuse keeps the CSV's rows of the impls not named in --impls)
+    nice -n 19 .venv/bin/python benchmarks/ddpg_vs_sb3.py [--steps 400] [--reps 2] [--sizes 64x64,400x300]
+    nice -n 19 .venv/bin/python benchmarks/ddpg_vs_sb3.py --returns [--steps 20000] [--seeds 3] [--impls ...]
 """
 from __future__ import annotations
 
@@ -32,13 +42,114 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from prcg_minimal import ddpg_ai
 from prcg_minimal.ddpg_ai import EVAL_SEED0, DDPGConfig, train
 
 ENV, EVERY = "InvertedPendulum-v5", 2000
 KEYS = ["final_return", "last3_return", "best_return", "steps_per_s", "train_s"]
-OUT = Path(__file__).resolve().parents[1] / "results" / "ddpg_vs_sb3.csv"
+ROOT = Path(__file__).resolve().parents[1]
+OUT_SPEED = ROOT / "results" / "ddpg_vs_sb3.csv"
+OUT_RETURNS = ROOT / "results" / "ddpg_ai" / "vs_sb3_returns.csv"
+M = 4  # P-DDPG-AI's models (PRCG Sec. 5.2)
 
 
+# ---- speed, like for like ----
+def ours_speed(size: tuple[int, int], m: int, steps: int) -> tuple[int, float, float]:
+    """(total env steps, training CPU seconds, training wall seconds) of our DDPG (m = 1) or P-DDPG-AI
+    (m models) at SB3's work per env step. The end-of-epoch evaluation is timed apart and left out."""
+    base = DDPGConfig.sb3()
+    method = "ddpg" if m == 1 else "p-ddpg-ai"
+    cfg = DDPGConfig.sb3(env_id=ENV, method=method, n_models=m, hidden=size[0], hidden2=size[1], epochs=1,
+                         cycles=steps // base.rollout_steps, n_eval_episodes=1, n_select_episodes=1)
+    spent, real = [0.0, 0.0], ddpg_ai.evaluate
+
+    def timed_evaluate(agent, c):
+        c0, t0 = time.process_time(), time.perf_counter()
+        out = real(agent, c)
+        spent[0], spent[1] = spent[0] + time.process_time() - c0, spent[1] + time.perf_counter() - t0
+        return out
+
+    ddpg_ai.evaluate = timed_evaluate  # train() looks evaluate up in its module at call time
+    try:
+        c0, t0 = time.process_time(), time.perf_counter()
+        train(cfg)
+        cpu, wall = time.process_time() - c0 - spent[0], time.perf_counter() - t0 - spent[1]
+    finally:
+        ddpg_ai.evaluate = real
+    return cfg.cycles * cfg.rollout_steps * m, cpu, wall
+
+
+def sb3_speed(size: tuple[int, int], m: int, steps: int) -> tuple[int, float, float]:
+    """(total env steps, CPU seconds, wall seconds) of m SB3 DDPG models (defaults but net_arch) in turn."""
+    from stable_baselines3 import DDPG
+
+    cpu = wall = 0.0
+    for seed in range(m):
+        model = DDPG("MlpPolicy", gym.make(ENV), seed=seed, device="cpu", verbose=0,
+                     policy_kwargs={"net_arch": list(size)})
+        c0, t0 = time.process_time(), time.perf_counter()
+        model.learn(total_timesteps=steps)
+        cpu, wall = cpu + time.process_time() - c0, wall + time.perf_counter() - t0
+    return steps * m, cpu, wall
+
+
+def speed_main(args):
+    sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes.split(",")]
+    for fn in (ours_speed, sb3_speed):  # untimed warm-up: first calls pay for lazy imports and allocator growth
+        fn(sizes[0], M, 120)
+    rows = []
+    for rep in range(args.reps):  # interleaved, ours then SB3, so both see the same load on a shared machine
+        for size in sizes:
+            for m in (1, M):
+                for impl, fn in (("ours", ours_speed), ("sb3", sb3_speed)):
+                    n, cpu, wall = fn(size, m, args.steps)
+                    row = {"kind": "run", "impl": impl, "size": f"{size[0]}-{size[1]}", "models": m, "rep": rep,
+                           "env_steps": n, "cpu_s": cpu, "wall_s": wall, "steps_per_cpu_s": n / cpu,
+                           "steps_per_wall_s": n / wall, "vs": "", "ratio_cpu": "", "ratio_wall": ""}
+                    rows.append(row)
+                    print({k: round(v, 1) if isinstance(v, float) else v for k, v in row.items()}, flush=True)
+                    _write(OUT_SPEED, rows)  # after every run: on a starved machine a partial table survives
+    mean, mean_wall = {}, {}
+    for key in sorted({(r["impl"], r["size"], r["models"]) for r in rows}):
+        sel = [r for r in rows if (r["impl"], r["size"], r["models"]) == key]
+        mean[key] = float(np.mean([r["steps_per_cpu_s"] for r in sel]))
+        mean_wall[key] = float(np.mean([r["steps_per_wall_s"] for r in sel]))
+        rows.append({"kind": "mean", "impl": key[0], "size": key[1], "models": key[2], "rep": "",
+                     "env_steps": sel[0]["env_steps"], "cpu_s": float(np.mean([r["cpu_s"] for r in sel])),
+                     "wall_s": float(np.mean([r["wall_s"] for r in sel])), "steps_per_cpu_s": mean[key],
+                     "steps_per_wall_s": mean_wall[key], "vs": "", "ratio_cpu": "", "ratio_wall": ""})
+    lines = []
+    pairs = [(s, s) for s in (f"{a}-{b}" for a, b in sizes)]
+    if ("ours", "64-64", 1) in mean and ("sb3", "400-300", 1) in mean:
+        pairs.append(("64-64", "400-300"))  # the unequal figure, labelled as such
+    for ours_size, sb3_size in pairs:
+        for m in (1, M):
+            k_ours, k_sb3 = ("ours", ours_size, m), ("sb3", sb3_size, m)
+            r, r_wall = mean[k_ours] / mean[k_sb3], mean_wall[k_ours] / mean_wall[k_sb3]
+            who = "P-DDPG-AI, 4 models in one process" if m > 1 else "DDPG, 1 model"
+            theirs = f"{m} SB3 DDPG models one after another" if m > 1 else "1 SB3 DDPG model"
+            note = "" if ours_size == sb3_size else "  (UNEQUAL network sizes)"
+            lines.append(f"ours {ours_size} ({who}) / SB3 {sb3_size} ({theirs}): {r:.2f}x total env steps per "
+                         f"CPU-second ({mean[k_ours]:.1f} vs {mean[k_sb3]:.1f}); {r_wall:.2f}x per wall second{note}")
+            rows.append({"kind": "ratio", "impl": "ours/sb3", "size": ours_size, "models": m, "rep": "",
+                         "env_steps": "", "cpu_s": "", "wall_s": "", "steps_per_cpu_s": "", "steps_per_wall_s": "",
+                         "vs": f"sb3 {sb3_size}", "ratio_cpu": r, "ratio_wall": r_wall})
+    _write(OUT_SPEED, rows)
+    print(f"InvertedPendulum-v5, {args.steps} env steps per model, one torch thread, {args.reps} interleaved reps. "
+          "The machine was shared with other jobs: the CPU-second rate (process time, one thread) is the score; "
+          "wall-second rates depend on the load and are not comparable across invocations")
+    print("\n".join(lines))
+
+
+def _write(path: Path, rows: list[dict]):
+    path.parent.mkdir(exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+# ---- returns (the earlier comparison) ----
 def ours(seed: int, steps: int, make=DDPGConfig) -> tuple[list[float], float]:
     cfg = make(env_id=ENV, method="ddpg", seed=seed, epochs=steps // EVERY)  # 1 epoch = 2000 steps
     h = train(cfg)
@@ -77,22 +188,15 @@ def sb3(seed: int, steps: int) -> tuple[list[float], float]:
     return cb.returns, time.perf_counter() - t0 - cb.eval_s
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=20_000)
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--impls", default="ours,sb3,ours_sb3hp")
-    ap.add_argument("--reuse", action="store_true", help="keep the CSV's rows of impls not run now")
-    args = ap.parse_args()
-    torch.set_num_threads(1)
+def returns_main(args):
     sb3hp = lambda **kw: (lambda s, n: ours(s, n, functools.partial(DDPGConfig.sb3, **kw)))
     fns = {"ours": ours, "sb3": sb3, "ours_sb3hp": sb3hp(), "ours_sb3hp_nowarm": sb3hp(warmup_steps=0),
            "ours_sb3hp_obsnorm": sb3hp(normalize_obs=True),
            "ours_sb3hp_chunk100": sb3hp(cycles=20, rollout_steps=100, train_steps=100)}
     run = args.impls.split(",")
     rows = []
-    if args.reuse and OUT.exists():
-        with open(OUT) as f:
+    if args.reuse and OUT_RETURNS.exists():
+        with open(OUT_RETURNS) as f:
             rows = [{k: (float(v) if k in KEYS else v) for k, v in r.items()} for r in csv.DictReader(f)
                     if r["impl"] in fns and r["impl"] not in run]
     for seed in range(args.seeds):  # interleaved, so all see the same load on this shared machine
@@ -108,19 +212,28 @@ def main():
     means = {n: {k: float(np.mean([r[k] for r in rows if r["impl"] == n])) for k in KEYS} for n in names}
     for n in names:
         rows.append({"impl": f"{n}_mean", "seed": "", "steps": args.steps, **means[n], "curve": ""})
-    ratios = {n: {k: means[n][k] / means["sb3"][k] if means["sb3"][k] else float("nan") for k in KEYS}
-              for n in names if n != "sb3"}
-    for n, ratio in ratios.items():
-        rows.append({"impl": f"ratio_{n}_over_sb3", "seed": "", "steps": args.steps, **ratio, "curve": ""})
-    OUT.parent.mkdir(exist_ok=True)
-    with open(OUT, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    _write(OUT_RETURNS, rows)
     for n in names:
-        print(n, {k: round(v, 1) for k, v in means[n].items()})
-    for n, ratio in ratios.items():
-        print(f"ratios {n}/sb3:", {k: round(v, 2) for k, v in ratio.items()})
+        print(n, {k: round(v, 1) for k, v in means[n].items() if k != "steps_per_s"})
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--returns", action="store_true", help="the return comparison instead of the speed one")
+    ap.add_argument("--steps", type=int, default=None, help="env steps per model (speed 400, returns 20000)")
+    ap.add_argument("--reps", type=int, default=2, help="speed: interleaved repetitions")
+    ap.add_argument("--sizes", default="64x64,400x300", help="speed: hidden sizes, the same on both sides")
+    ap.add_argument("--seeds", type=int, default=3, help="returns: seeds")
+    ap.add_argument("--impls", default="ours,sb3,ours_sb3hp", help="returns: implementations")
+    ap.add_argument("--reuse", action="store_true", help="returns: keep the CSV's rows of impls not run now")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    if args.returns:
+        args.steps = args.steps or 20_000
+        returns_main(args)
+    else:
+        args.steps = args.steps or 400
+        speed_main(args)
 
 
 if __name__ == "__main__":
