@@ -11,14 +11,13 @@ each, and the ratio; and whether the two wrote the same CSV files (wall-time col
 from __future__ import annotations
 
 import argparse
-import csv
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-from prcg_minimal import cluster, reproduce
+from prcg_minimal import cluster, evaluate, reproduce
 
 
 def _csv_bytes(root: Path) -> dict:
@@ -52,13 +51,8 @@ def main() -> None:
               f"{r['runs_per_min']:.2f} runs/min")
     print(f"ray / serial throughput: {rows[1]['runs_per_min'] / rows[0]['runs_per_min']:.2f}x; "
           f"same CSV files (wall-time columns aside): {same}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    print(f"wrote {out}")
+    evaluate.write_rows(args.out, rows)
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

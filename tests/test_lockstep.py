@@ -116,12 +116,16 @@ def _nearby_features(task: str, starts: np.ndarray) -> np.ndarray:
     return np.concatenate([runs.start_positions(task, starts), starts[:, 7:9]], axis=1)
 
 
+def _task(task: str):
+    """(wrapped env, its unwrapped env, its goal starts (G, d))."""
+    env = runs.env_fn_for(task)()
+    env.unwrapped.reset(seed=0)
+    return env, env.unwrapped, np.asarray(env.unwrapped.goal_starts(), np.float64)
+
+
 @pytest.mark.parametrize("task, broken", [("point", HalfStepEnv), ("grasp", KeptCubeEnv)])
 def test_lockstep_sample_nearby_draws_the_plain_start_distribution(task, broken):
-    env = runs.env_fn_for(task)()
-    base = env.unwrapped
-    base.reset(seed=0)
-    seeds = np.asarray(base.goal_starts(), np.float64)
+    env, base, seeds = _task(task)
     cfg = rcg.RCGConfig(n_new=1500, n_visited=3000, horizon=10, sigma=0.3)
     plain = rcg.sample_nearby(base, seeds, cfg, np.random.default_rng(1))
     fast = lockstep.sample_nearby_lockstep(base, seeds, cfg, np.random.default_rng(2))
@@ -141,10 +145,7 @@ def _policy_agent(obs_dim: int, act_dim: int, seed: int) -> ppo.Agent:
 
 @pytest.mark.parametrize("task, broken", [("point", HalfStepEnv), ("grasp", KeptCubeEnv)])
 def test_lockstep_rollouts_give_the_plain_success_rates_and_returns_per_start(task, broken):
-    env = runs.env_fn_for(task)()
-    base = env.unwrapped
-    base.reset(seed=0)
-    starts = np.asarray(base.goal_starts(), np.float64)
+    env, base, starts = _task(task)
     if task == "point":  # starts a few steps out, where success is neither certain nor impossible
         starts = np.array([[0.2, -0.6], [0.6, -0.1], [0.3, -0.3]])
     agent = _policy_agent(env.observation_space.shape[0], env.action_space.shape[0], 0)
