@@ -1,6 +1,6 @@
 """KUKA tasks: Gymnasium API, FK parity with PyBullet, start-state API, both fidelities, robustness.
 
-Issue 3 item 6; physics-mode tests run only a few short episodes (a physics step costs ~4 ms).
+Physics-mode tests run only a few short episodes (a physics step costs ~4 ms).
 """
 import importlib
 import resource
