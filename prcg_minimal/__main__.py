@@ -10,10 +10,15 @@
     evaluate   the six test experiments for a run folder's final models: from its checkpoint.pt
                (evaluation_<fidelity>.csv there), or else from its policies.npz (printed; a CSV only to --out)
     render     one test episode of one policy (checkpoint.pt or policies.npz) as a GIF
+    reproduce  train (or resume), evaluate and aggregate the runs of one paper figure into results/;
+               --backend ray runs each run as a Ray task (cluster.py)
+
+train, demo and reproduce take the fast path (prcg_minimal/fast/); `train --plain` the plain one.
 
     python -m prcg_minimal train --task grasp --method prcg --m 4 --K 20 --iterations 500 --seed 0 --out runs/NAME
     python -m prcg_minimal evaluate --run runs/NAME --episodes 100 [--fidelity physics] [--model 0]
     python -m prcg_minimal render --run results/runs/NAME --experiment 3 [--model ens] [--out ep.gif]
+    python -m prcg_minimal reproduce learning_curves --seeds 5 [--backend ray --address auto]
 """
 from __future__ import annotations
 
