@@ -103,16 +103,18 @@ def sample_nearby_lockstep(env, seeds: np.ndarray, cfg: rcg.RCGConfig, rng: np.r
         ended = term | (age[lane] >= cfg.horizon)
         if ended.any():
             s = s.copy()
-            keep = np.ones(len(s), bool)
+            keep, restart = np.ones(len(s), bool), []
             for r in np.flatnonzero(ended):
                 i = lane[r]
                 order.finish(i, (buf[i, :age[i]].copy(),), int(age[i]))
                 age[i] = 0
                 if order.more():
                     order.start(i)
-                    s[r] = _fresh(env, seeds[rng.integers(len(seeds))][None], rng)[0]
+                    restart.append(r)
                 else:
                     keep[r] = False
+            if restart:  # one draw for all restarting walkers (a per-row draw_objects call costs ~0.1 ms)
+                s[restart] = _fresh(env, seeds[rng.integers(len(seeds), size=len(restart))], rng)
             s, lane = s[keep], lane[keep]
     visited = np.concatenate([w[0] for w in order.items()])[:cfg.n_visited]
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
@@ -143,7 +145,7 @@ def collect_lockstep(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generat
         ended = term | (t[lane] >= t_max)
         if ended.any():
             s, obs2 = s.copy(), obs2.copy()
-            keep = np.ones(len(s), bool)
+            keep, restart = np.ones(len(s), bool), []
             for row in np.flatnonzero(ended):
                 i, n = lane[row], int(t[lane[row]])
                 order.finish(i, (B["obs"][i, :n].copy(), B["act"][i, :n].copy(), B["rew"][i, :n].copy(),
@@ -151,11 +153,14 @@ def collect_lockstep(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generat
                 t[i] = 0
                 if order.more():
                     order.start(i)
-                    k[i] = rng.integers(len(starts))
-                    s[row] = _fresh(env, starts[k[i]][None], rng)[0]
-                    obs2[row] = env.batch_obs(s[row][None])[0]
+                    restart.append(row)
                 else:
                     keep[row] = False
+            if restart:  # new episodes for all restarting lanes at once
+                li = lane[restart]
+                k[li] = rng.integers(len(starts), size=len(restart))
+                s[restart] = _fresh(env, starts[k[li]], rng)
+                obs2[restart] = env.batch_obs(s[restart])
             s, obs2, lane = s[keep], obs2[keep], lane[keep]
         obs = obs2
     return _episodes_to_batch(agent, order.items(), n_steps)
