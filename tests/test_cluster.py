@@ -88,3 +88,14 @@ def test_a_killed_worker_is_retried_and_the_run_resumes(tmp_path, local_ray):
 def test_bad_cpus_per_run_raises(tmp_path):
     with pytest.raises(ValueError, match="cpus_per_run must be >= 1; got 0"):
         cluster.reproduce_ray("rcg_bias", runs_root=tmp_path, results_root=tmp_path, cpus_per_run=0, **KW)
+
+
+def test_the_cli_backend_flag_reaches_ray(tmp_path, local_ray, capsys):
+    from prcg_minimal import __main__ as cli
+
+    cli.main(["reproduce", "rcg_bias", "--tasks", "point", "--tiny", "--iterations", "2", "--seeds", "1", "--episodes",
+              "2", "--physics-episodes", "0", "--backend", "ray", "--runs", str(tmp_path / "runs"), "--results",
+              str(tmp_path / "res")])
+    out = capsys.readouterr().out
+    assert "point_rcg-m1_it2_s0_tiny:" in out and "0 runs left" in out  # the driver's line per finished run
+    assert (tmp_path / "res" / "runs" / "point_rcg-m1_it2_s0_tiny" / "final.csv").exists()
