@@ -74,6 +74,19 @@ class _InOrder:
         self.index[lane] = self.next
         self.next += 1
 
+    def end(self, rows: np.ndarray, lane: np.ndarray, n_rows: int, items: list) -> tuple[np.ndarray, list]:
+        """The items of these rows have ended: items[j] = (the stored item, its length) of rows[j]. Returns (which
+        of the n_rows lanes keep running (n_rows,), the rows that start a new item)."""
+        keep, restart = np.ones(n_rows, bool), []
+        for r, (item, length) in zip(rows, items):
+            self.finish(lane[r], item, length)
+            if self.more():
+                self.start(lane[r])
+                restart.append(r)
+            else:
+                keep[r] = False
+        return keep, restart
+
     def complete(self) -> bool:
         return self.prefix_len >= self.budget
 
@@ -102,17 +115,10 @@ def sample_nearby_lockstep(env, seeds: np.ndarray, cfg: rcg.RCGConfig, rng: np.r
         age[lane] += 1
         ended = term | (age[lane] >= cfg.horizon)
         if ended.any():
-            s = s.copy()
-            keep, restart = np.ones(len(s), bool), []
-            for r in np.flatnonzero(ended):
-                i = lane[r]
-                order.finish(i, (buf[i, :age[i]].copy(),), int(age[i]))
-                age[i] = 0
-                if order.more():
-                    order.start(i)
-                    restart.append(r)
-                else:
-                    keep[r] = False
+            s, rows = s.copy(), np.flatnonzero(ended)
+            walks = [((buf[i, :age[i]].copy(),), int(age[i])) for i in lane[rows]]
+            keep, restart = order.end(rows, lane, len(s), walks)
+            age[lane[rows]] = 0
             if restart:  # one draw for all restarting walkers (a per-row draw_objects call costs ~0.1 ms)
                 s[restart] = _fresh(env, seeds[rng.integers(len(seeds), size=len(restart))], rng)
             s, lane = s[keep], lane[keep]
@@ -144,18 +150,15 @@ def collect_lockstep(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generat
         t[lane] += 1
         ended = term | (t[lane] >= t_max)
         if ended.any():
-            s, obs2 = s.copy(), obs2.copy()
-            keep, restart = np.ones(len(s), bool), []
-            for row in np.flatnonzero(ended):
-                i, n = lane[row], int(t[lane[row]])
-                order.finish(i, (B["obs"][i, :n].copy(), B["act"][i, :n].copy(), B["rew"][i, :n].copy(),
-                                 B["next"][i, :n].copy(), bool(term[row]), bool(succ[row]), int(k[i])), n)
-                t[i] = 0
-                if order.more():
-                    order.start(i)
-                    restart.append(row)
-                else:
-                    keep[row] = False
+            s, obs2, rows = s.copy(), obs2.copy(), np.flatnonzero(ended)
+
+            eps = []  # each ended lane's episode: its n steps, how it ended, the index of its start
+            for row, i in zip(rows, lane[rows]):
+                n = int(t[i])
+                eps.append(((B["obs"][i, :n].copy(), B["act"][i, :n].copy(), B["rew"][i, :n].copy(),
+                             B["next"][i, :n].copy(), bool(term[row]), bool(succ[row]), int(k[i])), n))
+            keep, restart = order.end(rows, lane, len(s), eps)
+            t[lane[rows]] = 0
             if restart:  # new episodes for all restarting lanes at once
                 li = lane[restart]
                 k[li] = rng.integers(len(starts), size=len(restart))
