@@ -5,7 +5,7 @@ Dependencies: numpy, envs.kuka_envs.
 Env steps/s and episodes/s under uniform random actions from the default start, T_max = 10, for each
 task x fidelity, best of 3 runs taken in turns (the machine may be shared: load only ever slows a run, and
 taking the fidelities in turns exposes both to the same spells of load); also the state-steps/s of the
-kinematic batch_step on 1000 states (rcg.py's lockstep path). Prints the kinematic / physics ratio last
+kinematic batch_step on 1000 states (fast/lockstep.py). Prints the kinematic / physics ratio last
 (targets: >= 20x, and >= 5,000 kinematic steps/s on grasp).
 
     python benchmarks/env_throughput.py [--quick]
@@ -57,7 +57,7 @@ def _speed_once(cls, fidelity: str, n_steps: int, seed: int) -> tuple[float, flo
 
 
 def batch_speed(cls, n_rows: int = 1000, n_iter: int = 20, seed: int = 0) -> float:
-    """State-steps per second of the kinematic batch_step (rcg.py's lockstep path) on n_rows states."""
+    """State-steps per second of the kinematic batch_step (fast/lockstep.py) on n_rows states."""
     env = cls()
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)

@@ -20,8 +20,8 @@ a run is identified by its task, method, m, K, iterations and seed, and lives in
                           (every policy of the run, 100 test episodes per experiment in kinematic and 20 in
                           physics fidelity, outcome by outcome, with its selection score), policies.npz (the
                           final actors, folded: policy_file.py), summary.json (wall time, env steps, coverage)
-and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% stratified-bootstrap interval over
-seeds), the paper's claims as differences, and PNGs (report.py). A reproduction can span sessions: kill it
+and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% bootstrap interval over runs, each run
+scored first), the paper's claims as differences, and PNGs (report.py). A reproduction can span sessions: kill it
 at any time; the next call resumes each run from its last checkpoint (every 25 iterations) and skips what is
 finished or already exported to results/runs/ (all a clean clone has: delete results/runs/NAME to redo
 one). Two processes (one per core; --first-seed) can share a figure: a lock file per run folder keeps them

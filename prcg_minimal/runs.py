@@ -229,12 +229,17 @@ def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = 
         pols = {only: pols[only]}
     names = list(pols)
     if selection_scores is None:
-        sel_env = env_fn_for(info["task"], info["fidelity"])()
-        _, sel = evaluate.select_best([pols[n] for n in names], sel_env, n_episodes)
-        sel_env.close()
-        selection_scores = dict(zip(names, sel))
+        selection_scores = {}
+        # the ensemble and ARCG are reported by their combined / global policy, a single model is its own report:
+        # only a best-of-m choice needs selection episodes
+        if only is None and info["method"] not in ("ensemble", "arcg") and len(names) > 1:
+            sel_env = env_fn_for(info["task"], info["fidelity"])()
+            _, sel = evaluate.select_best([pols[n] for n in names], sel_env, n_episodes)
+            sel_env.close()
+            selection_scores = dict(zip(names, sel))
     if reported is None:
-        reported = only or reported_policy(info["method"], names, [selection_scores[n] for n in names])
+        reported = only or reported_policy(info["method"], names, [selection_scores[n] for n in names]
+                                                                  if selection_scores else None)
     env = env_fn_for(info["task"], fidelity)()
     rows = []
     for name in names:

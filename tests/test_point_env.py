@@ -205,7 +205,7 @@ def test_step_is_fast_and_render_shape():
 
 
 def test_batch_step_matches_step_loop():
-    """Parity: the vectorized batch_step (rcg.py's lockstep path) against step() state by state."""
+    """Parity: the vectorized batch_step (fast/lockstep.py) against step() state by state."""
     env, batch = PointEnv(), PointEnv()
     rng = np.random.default_rng(0)
     s = np.array([[-0.3, -0.5], [-0.1, 0.0], [0.6, -0.5], [0.0, 0.7], [-0.99, 0.99], [0.2, 0.45]] * 5)
