@@ -42,8 +42,12 @@ Decisions (the paper leaves them open; stated here once):
 - Terminated vs truncated: the TD target bootstraps on time-limit truncation (Baselines 2018 did not).
 - The normalizer's statistics are refreshed once per cycle from the new transitions (Baselines updated
   them per transition); rebuilding tensors every step costs more than the 100-step lag matters.
-- The m models are one batched network: every weight has a leading model axis (m, ...), so one bmm
-  serves all m. Adam is elementwise, so one Adam over the stacked weights is m independent Adams.
+- The m models are one batched network: every parameter is a named tensor (W1, b1, ln_g1, ...) with a
+  leading model axis (m, ...), so one bmm serves all m. Adam is elementwise, so one Adam over the stacked
+  weights is m independent Adams. DDPG and DDPG-AI are the case m = 1.
+
+Reading order: (a) DDPG: replay, networks, TD target, soft update, one train step; (b) DDPG-AI: z, a small
+step on (a); (c) P-DDPG-AI: the critic swap, a small step on (b); then the loop (1)-(5) and the sweep.
 """
 from __future__ import annotations
 
@@ -141,8 +145,9 @@ class DDPGConfig:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
         if self.hidden2 < 0:
             raise ValueError(f"hidden2 must be >= 0 (0: same as hidden); got {self.hidden2}")
-        if self.warmup_steps < 0:
-            raise ValueError(f"warmup_steps must be >= 0; got {self.warmup_steps}")
+        for name in ("warmup_steps", "action_noise_std"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0; got {getattr(self, name)}")
         for name in ("actor_lr", "critic_lr", "z_std", "obs_clip"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0; got {getattr(self, name)}")
@@ -151,8 +156,6 @@ class DDPGConfig:
                 raise ValueError(f"{name} must be in (0, 1]; got {getattr(self, name)}")
         if self.critic_l2 < 0 or self.param_noise_std < 0:
             raise ValueError("critic_l2 and param_noise_std must be >= 0")
-        if self.action_noise_std < 0:
-            raise ValueError(f"action_noise_std must be >= 0; got {self.action_noise_std}")
         if self.param_noise_adapt < 1:
             raise ValueError(f"param_noise_adapt must be >= 1; got {self.param_noise_adapt}")
         if not 0 <= self.seed <= 999:
@@ -177,20 +180,22 @@ class DDPGConfig:
         return cls(**{**base, **kw})
 
     @property
-    def uses_z(self) -> bool:
-        return self.method != "ddpg"
+    def z_width(self) -> int:
+        """Width of z: z_dim for DDPG-AI and P-DDPG-AI, 0 for DDPG (an empty z leaves DDPG's input as it is)."""
+        return 0 if self.method == "ddpg" else self.z_dim
 
 
-# ---- replay buffer: m ring buffers in one array, sampled uniformly (Baselines memory.py) ----
+# ==== (a) DDPG: replay, actor and critic, TD target, soft update, one train step ==========================
+# Every array and tensor has a leading model axis m, so one batched op serves m models (m = 1 for DDPG).
 class Replay:
-    """Per model ring buffer of raw transitions. Fields are (m, capacity, dim) float32 arrays."""
+    """Per model ring buffers of raw transitions (Baselines memory.py): fields (m, capacity, dim) float32."""
 
     def __init__(self, m: int, capacity: int, dims: dict):
         self.capacity, self.size, self.pos = capacity, 0, 0
         self.data = {k: np.zeros((m, capacity, d), np.float32) for k, d in dims.items()}
 
     def add(self, **tr):
-        """tr[k]: (m, dim) one transition per model; all models advance together."""
+        """tr[k]: (m, dim) one transition per model."""
         for k, v in tr.items():
             self.data[k][:, self.pos] = v
         self.pos = (self.pos + 1) % self.capacity  # wrap-around overwrites the oldest
@@ -203,47 +208,51 @@ class Replay:
         return {k: v[np.arange(m)[:, None], idx] for k, v in self.data.items()}
 
 
-# ---- networks: m stacked MLPs, (m, B, in) -> (m, B, out) (Baselines models.py, 2018) ----
-def init_mlp(layers, m: int, g: torch.Generator) -> list[torch.Tensor]:
-    """layers: [(in, out), ...]. Returns [W (m, in, out), b (m, 1, out), LN gain, LN bias] per hidden
-    layer, then W, b of the output layer. Glorot-uniform hidden weights (TF dense default), final layer
-    U(-3e-3, 3e-3) (Baselines), zero biases."""
-    params = []
-    for i, (n_in, n_out) in enumerate(layers):
-        last = i == len(layers) - 1
-        lim = 3e-3 if last else math.sqrt(6.0 / (n_in + n_out))
-        params += [(torch.rand(m, n_in, n_out, generator=g) * 2 - 1) * lim, torch.zeros(m, 1, n_out)]
-        if not last:
-            params += [torch.ones(m, 1, n_out), torch.zeros(m, 1, n_out)]
-    return [p.requires_grad_() for p in params]
+# ---- networks (Baselines models.py, 2018): dense -> layer norm -> ReLU, twice, then dense ----
+# A network is a dict of named tensors, model axis first: W{i} (m, in, out) and b{i} (m, 1, out) for the
+# layers i = 1, 2, 3; ln_g{i}, ln_b{i} (m, 1, out), the layer norm's gain and shift, for the hidden i = 1, 2.
+Params = dict[str, torch.Tensor]
+PERTURBED = ("W1", "b1", "W2", "b2", "W3", "b3")  # parameter noise: dense weights and biases, not layer norm
+L2_DECAYED = ("W1", "W2")  # critic L2: the hidden weights, not the output layer's or any bias (Baselines)
 
 
-def _hidden(x, W, b, gain, bias):
-    h = torch.baddbmm(b, x, W)
-    return F.relu(F.layer_norm(h, h.shape[-1:]) * gain + bias)
+def init_mlp(sizes, m: int, g: torch.Generator) -> Params:
+    """sizes: [(in, out)] of layers 1, 2, 3. Glorot-uniform hidden weights (TF dense default), output weights
+    U(-3e-3, 3e-3) (Baselines), zero biases, gain 1. Trap: the key order is the optimizers' (and checkpoints')
+    parameter order, and W1, W2, W3 are drawn from g in turn: reordering changes every seed's numbers."""
+    p = {}
+    for i, (n_in, n_out) in enumerate(sizes, 1):
+        lim = 3e-3 if i == len(sizes) else math.sqrt(6.0 / (n_in + n_out))
+        p[f"W{i}"], p[f"b{i}"] = (torch.rand(m, n_in, n_out, generator=g) * 2 - 1) * lim, torch.zeros(m, 1, n_out)
+        if i < len(sizes):
+            p[f"ln_g{i}"], p[f"ln_b{i}"] = torch.ones(m, 1, n_out), torch.zeros(m, 1, n_out)
+    return {k: v.requires_grad_() for k, v in p.items()}
 
 
-def actor_forward(p, x):
-    """x: (m, B, obs+z) normalized -> action in [-1, 1], (m, B, act)."""
-    h = _hidden(_hidden(x, *p[0:4]), *p[4:8])
-    return torch.tanh(torch.baddbmm(p[9], h, p[8]))
+def hidden_layer(p: Params, i: int, x):
+    """Hidden layer i of all m models: (m, B, in) -> (m, B, out)."""
+    h = torch.baddbmm(p[f"b{i}"], x, p[f"W{i}"])
+    return F.relu(F.layer_norm(h, h.shape[-1:]) * p[f"ln_g{i}"] + p[f"ln_b{i}"])
 
 
-def critic_forward(p, x, a):
-    """Q(s, a), (m, B, 1); the action enters after the first hidden layer (Baselines 2018 Critic)."""
-    h = _hidden(torch.cat([_hidden(x, *p[0:4]), a], -1), *p[4:8])
-    return torch.baddbmm(p[9], h, p[8])
+def actor_forward(p: Params, x):
+    """mu(x): x (m, B, obs + z) normalized -> action in [-1, 1], (m, B, act)."""
+    return torch.tanh(torch.baddbmm(p["b3"], hidden_layer(p, 2, hidden_layer(p, 1, x)), p["W3"]))
 
 
-def perturbable(i: int) -> bool:
-    """Parameter noise perturbs weights and biases, not layer-norm parameters (Baselines)."""
-    return i in (0, 1, 4, 5, 8, 9)
+def critic_forward(p: Params, x, a):
+    """Q(x, a), (m, B, 1); the action joins after the first hidden layer (Baselines 2018 Critic)."""
+    h = hidden_layer(p, 2, torch.cat([hidden_layer(p, 1, x), a], -1))
+    return torch.baddbmm(p["b3"], h, p["W3"])
 
 
-def soft_update(target, source, tau: float):
-    """theta' <- (1 - tau) theta' + tau theta, in place."""
-    with torch.no_grad():
-        torch._foreach_lerp_(target, source, tau)
+def models(p: Params, idx) -> Params:
+    """Models idx (a list or index tensor) of every tensor: models(p, [j]) is model j alone, m = 1."""
+    return {k: v[idx] for k, v in p.items()}
+
+
+def detached(p: Params) -> Params:
+    return {k: v.detach() for k, v in p.items()}
 
 
 def td_target(r, terminated, q_next, gamma: float):
@@ -251,34 +260,34 @@ def td_target(r, terminated, q_next, gamma: float):
     return r + gamma * (1.0 - terminated) * q_next
 
 
-def random_matching(rng: np.random.Generator, m: int) -> np.ndarray:
-    """A random perfect matching as a permutation: perm[i] = partner of i (an involution, no fixed point)."""
-    order, perm = rng.permutation(m), np.empty(m, dtype=np.int64)
-    perm[order[0::2]], perm[order[1::2]] = order[1::2], order[0::2]
-    return perm
+def soft_update(target: Params, source: Params, tau: float):
+    """theta' <- (1 - tau) theta' + tau theta, in place, matched by name."""
+    with torch.no_grad():
+        torch._foreach_lerp_(list(target.values()), [source[k] for k in target], tau)
 
 
 class Agent:
-    """m DDPG(-AI) models with stacked weights; model j is index j of every tensor."""
+    """DDPG for m models at once: actor mu, critic Q, targets mu', Q', an Adam each, normalizer N (model j: index j)."""
 
     def __init__(self, cfg: DDPGConfig, obs_dim: int, act_dim: int, g: torch.Generator):
-        m, H, zin = cfg.n_models, cfg.hidden, obs_dim + (cfg.z_dim if cfg.uses_z else 0)
-        H2 = cfg.hidden2 or H
+        m, H, H2 = cfg.n_models, cfg.hidden, cfg.hidden2 or cfg.hidden
+        x_dim = obs_dim + cfg.z_width  # the networks see [N(s), z]; z is empty for DDPG, see (b)
         self.cfg, self.m, self.obs_dim = cfg, m, obs_dim
-        self.actor = init_mlp([(zin, H), (H, H2), (H2, act_dim)], m, g)
-        self.critic = init_mlp([(zin, H), (H + act_dim, H2), (H2, 1)], m, g)  # layer 2 takes [h1, a]
-        self.actor_t = [p.detach().clone() for p in self.actor]
-        self.critic_t = [p.detach().clone() for p in self.critic]
-        self.actor_opt = torch.optim.Adam(self.actor, lr=cfg.actor_lr)
-        hidden_w = [self.critic[i] for i in (0, 4)]
-        rest = [p for i, p in enumerate(self.critic) if i not in (0, 4)]
-        self.critic_opt = torch.optim.Adam([{"params": hidden_w, "weight_decay": cfg.critic_l2},
+        self.actor = init_mlp([(x_dim, H), (H, H2), (H2, act_dim)], m, g)
+        self.critic = init_mlp([(x_dim, H), (H + act_dim, H2), (H2, 1)], m, g)  # layer 2 takes [h1, a]
+        self.actor_t = {k: v.detach().clone() for k, v in self.actor.items()}
+        self.critic_t = {k: v.detach().clone() for k, v in self.critic.items()}
+        self.actor_opt = torch.optim.Adam(list(self.actor.values()), lr=cfg.actor_lr)
+        decayed = [v for k, v in self.critic.items() if k in L2_DECAYED]
+        rest = [v for k, v in self.critic.items() if k not in L2_DECAYED]
+        self.critic_opt = torch.optim.Adam([{"params": decayed, "weight_decay": cfg.critic_l2},
                                             {"params": rest, "weight_decay": 0.0}], lr=cfg.critic_lr)
         # Running sums for N_j (Baselines RunningMeanStd, epsilon 1e-2: starts at mean 0, std 1).
         self.n, self.s1, self.s2 = np.full(m, 1e-2), np.zeros((m, obs_dim)), np.full((m, obs_dim), 1e-2)
         self.noise_std = [cfg.param_noise_std] * m
         self.refresh_normalizer()
 
+    # ---- observation normalizer N_j, shared by the model's actor, target actor and critic ----
     def refresh_normalizer(self):
         mean = self.s1 / self.n[:, None]
         std = np.sqrt(np.maximum(self.s2 / self.n[:, None] - mean**2, 1e-2))
@@ -295,19 +304,20 @@ class Agent:
         self.refresh_normalizer()
 
     def inputs(self, obs, z):
-        """Raw obs (m, B, obs) and z (m, B, z_dim) -> network input [N(obs), z]."""
+        """Raw obs (m, B, obs) and z (m, B, z_width) -> network input [N(obs), z], (m, B, obs + z_width)."""
         x = ((obs - self.mean) / self.std).clamp(-self.cfg.obs_clip, self.cfg.obs_clip)
-        return torch.cat([x, z], -1) if self.cfg.uses_z else x
+        return torch.cat([x, z], -1)
 
-    def perturbed(self, g: torch.Generator, std) -> list[torch.Tensor]:
-        """A copy of the actor with N(0, std_j^2) added to model j's perturbable parameters. Like Baselines,
-        the copy is frozen for the episode; without noise it is the live actor (views, no copy)."""
+    # ---- exploration: parameter noise (Baselines adaptive-param_0.2), steps (1) and (2) ----
+    def perturbed(self, g: torch.Generator, std) -> Params:
+        """A copy of the actor with N(0, std_j^2) added to model j's PERTURBED tensors. Like Baselines, the
+        copy is frozen for the episode; without noise it is the live actor (views, no copy)."""
         if self.cfg.param_noise_std == 0:
-            return [p.detach() for p in self.actor]
-        s = torch.tensor(std, dtype=torch.float32)
-        with torch.no_grad():
-            return [p + torch.randn(p.shape, generator=g) * s.view(-1, *[1] * (p.dim() - 1))
-                    if perturbable(i) else p.detach().clone() for i, p in enumerate(self.actor)]
+            return detached(self.actor)
+        s = torch.tensor(std, dtype=torch.float32).view(-1, 1, 1)  # (m, 1, 1): sigma_j for model j
+        with torch.no_grad():  # one randn per PERTURBED tensor, in key order: the seed's draw sequence
+            return {k: v + torch.randn(v.shape, generator=g) * s if k in PERTURBED else v.detach().clone()
+                    for k, v in self.actor.items()}
 
     def adapt_noise(self, x: torch.Tensor, g: torch.Generator):
         """Baselines adapt_param_noise: grow sigma_j if the perturbed actor's action moves less than
@@ -321,6 +331,7 @@ class Agent:
         self.noise_std = [s / c if dj > self.cfg.param_noise_std else s * c
                           for s, dj in zip(self.noise_std, dist)]
 
+    # ---- step (3): one DDPG update ----
     def targets(self, b: dict) -> torch.Tensor:
         """TD targets y (m, B, 1) from the target networks; z is fixed within an episode, so s' has s's z."""
         x2 = self.inputs(b["obs2"], b["z"])
@@ -334,7 +345,7 @@ class Agent:
         # Sum over models of each model's mean loss: gradients stay per model.
         critic_loss = (critic_forward(self.critic, x, b["act"]) - y).pow(2).mean(dim=(1, 2)).sum()
         # The actor's loss uses the critic before this step's critic update (as Baselines' one sess.run).
-        frozen = [p.detach() for p in self.critic]
+        frozen = detached(self.critic)
         actor_loss = -critic_forward(frozen, x, actor_forward(self.actor, x)).mean(dim=(1, 2)).sum()
         self.critic_opt.zero_grad(set_to_none=True)
         self.actor_opt.zero_grad(set_to_none=True)
@@ -342,24 +353,14 @@ class Agent:
         actor_loss.backward()
         self.critic_opt.step()
         self.actor_opt.step()
-        soft_update(self.actor_t, [p.detach() for p in self.actor], self.cfg.tau)
+        soft_update(self.actor_t, detached(self.actor), self.cfg.tau)
         soft_update(self.critic_t, frozen, self.cfg.tau)
         return critic_loss.item() / self.m, actor_loss.item() / self.m
 
-    def swap_critics(self, perm: np.ndarray):
-        """Model i takes model perm[i]'s critic, target critic and Adam moments. Nothing else moves."""
-        idx = torch.as_tensor(perm)
-        with torch.no_grad():
-            for p, pt in zip(self.critic, self.critic_t):
-                p.copy_(p[idx])
-                pt.copy_(pt[idx])
-                for v in self.critic_opt.state.get(p, {}).values():
-                    if torch.is_tensor(v) and v.dim() > 0:  # exp_avg, exp_avg_sq; 'step' is shared
-                        v.copy_(v[idx])
-
     def state_dict(self) -> dict:
-        return {"actor": [p.detach() for p in self.actor], "critic": [p.detach() for p in self.critic],
-                "actor_t": self.actor_t, "critic_t": self.critic_t, "noise_std": self.noise_std,
+        """Tensors and plain Python values only: torch.load(..., weights_only=True) reads it back."""
+        return {"actor": detached(self.actor), "critic": detached(self.critic), "actor_t": self.actor_t,
+                "critic_t": self.critic_t, "noise_std": self.noise_std,
                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
                 "norm": [torch.tensor(self.n), torch.tensor(self.s1), torch.tensor(self.s2)]}
 
@@ -367,8 +368,9 @@ class Agent:
         with torch.no_grad():
             for dst, src in [(self.actor, sd["actor"]), (self.critic, sd["critic"]),
                              (self.actor_t, sd["actor_t"]), (self.critic_t, sd["critic_t"])]:
-                for p, q in zip(dst, src):
-                    p.copy_(q)
+                src = _named(dst, src)
+                for k, p in dst.items():
+                    p.copy_(src[k])
         self.actor_opt.load_state_dict(sd["actor_opt"])
         self.critic_opt.load_state_dict(sd["critic_opt"])
         self.noise_std = list(sd["noise_std"])
@@ -376,7 +378,41 @@ class Agent:
         self.refresh_normalizer()
 
 
-# ---- evaluation: deterministic policy, z = 0, episodes stepped in lockstep with one batched pass ----
+def _named(like: Params, saved) -> Params:
+    """A saved parameter set; a list is a checkpoint from before the names, in the same (key) order."""
+    return saved if isinstance(saved, dict) else dict(zip(like, saved, strict=True))
+
+
+# ==== (b) DDPG-AI: DDPG whose actor and critic also see z, drawn once per episode ==========================
+# (a) already carries z (Agent.inputs appends it, the replay stores it), empty for DDPG. DDPG-AI gives it
+# width z_dim, draws it at every episode start (train) and evaluates at z = 0 (run_episodes).
+def draw_z(rng: np.random.Generator, cfg: DDPGConfig, k: int) -> np.ndarray:
+    """(k, z_width) float32, each entry ~ N(0, z_std^2): a fresh z for k models whose episodes start."""
+    return (rng.standard_normal((k, cfg.z_width)) * cfg.z_std).astype(np.float32)
+
+
+# ==== (c) P-DDPG-AI(m, K): m DDPG-AI models, critics swapped along a random perfect matching ==============
+# The m models are (a)'s model axis; train swaps every K cycles (step 4), evaluate reports the best of m.
+def random_matching(rng: np.random.Generator, m: int) -> np.ndarray:
+    """A random perfect matching as a permutation: perm[i] = partner of i (an involution, no fixed point)."""
+    order, perm = rng.permutation(m), np.empty(m, dtype=np.int64)
+    perm[order[0::2]], perm[order[1::2]] = order[1::2], order[0::2]
+    return perm
+
+
+def swap_critics(agent: Agent, perm: np.ndarray):
+    """Model i takes model perm[i]'s critic, target critic and Adam moments; its actor, normalizer, noise stay."""
+    idx = torch.as_tensor(perm)
+    with torch.no_grad():
+        for k, p in agent.critic.items():
+            p.copy_(p[idx])  # p[idx] is a copy, so in place is safe
+            agent.critic_t[k].copy_(agent.critic_t[k][idx])
+            for v in agent.critic_opt.state.get(p, {}).values():
+                if torch.is_tensor(v) and v.dim() > 0:  # exp_avg, exp_avg_sq; 'step' is shared
+                    v.copy_(v[idx])
+
+
+# ==== the loop. Evaluation (5): deterministic policy, z = 0, episodes stepped in lockstep, one batched pass ====
 _EVAL_ENVS: dict[str, list] = {}
 
 
@@ -388,7 +424,7 @@ def run_episodes(agent: Agent, env_id: str, seeds: list[int]) -> np.ndarray:
     envs = [pool[j * n:(j + 1) * n] for j in range(m)]  # reset(seed=...) below erases any history
     obs = np.stack([[e.reset(seed=s)[0] for e, s in zip(row, seeds)] for row in envs]).astype(np.float32)
     ret, alive = np.zeros((m, n)), np.ones((m, n), bool)
-    z = torch.zeros(m, n, agent.cfg.z_dim)
+    z = torch.zeros(m, n, agent.cfg.z_width)  # DDPG-AI evaluates at z = 0, the mode of z's distribution
     scale = envs[0][0].action_space.high
     while alive.any():
         with torch.no_grad():
@@ -436,11 +472,9 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
     obs_dim, act_dim = obs.shape[1], envs[0].action_space.shape[0]
     scale = envs[0].action_space.high
     agent = Agent(cfg, obs_dim, act_dim, g)
-    zd = cfg.z_dim if cfg.uses_z else 0
-    buf = Replay(m, cfg.buffer_size, {"obs": obs_dim, "z": zd, "act": act_dim, "rew": 1, "obs2": obs_dim,
-                                      "term": 1})
-    draw_z = (lambda k: (rng.standard_normal((k, zd)) * cfg.z_std).astype(np.float32))
-    z, noisy = draw_z(m), agent.perturbed(g, agent.noise_std)
+    buf = Replay(m, cfg.buffer_size, {"obs": obs_dim, "z": cfg.z_width, "act": act_dim, "rew": 1,
+                                      "obs2": obs_dim, "term": 1})
+    z, noisy = draw_z(rng, cfg, m), agent.perturbed(g, agent.noise_std)  # z (m, z_width); noisy: mu~ above
     ep_ret, ep_done, history, epoch0, cycle_count = np.zeros(m), [], [], 0, 0
     ckpt = os.path.join(run_dir, "checkpoint.pt") if run_dir else None
     if ckpt and os.path.exists(ckpt):  # resume: everything that the next step depends on
@@ -460,7 +494,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
         for e, s in zip(envs, c["envs"]):
             _set_env_state(e, s)
         obs, z = c["obs"].numpy(), c["z"].numpy()
-        noisy = c["noisy"] if cfg.param_noise_std > 0 else agent.perturbed(g, agent.noise_std)
+        noisy = _named(agent.actor, c["noisy"]) if cfg.param_noise_std > 0 else agent.perturbed(g, agent.noise_std)
         ep_ret, ep_done, history = c["ep_ret"].numpy(), c["ep_done"], c["history"]
         epoch0, cycle_count = c["epoch"], c["cycle_count"]
         rng.bit_generator.state = c["rng"]
@@ -499,13 +533,13 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
                         obs[j] = envs[j].reset()[0]
                         ep_done = ep_done[-9:] + [float(ep_ret[j])]  # the last 10 episodes
                         ep_ret[j] = 0.0
-                    z[fin] = draw_z(len(fin))
+                    z[fin] = draw_z(rng, cfg, len(fin))  # (b) DDPG-AI: a fresh z per episode
                     zt = torch.from_numpy(z)[:, None]
                     if cfg.param_noise_std > 0:  # re-perturb only the models whose episode ended
                         fresh = agent.perturbed(g, agent.noise_std)
-                        with torch.no_grad():
-                            for p, q in zip(noisy, fresh):
-                                p[fin] = q[fin]
+                        with torch.no_grad():  # all of model j's tensors: its layer norm's are the live actor's
+                            for k, v in noisy.items():
+                                v[fin] = fresh[k][fin]
             agent.update_normalizer(np.stack(seen, 1))  # (m, rollout_steps, obs)
             # (2) adapt the parameter noise on one batch, (3) train
             warm = (cycle_count + 1) * cfg.rollout_steps >= cfg.warmup_steps  # no update before warmup ends
@@ -517,7 +551,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
             cycle_count += 1
             # (4) P-DDPG-AI: swap critics along a random perfect matching every K cycles
             if cfg.method == "p-ddpg-ai" and cycle_count % cfg.swap_every == 0:
-                agent.swap_critics(random_matching(rng, m))
+                swap_critics(agent, random_matching(rng, m))
         train_s = time.perf_counter() - t0
         # (5) evaluate the deterministic policy of the selected model
         ret, best = evaluate(agent, cfg)
@@ -531,7 +565,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
         if verbose:
             print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
         if run_dir:
-            _write_progress(run_dir, history)
+            _write_csv(os.path.join(run_dir, "progress.csv"), history)
             state = {"agent": agent.state_dict(), "buf_size": buf.size, "buf_pos": buf.pos,
                      "buf": {k: torch.from_numpy(v[:, :buf.size].copy()) for k, v in buf.data.items()},
                      "envs": [_env_state(e) for e in envs], "obs": torch.from_numpy(obs.copy()),
@@ -543,30 +577,18 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
     return history
 
 
-def _write_progress(run_dir: str, history: list[dict]):
-    with open(os.path.join(run_dir, "progress.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(history[0]))
+def _write_csv(path: str, rows: list[dict]):
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
-        w.writerows(history)
-
-
-def load_curves(results_csv: str) -> dict:
-    """{(env_id, method): (env_steps (T,), eval returns (seeds, T))} from a sweep's results_csv."""
-    with open(results_csv) as f:
-        rows = list(csv.DictReader(f))
-    out = {}
-    for key in sorted({(r["env_id"], r["method"]) for r in rows}):
-        sel = [r for r in rows if (r["env_id"], r["method"]) == key]
-        seeds = sorted({int(r["seed"]) for r in sel})
-        curves = np.array([[float(r["eval_return"]) for r in sel if int(r["seed"]) == s] for s in seeds])
-        out[key] = (np.array([int(r["env_steps"]) for r in sel if int(r["seed"]) == seeds[0]]), curves)
-    return out
+        w.writerows(rows)
 
 
 # ---- full-scale runs: seed-major so that whatever finishes covers every method; resumable ----
 def sweep(out_dir: str, results_csv: str, env_ids, methods, seeds, epochs: int, make=DDPGConfig):
     """Run (or resume, or skip if finished) every run; after each, rewrite results_csv with the curves of
-    the finished runs: one row per (env_id, method, seed, epoch). make: DDPGConfig or DDPGConfig.tiny."""
+    the finished runs: one row per (env_id, method, seed, epoch), read by ddpg_eval.load_curves. make:
+    DDPGConfig or DDPGConfig.tiny."""
     for seed in seeds:
         for env_id in env_ids:
             for method in methods:
@@ -583,10 +605,7 @@ def sweep(out_dir: str, results_csv: str, env_ids, methods, seeds, epochs: int, 
                         rows += [{"env_id": c["env_id"], "method": label, "seed": c["seed"], **h}
                                  for h in hist[:epochs]]
                 os.makedirs(os.path.dirname(results_csv) or ".", exist_ok=True)
-                with open(results_csv, "w", newline="") as f:
-                    w = csv.DictWriter(f, fieldnames=list(rows[0]))
-                    w.writeheader()
-                    w.writerows(rows)
+                _write_csv(results_csv, rows)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Sample efficiency of DDPG, DDPG-AI, P-DDPG-AI(4, 20) and the 4-model no-swap control (PRCG Sec. 5.2, Q4).
 
-Project dependencies: prcg_minimal.ddpg_ai (training, load_curves, sweep), prcg_minimal.plots (iqm,
-bootstrap_ci, diff_ci: run-level IQM and 95% percentile bootstrap over runs).
+Project dependencies: prcg_minimal.ddpg_ai (training, sweep; load_curves here reads its CSVs), prcg_minimal.plots
+(iqm, bootstrap_ci, diff_ci: run-level IQM and 95% percentile bootstrap over runs).
 
 At a budget of 50k env steps per model every method ends at the task's ceiling, so final returns cannot
 separate them. What differs is how soon they get there. Two numbers per run (one training seed), computed
@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal.ddpg_ai import METHODS, NO_SWAP, DDPGConfig, load_curves, sweep
+from prcg_minimal.ddpg_ai import METHODS, NO_SWAP, DDPGConfig, sweep
 from prcg_minimal.plots import bootstrap_ci, diff_ci
 
 ENVS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5")
@@ -84,6 +84,19 @@ def run_scores(steps, curves, env_id: str, budget: int) -> dict:
     hits = [steps_to_threshold(steps, c, thr, budget) for c in curves]
     return {"steps": np.array([h[0] for h in hits]), "reached": np.array([h[1] for h in hits]),
             "auc": np.array([normalized_auc(steps, c, MAX_RETURN[env_id], budget) for c in curves])}
+
+
+def load_curves(results_csv: str) -> dict:
+    """{(env_id, method): (env_steps (T,), eval returns (seeds, T))} from a ddpg_ai.sweep results_csv."""
+    with open(results_csv) as f:
+        rows = list(csv.DictReader(f))
+    out = {}
+    for key in sorted({(r["env_id"], r["method"]) for r in rows}):
+        sel = [r for r in rows if (r["env_id"], r["method"]) == key]
+        seeds = sorted({int(r["seed"]) for r in sel})
+        curves = np.array([[float(r["eval_return"]) for r in sel if int(r["seed"]) == s] for s in seeds])
+        out[key] = (np.array([int(r["env_steps"]) for r in sel if int(r["seed"]) == seeds[0]]), curves)
+    return out
 
 
 def load_all(root: Path = ROOT) -> dict:

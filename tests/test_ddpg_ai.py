@@ -10,15 +10,21 @@ import pytest
 import torch
 
 from prcg_minimal.ddpg_ai import (
+    L2_DECAYED,
+    PERTURBED,
     Agent,
     DDPGConfig,
     Replay,
+    actor_forward,
     critic_forward,
+    models,
     random_matching,
     soft_update,
+    swap_critics,
     td_target,
     train,
 )
+from prcg_minimal.ddpg_eval import load_curves
 
 
 def _batch(m, B, obs_dim=4, zd=4, act_dim=1, seed=0):
@@ -55,19 +61,19 @@ def test_replay_sampling_is_uniform_and_matches_plain_indexing():
 
 # ---- oracles ----
 def test_soft_update_matches_formula():
-    tgt = [torch.tensor([1.0, 2.0]), torch.tensor([[0.0]])]
-    src = [torch.tensor([3.0, -2.0]), torch.tensor([[10.0]])]
+    tgt = {"W1": torch.tensor([1.0, 2.0]), "b1": torch.tensor([[0.0]])}
+    src = {"b1": torch.tensor([[10.0]]), "W1": torch.tensor([3.0, -2.0])}  # matched by name, not by order
     soft_update(tgt, src, 0.25)
-    torch.testing.assert_close(tgt[0], torch.tensor([0.75 * 1 + 0.25 * 3, 0.75 * 2 - 0.25 * 2]))
-    torch.testing.assert_close(tgt[1], torch.tensor([[2.5]]))
+    torch.testing.assert_close(tgt["W1"], torch.tensor([0.75 * 1 + 0.25 * 3, 0.75 * 2 - 0.25 * 2]))
+    torch.testing.assert_close(tgt["b1"], torch.tensor([[2.5]]))
 
 
 def test_td_target_on_hand_batch_terminated_vs_truncated():
     # Target critic made constant: output weights 0, output bias 5, so Q'(s', mu'(s')) = 5 everywhere.
     cfg = DDPGConfig.tiny(method="ddpg", gamma=0.9)
     agent = Agent(cfg, obs_dim=4, act_dim=1, g=torch.Generator().manual_seed(0))
-    agent.critic_t[8].zero_()
-    agent.critic_t[9].fill_(5.0)
+    agent.critic_t["W3"].zero_()
+    agent.critic_t["b3"].fill_(5.0)
     b = _batch(1, 3, zd=0)
     b["rew"] = torch.tensor([[[1.0], [2.0], [-1.0]]])
     b["term"] = torch.tensor([[[1.0], [0.0], [0.0]]])  # terminated; truncated (stored as 0); ordinary
@@ -100,16 +106,59 @@ def test_stacked_models_match_separate_single_models():
         for j, s in enumerate(singles):
             for dst, src in [(s.actor, pair.actor), (s.critic, pair.critic), (s.actor_t, pair.actor_t),
                              (s.critic_t, pair.critic_t)]:
-                for p, q in zip(dst, src):
-                    p.copy_(q[j:j + 1])
+                for k, v in models(src, [j]).items():
+                    dst[k].copy_(v)
     for step in range(3):
         b = _batch(2, 8, seed=step)
         pair.train_step(b)
         for j, s in enumerate(singles):
             s.train_step({k: v[j:j + 1] for k, v in b.items()})
     for j, s in enumerate(singles):
-        for p, q in zip(s.actor + s.critic + s.critic_t, pair.actor + pair.critic + pair.critic_t):
-            torch.testing.assert_close(p[0], q[j], rtol=1e-5, atol=1e-6)
+        for net in ("actor", "critic", "critic_t"):
+            for k, v in getattr(s, net).items():
+                torch.testing.assert_close(v[0], getattr(pair, net)[k][j], rtol=1e-5, atol=1e-6)
+
+
+def test_stacked_forward_equals_each_model_alone_and_models_do_not_mix():
+    agent = Agent(DDPGConfig.tiny(method="p-ddpg-ai"), 4, 1, torch.Generator().manual_seed(2))
+    with torch.no_grad():  # biases and layer norms start equal in every model: make every tensor differ per
+        # model, so that any tensor taken from the wrong model (or broadcast from one) shows
+        for v in list(agent.actor.values()) + list(agent.critic.values()):
+            v.add_(0.1 * torch.randn(v.shape, generator=torch.Generator().manual_seed(v.numel())))
+    b = _batch(4, 6, seed=3)
+    x = agent.inputs(b["obs"], b["z"])
+    mu, q = actor_forward(agent.actor, x), critic_forward(agent.critic, x, b["act"])
+    assert mu.shape == (4, 6, 1) and q.shape == (4, 6, 1)
+    for j in range(4):
+        torch.testing.assert_close(actor_forward(models(agent.actor, [j]), x[j:j + 1]), mu[j:j + 1],
+                                   rtol=0, atol=1e-6)
+        torch.testing.assert_close(critic_forward(models(agent.critic, [j]), x[j:j + 1], b["act"][j:j + 1]),
+                                   q[j:j + 1], rtol=0, atol=1e-6)
+    x2 = x.clone()
+    x2[1] += 1.0  # changing model 1's inputs moves model 1's outputs only
+    mu2 = actor_forward(agent.actor, x2)
+    assert torch.equal(mu2[[0, 2, 3]], mu[[0, 2, 3]]) and not torch.equal(mu2[1], mu[1])
+
+
+def test_parameter_noise_touches_exactly_the_named_tensors_per_model_sigma():
+    agent = Agent(DDPGConfig.tiny(method="p-ddpg-ai"), 4, 1, torch.Generator().manual_seed(0))
+    assert set(PERTURBED) == {k for k in agent.actor if not k.startswith("ln_")}  # weights and biases only
+    noisy = agent.perturbed(torch.Generator().manual_seed(1), [0.0, 0.1, 0.1, 1.0])
+    assert list(noisy) == list(agent.actor)
+    for k, v in agent.actor.items():
+        d = noisy[k] - v.detach()
+        assert not noisy[k].requires_grad and noisy[k].data_ptr() != v.data_ptr()  # a frozen copy
+        if k not in PERTURBED:
+            assert torch.equal(d, torch.zeros_like(d)), k
+            continue
+        assert torch.equal(d[0], torch.zeros_like(d[0])), k  # sigma_0 = 0: model 0 unperturbed
+        assert (d[1] != 0).all() and (d[3] != 0).all(), k
+    big = torch.cat([(noisy[k] - agent.actor[k].detach())[3].flatten() for k in PERTURBED])
+    small = torch.cat([(noisy[k] - agent.actor[k].detach())[1].flatten() for k in PERTURBED])
+    assert 0.8 < big.std().item() < 1.2 and 0.08 < small.std().item() < 0.12  # N(0, sigma_j^2) per model
+    off = Agent(DDPGConfig.tiny(param_noise_std=0.0), 4, 1, torch.Generator().manual_seed(0))
+    live = off.perturbed(torch.Generator().manual_seed(1), off.noise_std)  # no noise: views of the live actor
+    assert all(live[k].data_ptr() == v.data_ptr() for k, v in off.actor.items())
 
 
 # ---- P-DDPG-AI swap ----
@@ -124,30 +173,28 @@ def test_swap_moves_critic_target_and_adam_state_and_nothing_else():
     agent.train_step(_batch(4, 8))
     agent.update_normalizer(np.random.default_rng(0).standard_normal((4, 5, 4)))
     agent.noise_std = [0.1, 0.2, 0.3, 0.4]
-    before = {k: [t.detach().clone() for t in v] for k, v in
-              [("critic", agent.critic), ("critic_t", agent.critic_t), ("actor", agent.actor),
-               ("actor_t", agent.actor_t)]}
-    st = lambda opt, p, key: opt.state[p][key].clone()
-    c_m = [st(agent.critic_opt, p, "exp_avg_sq") for p in agent.critic]
-    a_m = [st(agent.actor_opt, p, "exp_avg") for p in agent.actor]
+    before = {net: {k: v.detach().clone() for k, v in getattr(agent, net).items()}
+              for net in ("critic", "critic_t", "actor", "actor_t")}
+    c_m = {k: agent.critic_opt.state[p]["exp_avg_sq"].clone() for k, p in agent.critic.items()}
+    a_m = {k: agent.actor_opt.state[p]["exp_avg"].clone() for k, p in agent.actor.items()}
     norm, noise = (agent.mean.clone(), agent.std.clone()), list(agent.noise_std)
     perm = np.array([2, 3, 0, 1])
-    agent.swap_critics(perm)
-    for i, p in enumerate(agent.critic):
-        torch.testing.assert_close(p.detach(), before["critic"][i][perm])
-        torch.testing.assert_close(agent.critic_t[i], before["critic_t"][i][perm])
-        torch.testing.assert_close(agent.critic_opt.state[p]["exp_avg_sq"], c_m[i][perm])
-        assert not torch.equal(p.detach(), before["critic"][i]) or torch.equal(p[0], p[2])
-    for i, p in enumerate(agent.actor):  # actors, their targets and moments stay put
-        assert torch.equal(p.detach(), before["actor"][i])
-        assert torch.equal(agent.actor_t[i], before["actor_t"][i])
-        assert torch.equal(agent.actor_opt.state[p]["exp_avg"], a_m[i])
+    swap_critics(agent, perm)
+    for k, p in agent.critic.items():
+        torch.testing.assert_close(p.detach(), before["critic"][k][perm])
+        torch.testing.assert_close(agent.critic_t[k], before["critic_t"][k][perm])
+        torch.testing.assert_close(agent.critic_opt.state[p]["exp_avg_sq"], c_m[k][perm])
+        assert not torch.equal(p.detach(), before["critic"][k]) or torch.equal(p[0], p[2])
+    for k, p in agent.actor.items():  # actors, their targets and moments stay put
+        assert torch.equal(p.detach(), before["actor"][k])
+        assert torch.equal(agent.actor_t[k], before["actor_t"][k])
+        assert torch.equal(agent.actor_opt.state[p]["exp_avg"], a_m[k])
     assert torch.equal(agent.mean, norm[0]) and torch.equal(agent.std, norm[1]) and agent.noise_std == noise
     x, a = agent.inputs(_batch(4, 3)["obs"], _batch(4, 3)["z"]), torch.zeros(4, 3, 1)
     q_after = critic_forward(agent.critic, x, a)
-    agent.swap_critics(perm)  # a matching is an involution: swapping twice restores
+    swap_critics(agent, perm)  # a matching is an involution: swapping twice restores
     torch.testing.assert_close(critic_forward(agent.critic, x[perm], a), q_after[perm])
-    torch.testing.assert_close(agent.critic[0].detach(), before["critic"][0])
+    torch.testing.assert_close(agent.critic["W1"].detach(), before["critic"]["W1"])
 
 
 # ---- smoke, determinism, resume, standalone ----
@@ -174,6 +221,20 @@ def test_resume_equals_uninterrupted(tmp_path):
     assert _strip(resumed) == _strip(full)
     assert (tmp_path / "b" / "config.json").exists()
     assert (tmp_path / "b" / "progress.csv").read_text().count("\n") == 4  # header + 3 epochs
+
+
+def test_a_checkpoint_with_unnamed_parameter_lists_still_resumes(tmp_path):
+    # Checkpoints written before the parameters had names hold lists in the names' order; they must load.
+    cfg = DDPGConfig.tiny(method="p-ddpg-ai", epochs=2)
+    full = train(cfg, run_dir=str(tmp_path / "a"))
+    train(DDPGConfig.tiny(method="p-ddpg-ai", epochs=1), run_dir=str(tmp_path / "b"))
+    path = tmp_path / "b" / "checkpoint.pt"
+    c = torch.load(path, weights_only=True)
+    for net in ("actor", "critic", "actor_t", "critic_t"):
+        c["agent"][net] = list(c["agent"][net].values())
+    c["noisy"] = list(c["noisy"].values())
+    torch.save(c, path)
+    assert _strip(train(cfg, run_dir=str(tmp_path / "b"))) == _strip(full)
 
 
 def test_module_runs_alone_in_an_empty_folder(standalone):
@@ -213,7 +274,7 @@ def test_defaults_are_baselines_2018():
 
 
 def test_sweep_writes_finished_curves_and_skips_them_on_rerun(tmp_path, capsys):
-    from prcg_minimal.ddpg_ai import load_curves, sweep
+    from prcg_minimal.ddpg_ai import sweep
     out, res = str(tmp_path / "runs"), str(tmp_path / "res" / "curves.csv")
     sweep(out, res, ["InvertedPendulum-v5"], ["ddpg", "p-ddpg-ai"], range(2), epochs=1, make=DDPGConfig.tiny)
     first = Path(res).read_text()
@@ -230,10 +291,12 @@ def test_hidden2_sets_the_second_layer_and_zero_keeps_it_equal_to_the_first():
     g = torch.Generator().manual_seed(0)
     a = Agent(DDPGConfig.tiny(method="p-ddpg-ai", hidden=12, hidden2=7), 4, 1, g)
     # actor: W1 (m, 8, 12), W2 (m, 12, 7), W3 (m, 7, 1); critic layer 2 takes [h1, a]: (m, 13, 7)
-    assert [tuple(a.actor[i].shape) for i in (0, 4, 8)] == [(4, 8, 12), (4, 12, 7), (4, 7, 1)]
-    assert [tuple(a.critic[i].shape) for i in (0, 4, 8)] == [(4, 8, 12), (4, 13, 7), (4, 7, 1)]
+    assert [tuple(a.actor[k].shape) for k in ("W1", "W2", "W3")] == [(4, 8, 12), (4, 12, 7), (4, 7, 1)]
+    assert [tuple(a.critic[k].shape) for k in ("W1", "W2", "W3")] == [(4, 8, 12), (4, 13, 7), (4, 7, 1)]
+    assert list(a.actor) == ["W1", "b1", "ln_g1", "ln_b1", "W2", "b2", "ln_g2", "ln_b2", "W3", "b3"]
+    assert tuple(a.actor["ln_g2"].shape) == (4, 1, 7) and tuple(a.critic["b3"].shape) == (4, 1, 1)
     same = Agent(DDPGConfig.tiny(hidden=12), 4, 1, g)
-    assert tuple(same.actor[4].shape) == (1, 12, 12)
+    assert tuple(same.actor["W2"].shape) == (1, 12, 12)
 
 
 def test_a_run_saved_before_a_field_existed_still_resumes(tmp_path):
@@ -258,11 +321,11 @@ def test_no_swap_control_is_labelled_and_never_swaps(tmp_path, monkeypatch):
 
     import prcg_minimal.ddpg_ai as mod
     swaps = []
-    monkeypatch.setattr(mod.Agent, "swap_critics", lambda self, perm: swaps.append(perm))
+    monkeypatch.setattr(mod, "swap_critics", lambda agent, perm: swaps.append(perm))
     res = str(tmp_path / "c.csv")
     mod.sweep(str(tmp_path / "r"), res, ["InvertedPendulum-v5"], ["p-ddpg-ai"], [0], epochs=1,
               make=functools.partial(DDPGConfig.tiny, swap_every=mod.NO_SWAP))
-    assert swaps == [] and set(mod.load_curves(res)) == {("InvertedPendulum-v5", "p-ddpg-ai-noswap")}
+    assert swaps == [] and set(load_curves(res)) == {("InvertedPendulum-v5", "p-ddpg-ai-noswap")}
     train(DDPGConfig.tiny(method="p-ddpg-ai", epochs=1))  # swap_every=1 in tiny: 2 cycles, 2 swaps
     assert len(swaps) == 2
 
@@ -271,13 +334,13 @@ def test_no_swap_control_is_labelled_and_never_swaps(tmp_path, monkeypatch):
 def _ref_mlp(p, x, a=None):
     """Plain re-statement of the Baselines 2018 nets: dense -> layer norm -> ReLU, twice; the critic's
     action joins after the first hidden layer."""
-    def hidden(x, W, b, gain, bias):
-        h = x @ W[0] + b[0]
+    def hidden(x, i):
+        h = x @ p[f"W{i}"][0] + p[f"b{i}"][0]
         h = (h - h.mean(-1, keepdim=True)) / torch.sqrt(h.var(-1, unbiased=False, keepdim=True) + 1e-5)
-        return torch.relu(h * gain[0] + bias[0])
-    h = hidden(x, *p[0:4])
-    h = hidden(h if a is None else torch.cat([h, a], -1), *p[4:8])
-    out = h @ p[8][0] + p[9][0]
+        return torch.relu(h * p[f"ln_g{i}"][0] + p[f"ln_b{i}"][0])
+    h = hidden(x, 1)
+    h = hidden(h if a is None else torch.cat([h, a], -1), 2)
+    out = h @ p["W3"][0] + p["b3"][0]
     return torch.tanh(out) if a is None else out
 
 
@@ -285,29 +348,30 @@ def test_train_step_gradients_match_a_plain_ddpg_update():
     cfg = DDPGConfig.tiny(method="ddpg", gamma=0.9, critic_l2=0.0)
     agent = Agent(cfg, obs_dim=4, act_dim=1, g=torch.Generator().manual_seed(0))
     with torch.no_grad():  # targets differ from the live nets, so a target/live mix-up shows
-        for p in agent.actor_t + agent.critic_t:
+        for p in list(agent.actor_t.values()) + list(agent.critic_t.values()):
             p.add_(0.05 * torch.randn(p.shape, generator=torch.Generator().manual_seed(p.numel())))
     b = _batch(1, 16, zd=0)
     agent.update_normalizer(b["obs"].numpy() * 3 + 1)  # a non-trivial normalizer
-    crit = [p.detach().clone().requires_grad_() for p in agent.critic]
-    act = [p.detach().clone().requires_grad_() for p in agent.actor]
+    crit = {k: p.detach().clone().requires_grad_() for k, p in agent.critic.items()}
+    act = {k: p.detach().clone().requires_grad_() for k, p in agent.actor.items()}
     x, x2 = (((b[k][0] - agent.mean[0]) / agent.std[0]).clamp(-5, 5) for k in ("obs", "obs2"))
     with torch.no_grad():
         y = b["rew"][0] + 0.9 * (1 - b["term"][0]) * _ref_mlp(agent.critic_t, x2, _ref_mlp(agent.actor_t, x2))
-    ref_c = torch.autograd.grad(((_ref_mlp(crit, x, b["act"][0]) - y) ** 2).mean(), crit)
-    ref_a = torch.autograd.grad(-_ref_mlp(crit, x, _ref_mlp(act, x)).mean(), act)
+    ref_c = torch.autograd.grad(((_ref_mlp(crit, x, b["act"][0]) - y) ** 2).mean(), list(crit.values()))
+    ref_a = torch.autograd.grad(-_ref_mlp(crit, x, _ref_mlp(act, x)).mean(), list(act.values()))
     agent.critic_opt.step = agent.actor_opt.step = lambda *a, **k: None  # keep the grads, skip the step
     agent.train_step(b)
-    for p, r in zip(agent.critic, ref_c):  # the actor's loss leaves no gradient on the critic
+    for p, r in zip(agent.critic.values(), ref_c, strict=True):  # the actor's loss leaves the critic no gradient
         torch.testing.assert_close(p.grad, r, rtol=1e-4, atol=1e-6)
-    for p, r in zip(agent.actor, ref_a):
+    for p, r in zip(agent.actor.values(), ref_a, strict=True):
         torch.testing.assert_close(p.grad, r, rtol=1e-4, atol=1e-6)
 
 
 def test_critic_l2_reaches_hidden_weights_only():
     agent = Agent(DDPGConfig.tiny(critic_l2=0.5), 4, 1, torch.Generator().manual_seed(0))
     decay = {id(p): grp["weight_decay"] for grp in agent.critic_opt.param_groups for p in grp["params"]}
-    assert [decay[id(p)] for p in agent.critic] == [0.5, 0, 0, 0, 0.5, 0, 0, 0, 0, 0]
+    assert {k: decay[id(p)] for k, p in agent.critic.items() if decay[id(p)]} == {"W1": 0.5, "W2": 0.5}
+    assert L2_DECAYED == ("W1", "W2") and set(decay.values()) == {0.5, 0.0}
 
 
 def test_warmup_takes_uniform_actions_and_delays_updates(monkeypatch):
