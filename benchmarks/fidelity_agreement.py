@@ -10,13 +10,19 @@ Dependencies: numpy, envs.kuka_envs; --attempts also prcg_minimal.evaluate, .pol
                 from the same starts: do the rewards agree? (a policy trained kinematic, evaluated in physics)
     calibrate:  fits the kinematic success predicate's tolerances (env.TOL) to physics outcomes on a
                 separate sample (seed 1; agreement uses seed 2), by coordinate descent over scale factors
-    attempts:   on-policy: the states from which trained policies (exported runs' policies.npz, the reported
-                policy) attempt on their own test episodes, each attempt judged by the kinematic predicate and
-                run in physics from the same state; writes every attempt state with both outcomes, the data a
-                calibration held out by seed needs (fit on some runs' attempts, check on other seeds')
+                (the starts walk from the goal at random: not where trained policies attempt; see below)
+    attempts:   on-policy: the states from which trained policies (exported runs' policies.npz: the reported
+                policy, or --all-policies) attempt, on their test episodes (--source test) or on calibration
+                starts of their own seed (--source calibration: variable near/mid/far starts, so that no test
+                episode shapes the predicate); each attempt judged by the kinematic predicate and run in physics
+                from the same state
+    calibrate from attempts: fit the tolerances on the attempts of some seeds' runs and check them on the
+                other seeds' (the predicates in envs/kuka_envs.py were fitted so, on results/calibration/)
 
     python benchmarks/fidelity_agreement.py [--quick] [--calibrate TASK] [--n 500]
     python benchmarks/fidelity_agreement.py --attempts results/runs/NAME [...] [--episodes 40]
+        [--source calibration --all-policies --out results/calibration/TASK_attempts.csv]
+    python benchmarks/fidelity_agreement.py --calibrate TASK --from-attempts CSV --fit-seeds 0[,1]
 Writes results/fidelity_agreement.csv (--quick writes to results/tmp/); --attempts writes
 results/fidelity_attempts_onpolicy.csv.
 """
@@ -112,9 +118,10 @@ def confusion(phys: np.ndarray, kin: np.ndarray) -> dict:
             "agreement": float(np.mean(phys == kin)) if len(phys) else float("nan")}
 
 
-def calibrate(cls, n: int, seed: int = 1) -> dict:
-    starts = sample_starts(cls, n, seed)
-    phys = outcomes(cls, starts)["phys"]
+def fit_tolerances(cls, starts: np.ndarray, phys: np.ndarray, rounds: int = 4) -> dict:
+    """The predicate tolerances (cls.TOL's keys) that best reproduce the physics outcomes `phys` (N,) of `starts`
+    (N, d), by coordinate descent over multiplicative factors of each tolerance (few parameters, hundreds of
+    states: judge the fit on states it did not see)."""
     env = cls()
     base = dict(cls.TOL)
     _, R7, tool = env._geom(starts[:, :7])
@@ -124,36 +131,112 @@ def calibrate(cls, n: int, seed: int = 1) -> dict:
         return float(np.mean(env.success_predicate(R7, tool, starts[:, 7:]) == phys))
 
     best, best_acc = dict(base), acc(base)
-    for _ in range(3):  # coordinate descent over multiplicative factors of each tolerance
+    for _ in range(rounds):
         for key in base:
-            for f in (0.5, 0.7, 0.85, 1.0, 1.15, 1.3, 1.6, 2.0):
+            for f in (0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.3, 1.45, 1.6, 2.0):
                 cand = dict(best, **{key: base[key] * f})
                 a = acc(cand)
                 if a > best_acc + 1e-9:
                     best, best_acc = cand, a
         base = dict(best)
-    print(f"calibrate {cls.__name__}: physics success {phys.mean():.2f}; accuracy {acc(dict(cls.TOL)):.3f} "
-          f"with the current TOL, {best_acc:.3f} with {({k: round(v, 4) for k, v in best.items()})}")
+    env.close()
     return best
 
 
-def onpolicy_attempts(run_dirs: list, episodes: int) -> list:
-    """One row per attempt of a run's reported policy on its first `episodes` test episodes per experiment:
-    run, experiment, episode, kin (the predicate), phys (the physics attempt from the same state), state."""
+def predicate_agreement(cls, starts: np.ndarray, phys: np.ndarray, tol: dict) -> dict:
+    """Confusion of the predicate with tolerances `tol` against the physics outcomes of `starts`."""
+    env = cls()
+    env.TOL = tol
+    _, R7, tool = env._geom(starts[:, :7])
+    kin = env.success_predicate(R7, tool, starts[:, 7:])
+    env.close()
+    return confusion(phys, kin)
+
+
+def calibrate(cls, n: int, seed: int = 1) -> dict:
+    """Fit on n starts sampled around the goal (seed); the agreement benchmark itself uses seed 2."""
+    starts = sample_starts(cls, n, seed)
+    phys = outcomes(cls, starts)["phys"]
+    best = fit_tolerances(cls, starts, phys)
+    print(f"calibrate {cls.__name__}: physics success {phys.mean():.2f}; accuracy "
+          f"{predicate_agreement(cls, starts, phys, dict(cls.TOL))['agreement']:.3f} with the current TOL, "
+          f"{predicate_agreement(cls, starts, phys, best)['agreement']:.3f} with "
+          f"{({k: round(v, 4) for k, v in best.items()})}")
+    return best
+
+
+def _seed_of(run_name: str) -> int:
+    return int(run_name.rsplit("_s", 1)[1].split("_")[0])
+
+
+def calibrate_onpolicy(task: str, csv_path: Path, fit_seeds: set) -> dict:
+    """Fit the predicate on the attempt states of the runs whose seed is in fit_seeds (rows of
+    onpolicy_attempts), and check it on the other seeds' attempts: held out by seed, as the policies that will
+    meet the predicate are new ones. Prints both agreements with the current and the fitted tolerances."""
+    cls = TASKS[task]
+    with open(csv_path) as f:
+        rows = [r for r in csv.DictReader(f) if r["task"] == task]
+    if not rows:
+        raise ValueError(f"{csv_path} holds no attempts of task {task!r}")
+    states = np.array([[float(v) for v in r["state"].split()] for r in rows])
+    phys = np.array([r["phys"] == "True" for r in rows])
+    fit = np.array([_seed_of(r["run"]) in fit_seeds for r in rows])
+    if fit.all() or not fit.any():
+        raise ValueError(f"fit_seeds {sorted(fit_seeds)} must leave attempts on both sides; the seeds are "
+                         f"{sorted({_seed_of(r['run']) for r in rows})}")
+    best = fit_tolerances(cls, states[fit], phys[fit])
+    out = {"task": task, "fit_attempts": int(fit.sum()), "held_out_attempts": int((~fit).sum()),
+           "fitted": {k: round(v, 4) for k, v in best.items()}}
+    for name, tol in (("current", dict(cls.TOL)), ("fitted", best)):
+        for side, sel in (("fit", fit), ("held_out", ~fit)):
+            c = predicate_agreement(cls, states[sel], phys[sel], tol)
+            kin_succ = c["both_success"] + c["kin_only"]
+            out[f"{name}_{side}"] = {**c, "kept": round((c["both_success"] + c["phys_only"]) / max(kin_succ, 1), 3)}
+            print(f"{task} {name:7s} TOL on {side:8s} attempts ({int(sel.sum())}): agreement {c['agreement']:.3f} "
+                  f"(both {c['both_success']}, kinematic only {c['kin_only']}, physics only {c['phys_only']}, "
+                  f"neither {c['both_fail']})")
+    print(f"{task} fitted on seeds {sorted(fit_seeds)}: {out['fitted']}")
+    return out
+
+
+CALIBRATION_SEED = 4 * 10**6  # calibration starts: apart from training, test (1e6), selection (2e6), reference (3e6)
+
+
+def _episodes(kin, source: str, episodes: int):
+    """(label, seed, start) of the episodes an attempt table is built from: the test episodes (source "test":
+    the on-policy agreement of the reported numbers) or variable near/mid/far starts of their own seed (source
+    "calibration": what a predicate is fitted on, so that no test episode shapes the task)."""
+    from prcg_minimal import evaluate
+
+    if source == "test":
+        for e in evaluate.EXPERIMENTS:
+            for i, s in enumerate(evaluate.experiment_starts(kin, e, episodes)):
+                yield f"exp{e}", i, evaluate.TEST_SEED + 1000 * e + i, s
+    else:
+        for i, s in enumerate(evaluate.selection_starts(kin, episodes, seed=CALIBRATION_SEED)):
+            yield evaluate.LEVELS[i // episodes], i, CALIBRATION_SEED + i, s
+
+
+def onpolicy_attempts(run_dirs: list, episodes: int, all_policies: bool = False, source: str = "test") -> list:
+    """One row per attempt of a run's reported policy (all_policies: of every policy in the file) on its
+    episodes (_episodes: `episodes` per experiment, or per level): run, policy, where, episode, kin (the
+    predicate), phys (the physics attempt from the same state), state (the start vector at the attempt)."""
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the tasks)
-    from prcg_minimal import evaluate, policy_file, runs
+    from prcg_minimal import policy_file, runs
 
     rows = []
     for run in map(Path, run_dirs):
         meta = policy_file.load_meta(run / "policies.npz")
-        pol = policy_file.load(run / "policies.npz")[meta.get("reported", meta.get("reported_policy"))]
+        pols = policy_file.load(run / "policies.npz")
+        reported = meta.get("reported", meta.get("reported_policy"))
         kin = gym.make(runs.TASKS[meta["task"]])
         phys = TASKS[meta["task"]](fidelity="physics")
-        for e in evaluate.EXPERIMENTS:
-            for i, s in enumerate(evaluate.experiment_starts(kin, e, episodes)):
-                obs, _ = kin.reset(seed=evaluate.TEST_SEED + 1000 * e + i, options={"start": s, "keep_object": True})
+        n0 = len(rows)
+        for name, pol in (pols.items() if all_policies else [(reported, pols[reported])]):
+            for where, i, seed, s in _episodes(kin.unwrapped, source, episodes):
+                obs, _ = kin.reset(seed=seed, options={"start": s, "keep_object": True})
                 done = term = False
                 while not done:
                     obs, _, term, trunc, info = kin.step(np.clip(pol(obs), -1, 1))
@@ -162,13 +245,12 @@ def onpolicy_attempts(run_dirs: list, episodes: int) -> list:
                     continue  # no attempt: both fidelities fail this episode's end the same way
                 st = kin.unwrapped.get_start()
                 phys.reset(options={"start": st, "keep_object": True})
-                rows.append({"run": run.name, "task": meta["task"], "experiment": e, "episode": i,
+                rows.append({"run": run.name, "policy": name, "task": meta["task"], "where": where, "episode": i,
                              "kin": bool(info["is_success"]), "phys": bool(phys.attempt()),
                              "state": " ".join(f"{v:.6f}" for v in st)})
         kin.close()
         phys.close()
-        k, ph = np.array([r["kin"] for r in rows if r["run"] == run.name]), \
-            np.array([r["phys"] for r in rows if r["run"] == run.name])
+        k, ph = np.array([r["kin"] for r in rows[n0:]]), np.array([r["phys"] for r in rows[n0:]])
         c = confusion(ph, k)
         print(f"{run.name}: {len(k)} attempts, agreement {c['agreement']:.3f} (both {c['both_success']}, "
               f"kinematic only {c['kin_only']}, physics only {c['phys_only']}, neither {c['both_fail']})", flush=True)
@@ -181,16 +263,27 @@ def main():
     ap.add_argument("--calibrate", choices=sorted(TASKS), help="fit one task's predicate tolerances and stop")
     ap.add_argument("--n", type=int, default=500, help="sampled starts per task for the agreement")
     ap.add_argument("--attempts", nargs="+", help="exported run folders: their policies' attempt states, both outcomes")
-    ap.add_argument("--episodes", type=int, default=40, help="--attempts: test episodes per experiment and run")
+    ap.add_argument("--episodes", type=int, default=40,
+                    help="--attempts: episodes per experiment (test) or per level (calibration) and policy")
+    ap.add_argument("--source", choices=("test", "calibration"), default="test",
+                    help="--attempts: the test episodes, or calibration starts of their own seed")
+    ap.add_argument("--all-policies", action="store_true", help="--attempts: every policy of a run, not the reported")
+    ap.add_argument("--out", help="--attempts: CSV to write (default results/fidelity_attempts_onpolicy.csv)")
+    ap.add_argument("--from-attempts", help="--calibrate: fit on this attempt table (--attempts) instead of sampled "
+                    "starts, on the runs of --fit-seeds, and check on the other seeds")
+    ap.add_argument("--fit-seeds", default="0", help="--from-attempts: comma-separated seeds to fit on")
     args = ap.parse_args()
     if args.attempts:
-        rows = onpolicy_attempts(args.attempts, args.episodes)
-        path = ROOT / "results" / "fidelity_attempts_onpolicy.csv"
+        rows = onpolicy_attempts(args.attempts, args.episodes, args.all_policies, args.source)
+        path = Path(args.out) if args.out else ROOT / "results" / "fidelity_attempts_onpolicy.csv"
         with open(path, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
         print(f"wrote {path}")
+        return
+    if args.calibrate and args.from_attempts:
+        calibrate_onpolicy(args.calibrate, Path(args.from_attempts), {int(x) for x in args.fit_seeds.split(",")})
         return
     if args.calibrate:
         calibrate(TASKS[args.calibrate], 60 if args.quick else 400)

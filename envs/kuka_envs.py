@@ -569,10 +569,10 @@ class KukaGraspEnv(KukaEnv):
     # pose's tool point, where goal starts put the cube, lies inside it at (0.537, 0.018).
     OBJ_LOW, OBJ_HIGH = np.array([0.45, -0.05, -math.pi]), np.array([0.55, 0.05, math.pi])
     TRIGGER_HEIGHT = 0.08  # attempt when the tool point is this close to the table top
-    # success predicate tolerances (m, rad), link-7 frame: fitted to physics attempts on 400 starts sampled
-    # around the goal (seed 1) by `python benchmarks/fidelity_agreement.py --calibrate grasp`; agreement is then
-    # measured on other starts (seed 2)
-    TOL: ClassVar[dict] = {"x": 0.0575, "y": 0.0525, "z_hi": 0.0425, "tilt": 0.15}
+    # success predicate tolerances (m, rad), link-7 frame: fitted to the physics outcomes of the attempts trained
+    # policies make (seed-0 runs' attempt states on calibration starts, `python benchmarks/fidelity_agreement.py
+    # --calibrate grasp --from-attempts CSV --fit-seeds 0`) and checked on the seed-1 runs' attempts (docs/design.md)
+    TOL: ClassVar[dict] = {"x": 0.0575, "y": 0.0473, "z_hi": 0.0525, "tilt": 0.2175}
 
     def _default_obj(self) -> np.ndarray:
         tool = self._geom(self.GOAL_Q[None])[2][0]  # the cube sits under the goal pose's tool point
@@ -681,7 +681,9 @@ class KukaDoorEnv(KukaEnv):
     OPEN_ANGLE = 0.2618  # success: hinge beyond 15 degrees (the authors' environment code)
     CAMERA: ClassVar[tuple] = ([0.45, 0.3, 0.25], 1.5, -20, -20)
     STANDOFF, W, H, T = 0.07, 0.4, 0.5, 0.02  # handle-to-panel gap, panel width, height, thickness
-    TOL: ClassVar[dict] = {"x": 0.048, "y": 0.065, "z_lo": -0.04, "z_hi": 0.0345, "align": 0.5}  # calibrated
+    # calibrated like KukaGraspEnv.TOL (fit on the seed-0 and seed-1 runs' attempts, checked on seeds 3 and 4'):
+    # of the five, only z_hi moved (0.0345 -> 0.0229: physics lost most handles held nearer the fingertips)
+    TOL: ClassVar[dict] = {"x": 0.048, "y": 0.065, "z_lo": -0.04, "z_hi": 0.0229, "align": 0.5}
 
     def __init__(self, *args, **kwargs):
         _, R7, knob = self._geom(self.GOAL_Q[None])
