@@ -373,9 +373,12 @@ def run_experiment(cfg: GapToyConfig, seeds, out_dir, ks=None, runs_dir=None, sn
 
 
 def load_curves(out_dir) -> dict:
-    """Read curves.csv into arrays. Returns {'steps': (T,), (method, view, metric): (runs, T)} with
-    view 'per_generator' (runs = seeds x m, each a plain GAN or a GAP member) or 'best' (runs = seeds,
-    the member picked on the selection batch) and metric one of METRICS."""
+    """Read curves.csv into arrays. Returns {'steps': (T,), (method, view, metric): (rows, T)}, metric one
+    of METRICS, view: 'per_generator' (rows = seeds x m, seed-major: every plain GAN or GAP member, for
+    plots that show each one), 'member_mean' (rows = seeds: each run's mean over its m members) or 'best'
+    (rows = seeds: the member picked on the selection batch). The m members of a run share its seed and,
+    in GAP, each other's discriminators, so they are not independent: intervals go over the seed rows of
+    'member_mean' or 'best', never over the rows of 'per_generator'."""
     with open(Path(out_dir) / "curves.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     steps = sorted({int(r["step"]) for r in rows})
@@ -394,6 +397,7 @@ def load_curves(out_dir) -> dict:
                 if r["selected"] == "1":
                     best[s, t] = float(r[metric])
             res[(method, "per_generator", metric)] = per.reshape(-1, len(steps))
+            res[(method, "member_mean", metric)] = per.mean(axis=1)
             res[(method, "best", metric)] = best
     return res
 

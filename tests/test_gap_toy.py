@@ -163,6 +163,7 @@ def test_run_experiment_writes_curves_and_snapshots(tmp_path):
     assert {k[0] for k in res if k != "steps"} == {"GAN", "GAP K=5", "GAP K=10"}
     assert res[("GAP K=5", "per_generator", "modes_covered")].shape == (8, 3)
     assert res[("GAN", "best", "hq_share")].shape == (2, 3)
+    assert res[("GAN", "member_mean", "hq_share")].shape == (2, 3)
     assert not any(torch.tensor(v).isnan().any() for k, v in res.items() if k != "steps")
     snaps = gt.load_snapshots(tmp_path)
     assert snaps[("GAN", 20, 3)].shape == (100, 2)  # n_snapshot = 100 < n_eval = 200
@@ -177,6 +178,22 @@ def test_run_experiment_writes_curves_and_snapshots(tmp_path):
     # K = 5 and K = 10 differ after the first exchange at step 5 (otherwise the K axis would be fake)
     assert (snaps[("GAP K=5", 5, 0)] == snaps[("GAP K=10", 5, 0)]).all()
     assert not (snaps[("GAP K=5", 20, 0)] == snaps[("GAP K=10", 20, 0)]).all()
+
+
+def test_load_curves_views_members_their_mean_per_run_and_the_best(tmp_path):
+    # 2 seeds x 2 members x 2 steps of one method, written out of order; the run (seed) is the unit
+    rows = ["method,seed,step,generator,modes_covered,modes_reached,hq_share,selected",
+            "GAP K=5,1,10,1,3,6,0.2000,1", "GAP K=5,0,0,0,1,2,0.5000,1", "GAP K=5,0,0,1,2,4,0.2500,0",
+            "GAP K=5,0,10,0,4,4,1.0000,0", "GAP K=5,0,10,1,2,2,0.0000,1", "GAP K=5,1,0,0,1,1,0.1000,0",
+            "GAP K=5,1,0,1,1,3,0.3000,1", "GAP K=5,1,10,0,2,8,0.6000,0"]
+    (tmp_path / "curves.csv").write_text("\n".join(rows) + "\n")
+    res = gt.load_curves(tmp_path)
+    assert res["steps"].tolist() == [0, 10]
+    assert res[("GAP K=5", "per_generator", "modes_covered")].tolist() == [[1, 4], [2, 2], [1, 2], [1, 3]]
+    assert res[("GAP K=5", "member_mean", "modes_covered")].tolist() == [[1.5, 3.0], [1.0, 2.5]]
+    assert res[("GAP K=5", "member_mean", "modes_reached")].tolist() == [[3.0, 3.0], [2.0, 7.0]]
+    assert res[("GAP K=5", "member_mean", "hq_share")].ravel().tolist() == pytest.approx([0.375, 0.5, 0.2, 0.4])
+    assert res[("GAP K=5", "best", "modes_covered")].tolist() == [[1, 2], [1, 3]]
 
 
 def test_best_of_m_is_picked_on_the_selection_batch_and_reported_on_the_other():
