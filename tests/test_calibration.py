@@ -58,3 +58,12 @@ def test_calibration_needs_both_sides(tmp_path):
         _bench().calibrate_onpolicy("grasp", path, {0, 1})
     with pytest.raises(ValueError, match="holds no attempts of task 'door'"):
         _bench().calibrate_onpolicy("door", path, {0})
+
+
+def test_committed_grasp_tolerances_are_the_fit_of_the_committed_attempts():
+    """envs/kuka_envs.py's grasp TOL is a fixed point of the fit on results/calibration/'s seed-0 attempts, and its
+    held-out agreement on the seed-1 attempts is the number docs/design.md gives (0.946)."""
+    out = _bench().calibrate_onpolicy("grasp", ROOT / "results" / "calibration" / "grasp_attempts.csv", {0})
+    assert out["fitted"] == {k: round(v, 4) for k, v in KukaGraspEnv.TOL.items()}
+    assert out["fitted_held_out"]["agreement"] == pytest.approx(0.946, abs=5e-4)
+    assert out["current_held_out"]["agreement"] == out["fitted_held_out"]["agreement"]
