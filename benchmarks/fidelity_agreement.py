@@ -24,7 +24,7 @@ Dependencies: numpy, envs.kuka_envs; --attempts also prcg_minimal.evaluate, .pol
         [--source calibration --all-policies --out results/calibration/TASK_attempts.csv]
     python benchmarks/fidelity_agreement.py --calibrate TASK --from-attempts CSV --fit-seeds 0[,1]
 Writes results/fidelity_agreement.csv (--quick writes to results/tmp/); --attempts writes
-results/fidelity_attempts_onpolicy.csv.
+results/fidelity_attempts_onpolicy.csv (or --out); --from-attempts only prints.
 """
 from __future__ import annotations
 
@@ -203,9 +203,9 @@ CALIBRATION_SEED = 4 * 10**6  # calibration starts: apart from training, test (1
 
 
 def _episodes(kin, source: str, episodes: int):
-    """(label, seed, start) of the episodes an attempt table is built from: the test episodes (source "test":
-    the on-policy agreement of the reported numbers) or variable near/mid/far starts of their own seed (source
-    "calibration": what a predicate is fitted on, so that no test episode shapes the task)."""
+    """(where, episode index, reset seed, start) of the episodes an attempt table is built from: the test
+    episodes (source "test": the on-policy agreement of the reported numbers) or variable near/mid/far starts of
+    their own seed (source "calibration": what a predicate is fitted on, so that no test episode shapes the task)."""
     from prcg_minimal import evaluate
 
     if source == "test":

@@ -681,7 +681,7 @@ class KukaDoorEnv(KukaEnv):
     OPEN_ANGLE = 0.2618  # success: hinge beyond 15 degrees (the authors' environment code)
     CAMERA: ClassVar[tuple] = ([0.45, 0.3, 0.25], 1.5, -20, -20)
     STANDOFF, W, H, T = 0.07, 0.4, 0.5, 0.02  # handle-to-panel gap, panel width, height, thickness
-    # calibrated like KukaGraspEnv.TOL (fit on the seed-0 and seed-1 runs' attempts, checked on seeds 3 and 4'):
+    # calibrated like KukaGraspEnv.TOL (fit on the seed-0 and seed-1 runs' attempts, checked on seeds 3 and 4):
     # of the five, only z_hi moved (0.0345 -> 0.0229, the fit 0.02294 rounded: physics lost most handles held
     # nearer the fingertips)
     TOL: ClassVar[dict] = {"x": 0.048, "y": 0.065, "z_lo": -0.04, "z_hi": 0.0229, "align": 0.5}
