@@ -1,0 +1,66 @@
+"""The hand-written verdicts quote the generated comparison tables: every "+0.32 [+0.02, +0.51]" they quote must be a
+row of some results/FIGURE/compare.csv as it stands, so a re-run that changes a table and leaves the prose behind
+fails here. Quoted intervals of earlier evaluations live under "### Compared with the earlier evaluation" and are
+not checked."""
+import csv
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+# a signed difference with its interval, as report.markdown_compare prints it; prose may wrap inside the brackets
+QUOTE = re.compile(r"([+-]\d\.\d\d) \[([+-]\d\.\d\d), ([+-]\d\.\d\d)\]")
+
+
+def quotes(text: str) -> set:
+    return {f"{a} [{b}, {c}]" for a, b, c in QUOTE.findall(" ".join(text.split()))}
+
+
+def table_rows(root: Path) -> set:
+    out = set()
+    for f in root.glob("results/*/compare.csv"):
+        with open(f) as fh:
+            for r in csv.DictReader(fh):
+                out.add(f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}]")
+    return out
+
+
+def section(md: str, title: str) -> str:
+    start = md.index(title)
+    nxt = md.find("\n#", start + len(title))
+    return md[start: nxt if nxt >= 0 else len(md)]
+
+
+def verdict_cells(root: Path) -> dict:
+    out = {}
+    for nb in sorted(root.glob("notebooks/0*.ipynb")):
+        for c in json.loads(nb.read_text())["cells"]:
+            src = "".join(c["source"])
+            if c["cell_type"] == "markdown" and src.startswith("## Verdict"):
+                out[nb.name] = src
+    return out
+
+
+def test_quote_parser_reads_wrapped_prose():
+    assert quotes("key +0.10 [+0.03,\n  +0.18] at 100; door -0.00 [-0.07, +0.09]") == {
+        "+0.10 [+0.03, +0.18]", "-0.00 [-0.07, +0.09]"}
+    assert quotes("0.97 [0.94, 0.99] agreement") == set()  # unsigned: a rate, not a difference
+
+
+def test_a_stale_quote_is_caught():
+    rows = table_rows(ROOT)
+    assert rows, "no results/*/compare.csv"
+    assert "+9.99 [+9.98, +9.99]" not in rows
+
+
+@pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
+def test_verdicts_quote_the_current_tables(where):
+    rows = table_rows(ROOT)
+    if where == "docs/results.md":
+        texts = {"What this says": section((ROOT / where).read_text(), "### What this says")}
+    else:
+        texts = verdict_cells(ROOT)
+    stale = {name: sorted(quotes(t) - rows) for name, t in texts.items() if quotes(t) - rows}
+    assert not stale, f"quoted intervals that no compare.csv holds (re-generate the prose): {stale}"
