@@ -165,10 +165,6 @@ def calibrate(cls, n: int, seed: int = 1) -> dict:
     return best
 
 
-def _seed_of(run_name: str) -> int:
-    return int(run_name.rsplit("_s", 1)[1].split("_")[0])
-
-
 def calibrate_onpolicy(task: str, csv_path: Path, fit_seeds: set) -> dict:
     """Fit the predicate on the attempt states of the runs whose seed is in fit_seeds (rows of
     onpolicy_attempts), and check it on the other seeds' attempts: held out by seed, as the policies that will
@@ -180,10 +176,12 @@ def calibrate_onpolicy(task: str, csv_path: Path, fit_seeds: set) -> dict:
         raise ValueError(f"{csv_path} holds no attempts of task {task!r}")
     states = np.array([[float(v) for v in r["state"].split()] for r in rows])
     phys = np.array([r["phys"] == "True" for r in rows])
-    fit = np.array([_seed_of(r["run"]) in fit_seeds for r in rows])
+    if "seed" not in rows[0]:
+        raise ValueError(f"{csv_path} has no seed column (write it with --attempts)")
+    fit = np.array([int(r["seed"]) in fit_seeds for r in rows])
     if fit.all() or not fit.any():
         raise ValueError(f"fit_seeds {sorted(fit_seeds)} must leave attempts on both sides; the seeds are "
-                         f"{sorted({_seed_of(r['run']) for r in rows})}")
+                         f"{sorted({int(r['seed']) for r in rows})}")
     best = fit_tolerances(cls, states[fit], phys[fit])
     out = {"task": task, "fit_attempts": int(fit.sum()), "held_out_attempts": int((~fit).sum()),
            "fitted": {k: round(v, 4) for k, v in best.items()}}
@@ -219,8 +217,9 @@ def _episodes(kin, source: str, episodes: int):
 
 def onpolicy_attempts(run_dirs: list, episodes: int, all_policies: bool = False, source: str = "test") -> list:
     """One row per attempt of a run's reported policy (all_policies: of every policy in the file) on its
-    episodes (_episodes: `episodes` per experiment, or per level): run, policy, where, episode, kin (the
-    predicate), phys (the physics attempt from the same state), state (the start vector at the attempt)."""
+    episodes (_episodes: `episodes` per experiment, or per level): run, seed (the run's training seed, from the
+    policy file: the held-out split of calibrate_onpolicy), policy, where, episode, kin (the predicate), phys
+    (the physics attempt from the same state), state (the start vector at the attempt)."""
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the tasks)
@@ -245,7 +244,8 @@ def onpolicy_attempts(run_dirs: list, episodes: int, all_policies: bool = False,
                     continue  # no attempt: both fidelities fail this episode's end the same way
                 st = kin.unwrapped.get_start()
                 phys.reset(options={"start": st, "keep_object": True})
-                rows.append({"run": run.name, "policy": name, "task": meta["task"], "where": where, "episode": i,
+                rows.append({"run": run.name, "seed": meta["seed"], "policy": name, "task": meta["task"],
+                             "where": where, "episode": i,
                              "kin": bool(info["is_success"]), "phys": bool(phys.attempt()),
                              "state": " ".join(f"{v:.6f}" for v in st)})
         kin.close()

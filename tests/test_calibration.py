@@ -33,10 +33,10 @@ def _table(tmp_path, truth: dict, n: int = 300) -> Path:
     env.close()
     path = tmp_path / "attempts.csv"
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["run", "task", "phys", "state"])
+        w = csv.DictWriter(f, fieldnames=["run", "seed", "task", "phys", "state"])
         w.writeheader()
         for i, (s, ph) in enumerate(zip(starts, phys)):
-            w.writerow({"run": f"grasp_rcg-m1_it500_s{i % 2}", "task": "grasp", "phys": str(bool(ph)),
+            w.writerow({"run": f"grasp_rcg-m1_it500_s{i % 2}", "seed": i % 2, "task": "grasp", "phys": str(bool(ph)),
                         "state": " ".join(f"{v:.6f}" for v in s)})
     return path, phys
 
