@@ -53,6 +53,7 @@ COMPARE = {
 }
 
 STABILITY_EXPS = (3, 6)  # Q3 names Experiments 3 and 6
+MIN_RUNS = 2  # a difference needs this many runs on each side: over one run a bootstrap resamples nothing
 
 
 def drawdown(curve) -> float:
@@ -142,6 +143,8 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             if label != a or (task, b, fid) not in per:
                 continue
             rb, nb = per[(task, b, fid)]
+            if min(len(ra), len(rb)) < MIN_RUNS:
+                continue
             cols = [e - 1 for e in exps]
             for name, ca in [("success, exps " + ",".join(map(str, exps)), cols)] + [
                     (f"success, exp {e + 1}", [e]) for e in cols]:
@@ -156,7 +159,7 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             continue
         for task in dict.fromkeys(t for t, _ in groups):  # Q1: how far and how fast the good starts spread
             ga, gb = groups.get((task, a)), groups.get((task, b))
-            if not ga or not gb:
+            if not ga or not gb or min(len(ga), len(gb)) < MIN_RUNS:
                 continue
             if figure == "training_strategies":  # Q3: "common pools are less stable": a - b < 0 means a is steadier
                 d, lo, hi = plots.diff_ci([_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in ga],

@@ -160,3 +160,13 @@ def test_run_agreement_rejects_a_bad_outcome_string(tmp_path):
     _write_run(tmp_path, spec, {"0": _both(["1x"] * 6, ["1"] * 6)}, "0")
     with pytest.raises(ValueError, match=r"final.csv: out1 must hold only '0' and '1'; got '1x'$"):
         report.run_agreement(tmp_path / "runs" / spec.name / "final.csv")
+
+
+def test_no_difference_over_a_single_run(door_runs):
+    """With one run of a method its side of the bootstrap is a constant: no compare row is written for it."""
+    root, done = door_runs
+    one_prcg = [(sp, s) for sp, s in done if sp.method == "rcg" or sp.seed == 0]
+    rows = report.tables("learning_curves", one_prcg, root)["compare"]
+    assert rows == [] and report.MIN_RUNS == 2
+    rows = report.tables("learning_curves", done, root)["compare"]
+    assert {(r["seeds_a"], r["seeds_b"]) for r in rows} == {(3, 3)}
