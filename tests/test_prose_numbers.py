@@ -34,8 +34,9 @@ def section(md: str, title: str) -> str:
 
 
 def verdict_cells(root: Path) -> dict:
+    """{notebook: its "## Verdict" cell} of notebooks 03-07 (00 and 08 quote the toy's and DDPG's own tables)."""
     out = {}
-    for nb in sorted(root.glob("notebooks/0*.ipynb")):
+    for nb in sorted(root.glob("notebooks/0[3-7]_*.ipynb")):  # the figure notebooks that read results/*/compare.csv
         for c in json.loads(nb.read_text())["cells"]:
             src = "".join(c["source"])
             if c["cell_type"] == "markdown" and src.startswith("## Verdict"):
@@ -62,5 +63,6 @@ def test_verdicts_quote_the_current_tables(where):
         texts = {"What this says": section((ROOT / where).read_text(), "### What this says")}
     else:
         texts = verdict_cells(ROOT)
+        assert len(texts) == 5, sorted(texts)
     stale = {name: sorted(quotes(t) - rows) for name, t in texts.items() if quotes(t) - rows}
     assert not stale, f"quoted intervals that no compare.csv holds (re-generate the prose): {stale}"
