@@ -50,10 +50,19 @@ def test_quote_parser_reads_wrapped_prose():
     assert quotes("0.97 [0.94, 0.99] agreement") == set()  # unsigned: a rate, not a difference
 
 
-def test_a_stale_quote_is_caught():
-    rows = table_rows(ROOT)
-    assert rows, "no results/*/compare.csv"
-    assert "+9.99 [+9.98, +9.99]" not in rows
+def stale_quotes(texts: dict, rows: set) -> dict:
+    """{name: quoted intervals that no table row holds} for the texts that quote any."""
+    return {name: sorted(quotes(t) - rows) for name, t in texts.items() if quotes(t) - rows}
+
+
+def test_a_stale_quote_is_caught(tmp_path):
+    (tmp_path / "results" / "fig").mkdir(parents=True)
+    (tmp_path / "results" / "fig" / "compare.csv").write_text(
+        "task,a,b,iqm_diff,ci_low,ci_high\nkey,A,B,0.3249,0.0151,0.514\n")
+    rows = table_rows(tmp_path)
+    assert rows == {"+0.32 [+0.02, +0.51]"}  # rounded as the report prints it
+    prose = {"now": "key +0.32 [+0.02,\n +0.51] kinematic", "old": "key +0.30 [-0.09, +0.57]"}
+    assert stale_quotes(prose, rows) == {"old": ["+0.30 [-0.09, +0.57]"]}
 
 
 @pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
@@ -64,5 +73,5 @@ def test_verdicts_quote_the_current_tables(where):
     else:
         texts = verdict_cells(ROOT)
         assert len(texts) == 5, sorted(texts)
-    stale = {name: sorted(quotes(t) - rows) for name, t in texts.items() if quotes(t) - rows}
+    stale = stale_quotes(texts, rows)
     assert not stale, f"quoted intervals that no compare.csv holds (re-generate the prose): {stale}"
