@@ -178,6 +178,8 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
                        ("compare", cmp_rows)):
         if rows:
             evaluate.write_rows(out / f"{name}.csv", rows)
+        else:  # nothing to say (e.g. every difference under MIN_RUNS): no older table may stand in for it
+            (out / f"{name}.csv").unlink(missing_ok=True)
     return {"final": final_rows, "coverage": cov_rows, "walltime": wall_rows, "compare": cmp_rows}
 
 

@@ -170,3 +170,6 @@ def test_no_difference_over_a_single_run(door_runs):
     assert rows == [] and report.MIN_RUNS == 2
     rows = report.tables("learning_curves", done, root)["compare"]
     assert {(r["seeds_a"], r["seeds_b"]) for r in rows} == {(3, 3)}
+    assert (root / "learning_curves" / "compare.csv").exists()
+    report.tables("learning_curves", one_prcg, root)  # the older, 3-run table must not survive
+    assert not (root / "learning_curves" / "compare.csv").exists()
