@@ -1,12 +1,11 @@
 """Cross-check of the run-level statistics (prcg_minimal.plots) against rliable (Agarwal et al. 2021).
 
-Dependencies: prcg_minimal.plots, .report (COMPARE, read_csv), .runs (PAPER_ITERATIONS); rliable
+Dependencies: prcg_minimal.plots, prcg_minimal.report (COMPARE, read_csv, figure_runs); rliable
 (requirements-bench.txt).
 
     scores      per run: the reported policy's mean kinematic success over a claim's experiments, from
-                results/runs/*/final.csv where those are in the current export format (n1..n6 columns) and
-                trained for the paper's iterations (the main comparison; the K search's 100-iteration runs
-                carry the same labels and are left out), else
+                results/runs/*/final.csv where those are in the current export format (n1..n6 columns) of the main
+                comparison (report.figure_runs; the K search's 100-iteration runs carry the same labels), else
                 synthetic: per run a latent skill u ~ N(mu, 0.1^2), six columns clip(u + N(0, 0.02^2), 0, 1)
     ours        plots.bootstrap_ci(scores) per method; plots.diff_ci(a, b) per claim
     rliable     metrics.aggregate_iqm and library.get_interval_estimates on a (runs, 1) matrix (one task column:
@@ -23,7 +22,6 @@ script leaves that generator unseeded, so rliable's bounds move by Monte-Carlo n
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -31,22 +29,19 @@ import numpy as np
 from rliable import library, metrics
 
 from prcg_minimal import plots, report
-from prcg_minimal.runs import PAPER_ITERATIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = (2, 3, 5, 6)  # the experiments of the paper's main claim (report.COMPARE)
 
 
 def committed_groups(results_root: Path) -> dict:
-    """{(task, label): (runs, 6) kinematic rates of the reported policy} from exports in the current format, at
-    the paper's iterations (a K-search run of 100 iterations has the same label as a main-comparison one)."""
+    """{(task, label): (runs, 6) kinematic rates of the reported policy} from the main comparison's exports in the
+    current format (report.figure_runs: a K-search run of 100 iterations has the same label)."""
     groups: dict = {}
-    for sp in sorted((results_root / "runs").glob("*/summary.json")):
-        s = json.loads(sp.read_text())
+    for _, sp, s in report.figure_runs(results_root, ("learning_curves",)):
         rows = [r for r in report.read_csv(sp.parent / "final.csv")
                 if r["fidelity"] == "kinematic" and r["selected"] == "True"]
-        if (len(rows) != 1 or "n1" not in rows[0] or s.get("name", "").endswith("_tiny")
-                or s.get("iterations") != PAPER_ITERATIONS.get(s["task"])):
+        if len(rows) != 1 or "n1" not in rows[0]:
             continue
         groups.setdefault((s["task"], s["label"]), []).append([float(rows[0][f"exp{e}"]) for e in range(1, 7)])
     return {k: np.array(v) for k, v in groups.items()}

@@ -353,30 +353,39 @@ def _agreement_row(task: str, method: str, counts: np.ndarray) -> dict:
             "kept": (bs + po) / kin_wins if kin_wins else float("nan"), "kept_ci_low": k_lo, "kept_ci_high": k_hi}
 
 
+def figure_runs(results_root, figures=("learning_curves",)) -> list:
+    """[(method order, summary.json path, summary)] of the exported runs of the figures' methods at the figures'
+    iterations, tiny runs left out. A run's label does not name its iterations (a 100-iteration K-search run and a
+    500-iteration main-comparison run are both "PRCG(4,20)"): group runs through this, not by label alone."""
+    from prcg_minimal import reproduce  # here, not at the top: reproduce imports this module
+
+    wanted: dict = {}
+    for fig in figures:
+        if fig not in reproduce.FIGURES:
+            raise ValueError(f"figures must be among {sorted(reproduce.FIGURES)}; got {fig!r}")
+        for meth, m, K in reproduce.FIGURES[fig]["methods"]:
+            wanted.setdefault((meth, m, K), []).append(reproduce.FIGURES[fig].get("iterations"))
+    out = []
+    for sp in sorted((Path(results_root) / "runs").glob("*/summary.json")):
+        s = json.loads(sp.read_text())
+        key = (s["method"], s["m"], s.get("K"))
+        its = [it or runs.PAPER_ITERATIONS.get(s["task"]) for it in wanted.get(key, [])]
+        if s["iterations"] in its and not s.get("name", sp.parent.name).endswith("_tiny"):
+            out.append((list(wanted).index(key), sp, s))
+    return out
+
+
 def fidelity_agreement_onpolicy(results_root="results", figures=("learning_curves",)) -> list[dict]:
     """Agreement of the kinematic and physics outcomes of the reported policies' test episodes, episode by episode,
     for every exported run of the figures' methods (at the figures' iterations, tiny runs left out) that has
     physics rows with outcome strings. Summed over runs per (task, method), plus a row per task with method "all";
     kept = physics successes / kinematic successes over the same episodes. Writes
     results_root/fidelity_agreement_onpolicy.csv (when there is a row); returns the rows."""
-    from prcg_minimal import reproduce  # here, not at the top: reproduce imports this module
-
-    root, wanted = Path(results_root), {}
-    for fig in figures:
-        if fig not in reproduce.FIGURES:
-            raise ValueError(f"figures must be among {sorted(reproduce.FIGURES)}; got {fig!r}")
-        for meth, m, K in reproduce.FIGURES[fig]["methods"]:
-            wanted.setdefault((meth, m, K), []).append(reproduce.FIGURES[fig].get("iterations"))
-    per: dict = {}  # (task, label) -> [(order, counts (4,))]
-    for sp in sorted((root / "runs").glob("*/summary.json")):
-        s = json.loads(sp.read_text())
-        key = (s["method"], s["m"], s.get("K"))
-        its = [it or runs.PAPER_ITERATIONS.get(s["task"]) for it in wanted.get(key, [])]
-        if s["iterations"] not in its or s.get("name", sp.parent.name).endswith("_tiny"):
-            continue
+    root, per = Path(results_root), {}  # (task, label) -> [(order, counts (4,))]
+    for order, sp, s in figure_runs(root, figures):
         counts = run_agreement(sp.parent / "final.csv")
         if counts is not None:
-            per.setdefault((s["task"], s["label"]), []).append((list(wanted).index(key), counts))
+            per.setdefault((s["task"], s["label"]), []).append((order, counts))
     rows = []
     for task in sorted({t for t, _ in per}):
         labels = sorted((lab for t, lab in per if t == task), key=lambda lab: per[(task, lab)][0][0])
