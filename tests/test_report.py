@@ -142,6 +142,25 @@ def test_fidelity_agreement_onpolicy_counts(tmp_path):
     assert len(md) == 2 + 5 and md[4].startswith("| grasp | RCG | 2 | 48 | 18 | 6 | 6 | 18 | 0.75 [")
 
 
+def test_figure_runs_tells_iterations_apart(tmp_path):
+    # the same label "PRCG(4,20)" at 500 iterations (main comparison) and at 100 (K search); RCG at 500; a tiny run
+    one = {"0": {"kinematic": ["1"] * 6}}
+    _write_run(tmp_path, RunSpec("grasp", "prcg", 4, 20, 500, 0), one, "0")
+    _write_run(tmp_path, RunSpec("grasp", "prcg", 4, 20, 100, 0), one, "0")
+    _write_run(tmp_path, RunSpec("grasp", "rcg", 1, None, 500, 0), one, "0")
+    _write_run(tmp_path, RunSpec("door", "prcg", 4, 20, 200, 1, tiny=True), one, "0")
+    names = lambda figs: [(o, sp.parent.name) for o, sp, _ in report.figure_runs(tmp_path, figs)]  # noqa: E731
+    # learning_curves: the paper's iterations only (grasp 500); the index is the method's in the figure (RCG 0)
+    assert names(("learning_curves",)) == [(2, "grasp_prcg-m4-K20_it500_s0"), (0, "grasp_rcg-m1_it500_s0")]
+    # parameter_search runs for 100 iterations: its PRCG(4,20) is the 100-iteration run, and it has no 500 runs
+    assert names(("parameter_search",)) == [(3, "grasp_prcg-m4-K20_it100_s0")]
+    both = names(("learning_curves", "parameter_search"))
+    assert [n for _, n in both] == ["grasp_prcg-m4-K20_it100_s0", "grasp_prcg-m4-K20_it500_s0",
+                                    "grasp_rcg-m1_it500_s0"]
+    with pytest.raises(ValueError, match=r"^figures must be among .*; got 'curves'$"):
+        report.figure_runs(tmp_path, ("curves",))
+
+
 def test_fidelity_agreement_onpolicy_bad_input(tmp_path):
     with pytest.raises(ValueError, match=r"^figures must be among \['initial_positions', 'learning_curves', "
                                          r"'parameter_search', 'rcg_bias', 'training_strategies'\]; got 'curves'$"):
