@@ -110,6 +110,18 @@ def _reproduce(args) -> None:
         reproduce.reproduce(fig, train_runs=not args.no_train, **kw)
 
 
+def _queue(args) -> None:
+    import torch
+
+    from prcg_minimal import reproduce
+
+    torch.set_num_threads(1)
+    names = [n.strip() for n in open(args.file).read().split() if n.strip()] if args.file else args.names
+    if not names:
+        raise ValueError("queue: give run names or --file")
+    reproduce.queue(names, runs_root=args.runs, results_root=args.results)
+
+
 def _positive(text: str) -> int:
     v = int(text)
     if v < 1:
@@ -202,6 +214,13 @@ def main(argv=None) -> None:
                    help="ray backend: join this cluster ('auto' or HOST:PORT); default: a local Ray for this call")
     r.add_argument("--cpus-per-run", type=_positive, default=1, help="ray backend: CPUs reserved per run")
     r.set_defaults(fn=_reproduce)
+
+    q = sub.add_parser("queue", help="train and export a list of runs by name, one after the other")
+    q.add_argument("names", nargs="*", help="run names, e.g. key_prcg-m4-K20_it200_s5")
+    q.add_argument("--file", default=None, help="a text file of run names (whitespace-separated)")
+    q.add_argument("--runs", default="runs/full", help="where run folders (checkpoints) live")
+    q.add_argument("--results", default="results", help="where results/runs/NAME/ exports go")
+    q.set_defaults(fn=_queue)
     args = ap.parse_args(argv)
     try:
         args.fn(args)

@@ -1,7 +1,8 @@
 """`python -m prcg_minimal reproduce FIGURE`: train (or resume) the runs behind one figure, evaluate them, and
 write the figure's small tables and PNGs to results/.
 
-Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figures), .swap (checkpoints), .fast
+Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figures), .swap (checkpoints),
+.provenance (provenance.json of every export), .fast
 (the figure runs take the fast path), .policy_file and .replay (the exported policies); envs (through runs).
 
     FIGURE               runs, per task and seed                                           notebook
@@ -19,7 +20,9 @@ a run is identified by its task, method, m, K, iterations and seed, and lives in
                           gripper position, iteration found, model; a subsample of at most 2000), final.csv
                           (every policy of the run, 100 test episodes per experiment in kinematic and 20 in
                           physics fidelity, outcome by outcome, with its selection score), policies.npz (the
-                          final actors, folded: policy_file.py), summary.json (wall time, env steps, coverage)
+                          final actors, folded: policy_file.py), summary.json (wall time, env steps, coverage),
+                          provenance.json (configs, the task's predicate tolerances, training and export commits,
+                          package versions: provenance.py)
 and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% bootstrap interval over runs, each run
 scored first), the paper's claims as differences, and PNGs (report.py). A reproduction can span sessions: kill it
 at any time; the next call resumes each run from its last checkpoint (every 25 iterations) and skips what is
@@ -48,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal import evaluate, report, runs, swap
+from prcg_minimal import evaluate, provenance, report, runs, swap
 from prcg_minimal.fast import FastPath
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
@@ -82,6 +85,20 @@ class RunSpec:
     def label(self) -> str:
         """The paper's name: RCG, PRCG(4,20), PRCG(4,20)-i, RCG(4)-ci, Ensemble(2), ARCG(2,10) (runs.METHODS)."""
         return runs.label(self.method, self.m, self.K)
+
+    @classmethod
+    def parse(cls, name: str) -> RunSpec:
+        """The RunSpec of a run name (TASK_METHOD-mM[-KK]_itI_sS[_tiny]); ValueError naming it otherwise."""
+        import re
+
+        match = re.fullmatch(r"([a-z]+)_([a-z-]+?)-m(\d+)(?:-K(\d+))?_it(\d+)_s(\d+)(_tiny)?", name)
+        if match is None or match[1] not in runs.TASKS or match[2] not in runs.METHODS:
+            raise ValueError(f"not a run name (TASK_METHOD-mM[-KK]_itI_sS): {name!r}")
+        spec = cls(match[1], match[2], int(match[3]), int(match[4]) if match[4] else None, int(match[5]),
+                   int(match[6]), bool(match[7]))
+        if spec.name != name:
+            raise ValueError(f"not a run name (TASK_METHOD-mM[-KK]_itI_sS): {name!r}")
+        return spec
 
     @property
     def name(self) -> str:
@@ -246,7 +263,8 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
     checkpoint (final.csv, the expensive part, is kept when it is in the current format)."""
     out = Path(results_root) / "runs" / spec.name
     old = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else None
-    if old is not None and old.get("version") == SUMMARY_VERSION and (out / "policies.npz").exists():
+    if (old is not None and old.get("version") == SUMMARY_VERSION and (out / "policies.npz").exists()
+            and (out / provenance.FILE).exists()):
         return old
     t0 = time.time()
     ck = swap.load_checkpoint(run_dir / "checkpoint.pt")
@@ -274,6 +292,8 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
                "eval_wall_s": old["eval_wall_s"] if old and old.get("version") == SUMMARY_VERSION
                else time.time() - t0}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    info = json.loads((run_dir / "run.json").read_text())
+    (out / provenance.FILE).write_text(json.dumps(provenance.export_record(ck["meta"], info), indent=1))
     return summary
 
 
@@ -332,3 +352,18 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
               f"({', '.join(p.name for p in pngs)})")
     return {"runs": len(done), "of": len(todo), **tab, "pngs": pngs, "summaries": [summ for _, summ in done]}
 
+
+def queue(names: list, runs_root="runs/full", results_root="results", verbose: bool = True) -> list:
+    """Train (or resume) and export a list of runs by name, one after the other. The long queues of a table run this
+    from a git worktree of one pinned commit (docs/design.md, "Provenance"). Returns {name, s} per run."""
+    specs_ = [RunSpec.parse(n) for n in names]
+    done = []
+    for n, spec in enumerate(specs_, 1):
+        t0 = time.time()
+        if train(spec, Path(runs_root), verbose=verbose):
+            export(spec, Path(runs_root) / spec.name, Path(results_root), verbose=verbose)
+        item = {"name": spec.name}
+        item["s"] = round(time.time() - t0, 1)
+        done.append(item)
+        print(f"[queue] {n}/{len(specs_)} {item}", flush=True)
+    return done

@@ -1,6 +1,6 @@
 """Named tasks and methods, and the two entry points the CLI calls: train_run and evaluate_run.
 
-Project dependencies: prcg_minimal.swap, .baselines, .evaluate, .rcg, .ppo; envs (registration).
+Project dependencies: prcg_minimal.swap, .baselines, .evaluate, .rcg, .ppo, .provenance; envs (registration).
 
     task     env id                fidelity
     point    prcg/Point-v0         -
@@ -38,7 +38,7 @@ import numpy as np
 import torch
 
 import envs  # noqa: F401  (registers the prcg/ tasks)
-from prcg_minimal import baselines, evaluate, ppo, rcg, swap
+from prcg_minimal import baselines, evaluate, ppo, provenance, rcg, swap
 
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
          "key": "prcg/KukaKey-v0"}
@@ -171,8 +171,16 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
     hook = make_evaluate_fn(method, env_fn, eval_episodes, exchange)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    # provenance (provenance.py): the task's settings, and the commit and versions of every start or resume
+    previous = json.loads((out / "run.json").read_text()) if resume and (out / "run.json").exists() else None
+    probe = env_fn()
+    env_rec = provenance.env_record(probe)
+    probe.close()
+    resumed = resume and (out / "checkpoint.pt").exists()
+    first = swap.load_checkpoint(out / "checkpoint.pt")["iteration"] if resumed else 0
     (out / "run.json").write_text(json.dumps({"task": task, "method": method, "fidelity": fidelity, "tiny": tiny,
-                                              "eval_episodes": eval_episodes}, indent=1))
+                                              "eval_episodes": eval_episodes, "env": env_rec,
+                                              **provenance.training_record(previous, first)}, indent=1))
     hist, learners = swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, out_dir=out, resume=resume,
                                 evaluate_fn=hook if eval_every else None, stop_after=stop_after,
                                 verbose=verbose, return_learners=True, exchange=exchange, fast=fast)

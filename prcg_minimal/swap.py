@@ -116,7 +116,9 @@ def swap_pools(a: rcg.RCGLearner, b: rcg.RCGLearner) -> None:
 # ---------------------------------------------------------------------------------------------------
 def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
                  learner_cls=None):
-    """Learner n of m, with its own env and generators: child n of the run's seed sequence."""
+    """Learner n of m, with its own env and generators: child n of the run's seed sequence. The child does not
+    depend on m or on the method, so learner 0 of every method run with one seed starts from the same streams: such
+    runs are paired, not independent (docs/design.md, "Statistics")."""
     cls = learner_cls or rcg.RCGLearner
     return cls(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
 

@@ -1,0 +1,76 @@
+"""Provenance: what a run records at training and export, and the check that refuses to pool unlike runs."""
+import json
+
+import pytest
+
+from prcg_minimal import provenance, reproduce
+
+
+def test_run_names_parse_back_to_their_spec():
+    for spec in (reproduce.RunSpec("key", "prcg", 4, 20, 200, 7), reproduce.RunSpec("grasp", "rcg", 1, None, 500, 0),
+                 reproduce.RunSpec("door", "rcg-best", 4, None, 200, 3, tiny=True),
+                 reproduce.RunSpec("key", "prcg-ci", 4, 20, 200, 1)):
+        assert reproduce.RunSpec.parse(spec.name) == spec
+
+
+@pytest.mark.parametrize("name", ["key_prcg_s0", "moon_rcg-m1_it200_s0", "key_sac-m1_it200_s0",
+                                  "key_rcg-m1_it200_s0_big"])
+def test_bad_run_names_raise(name):
+    with pytest.raises(ValueError, match=r"not a run name \(TASK_METHOD-mM\[-KK\]_itI_sS\)"):
+        reproduce.RunSpec.parse(name)
+
+
+def test_training_record_appends_a_commit_only_when_it_changes():
+    first = provenance.training_record(None, 0)
+    assert len(first["code"]) == 1 and first["code"][0]["iteration"] == 0
+    assert set(first["versions"]) == {"python", *provenance.PACKAGES}
+    same = provenance.training_record(first, 25)
+    assert same["code"] == first["code"]
+    moved = {"code": [{"commit": "0" * 40, "dirty": False, "iteration": 0}]}
+    assert [c["iteration"] for c in provenance.training_record(moved, 25)["code"]] == [0, 25]
+
+
+def test_a_tiny_queue_run_exports_its_provenance(tmp_path):
+    name = "door_prcg-m2-K2_it4_s0_tiny"
+    reproduce.queue([name], runs_root=tmp_path / "runs", results_root=tmp_path / "res", verbose=False)
+    prov = provenance.read(tmp_path / "res" / "runs" / name)
+    assert prov["source"] == "recorded" and prov["seed"] == 0 and prov["fidelity"] == "kinematic"
+    assert prov["configs"]["prcg"]["m"] == 2 and prov["configs"]["prcg"]["K"] == 2
+    assert prov["env"]["class"] == "KukaDoorEnv" and prov["env"]["tolerances"]["z_hi"] > 0
+    assert prov["trained_at"][0]["commit"] == prov["exported_at"]["commit"]
+    assert prov["versions"]["torch"].startswith("2.")
+
+
+def _export(tmp_path, name, seed=0, **change):
+    prov = {"source": "recorded", "configs": {"prcg": {"m": 4, "K": 20}, "rcg": {"r_min": 0.93},
+                                              "ppo": {"lr": 3e-4}},
+            "seed": seed, "task": "key", "method": "prcg", "fidelity": "kinematic", "tiny": False,
+            "eval_episodes": 10, "env": {"tolerances": {"xy": 0.014}}, "trained_at": [{"commit": str(seed)}]}
+    for key, value in change.items():
+        prov[key] = value
+    d = tmp_path / name
+    d.mkdir()
+    (d / provenance.FILE).write_text(json.dumps(prov))
+    return d
+
+
+def test_runs_that_differ_only_in_seed_and_commit_pool(tmp_path):
+    provenance.check_poolable("key PRCG(4,20)", [_export(tmp_path, "a", 0), _export(tmp_path, "b", 1)])
+
+
+def test_runs_with_other_tolerances_are_refused_by_name(tmp_path):
+    a = _export(tmp_path, "key_prcg-m4-K20_it200_s0", 0)
+    b = _export(tmp_path, "key_prcg-m4-K20_it200_s1", 1, env={"tolerances": {"xy": 0.02}})
+    with pytest.raises(ValueError, match=r"^key PRCG\(4,20\): runs trained with different settings cannot be "
+                                         r"pooled: key_prcg-m4-K20_it200_s0; key_prcg-m4-K20_it200_s1$"):
+        provenance.check_poolable("key PRCG(4,20)", [a, b])
+
+
+def test_runs_without_provenance_or_with_unknown_settings_are_refused(tmp_path):
+    a = _export(tmp_path, "a", 0)
+    (tmp_path / "b").mkdir()
+    with pytest.raises(ValueError, match=r"^g: no provenance.json in b: a run's settings must be recorded"):
+        provenance.check_poolable("g", [a, tmp_path / "b"])
+    c = _export(tmp_path, "c", 2, configs=None, source="export-commit")
+    with pytest.raises(ValueError, match=r"^g: the training settings of c are unknown"):
+        provenance.check_poolable("g", [a, c])
