@@ -10,8 +10,13 @@ Statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statistical
   the six experiments of a run are six measurements of the same policy, not six samples;
 - a 95% percentile bootstrap interval over runs: resample the runs with replacement, recompute the IQM
   of their scores, take the 2.5% and 97.5% percentiles;
-- a difference between two methods: each method's runs are resampled on their own (different seeds,
-  independent), the IQM difference per resample gives the interval.
+- a difference between two methods: each method's runs are resampled on their own, the IQM difference per
+  resample gives the interval. Same-seed runs of two methods share their learner 0's streams, so they are paired
+  as well: paired_diff_ci resamples the per-seed differences, reported beside (docs/design.md says which the
+  verdicts use);
+- where an experiment is one deterministic trial per seed (door and key, Experiments 1-3), the seeds solved out
+  of S per method, and their difference with Newcombe's score interval (solved_diff_ci);
+- words from intervals by one rule (verdict): "ahead" only where the interval excludes zero.
 
     per_run: (runs,)      one score per run: bootstrap_ci, diff_ci
     curves:  (runs, T)    one learning curve per run: iqm_band resamples whole runs, jointly over T
@@ -96,6 +101,62 @@ def diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
     boots = _boot_iqm(xa, n_boot, rng) - _boot_iqm(xb, n_boot, rng)
     lo, hi = np.percentile(boots, [100 * alpha / 2, 100 * (1 - alpha / 2)])
     return float(iqm(xa) - iqm(xb)), float(lo), float(hi)
+
+
+def paired_diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
+                   rng: np.random.Generator | None = None) -> tuple[float, float, float]:
+    """(mean of a - b, low, high) over paired runs: a[i] and b[i] come from the same seed (their learner 0 shares
+    its streams, swap.make_learner), so the per-seed differences are resampled, one seed at a time."""
+    xa, xb = _per_run(a, "a"), _per_run(b, "b")
+    if len(xa) != len(xb):
+        raise ValueError(f"paired runs: a and b must hold the same seeds; got {len(xa)} and {len(xb)} runs")
+    _check(n_boot, alpha)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    d = xa - xb
+    boots = d[rng.integers(0, len(d), size=(int(n_boot), len(d)))].mean(1)
+    lo, hi = np.percentile(boots, [100 * alpha / 2, 100 * (1 - alpha / 2)])
+    return float(d.mean()), float(lo), float(hi)
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a proportion k/n (never of zero width, also at k = 0 or k = n)."""
+    if not 0 <= k <= n or n < 1:
+        raise ValueError(f"wilson: need 0 <= k <= n and n >= 1; got k={k}, n={n}")
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(centre - half), float(centre + half)
+
+
+def solved_diff_ci(ka: int, na: int, kb: int, nb: int, z: float = 1.959964) -> tuple[float, float, float]:
+    """(ka/na - kb/nb, low, high): a difference of two proportions of seeds solved (one deterministic trial per
+    seed) with Newcombe's hybrid score interval, built from the two Wilson intervals (Newcombe 1998, method 10)."""
+    la, ua = wilson(ka, na, z)
+    lb, ub = wilson(kb, nb, z)
+    pa, pb = ka / na, kb / nb
+    d = pa - pb
+    return (float(d), float(d - np.sqrt((pa - la) ** 2 + (ub - pb) ** 2)),
+            float(d + np.sqrt((ua - pa) ** 2 + (pb - lb) ** 2)))
+
+
+# The written rule that turns an interval into words (docs/design.md, "Words follow the interval").
+MIN_INTERVAL_RUNS = 5  # fewer runs per arm: exploratory, no 95% interval (its coverage falls well below 95%)
+LEVEL_BAND = 0.05      # "level": the whole interval within +/- this
+
+
+def verdict(low: float, high: float, runs_a: int, runs_b: int) -> str:
+    """The word for a difference a - b with 95% interval [low, high]: 'exploratory' (fewer than
+    MIN_INTERVAL_RUNS runs on a side), 'ahead' (low > 0), 'behind' (high < 0), 'level' (the interval inside
+    +/- LEVEL_BAND), else 'no difference detected' (the interval excludes differences beyond max(-low, high))."""
+    if min(runs_a, runs_b) < MIN_INTERVAL_RUNS:
+        return "exploratory"
+    if low > 0:
+        return "ahead"
+    if high < 0:
+        return "behind"
+    if -LEVEL_BAND <= low and high <= LEVEL_BAND:
+        return "level"
+    return "no difference detected"
 
 
 def iqm_band(curves, n_boot: int = 1000, alpha: float = 0.05,

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal import evaluate, plots, runs
+from prcg_minimal import evaluate, plots, provenance, runs
 
 # the paper's claims as differences (a - b), each over the experiments it names (PRCG Sec. 5.2)
 COMPARE = {
@@ -46,7 +46,9 @@ COMPARE = {
                         ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
                         ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6)),
                         # the control: does swapping add anything to training 4 models and keeping the best?
-                        ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6))],
+                        ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6)),
+                        # having four models without any swap, against one
+                        ("RCG best-of-4", "RCG", (2, 3, 5, 6))],
     "parameter_search": [(f"PRCG(4,{K})", "RCG", (4, 5)) for K in (5, 10, 20, 50)],
     "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
                             ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],
@@ -104,6 +106,29 @@ def _span(n: np.ndarray) -> str:
     return str(int(n.min())) if n.min() == n.max() else f"{int(n.min())}-{int(n.max())}"
 
 
+def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
+    """One compare.csv row of a difference a - b (one score per run): the unpaired IQM difference with its 95%
+    bootstrap interval, the paired one over the seeds both methods ran, the verdict word (plots.verdict) and every
+    run's score. No interval is written where the method cannot give one: fewer than plots.MIN_INTERVAL_RUNS runs
+    on a side (exploratory: the runs are shown instead) or a bootstrap of zero width (every resample equal)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d, lo, hi = plots.diff_ci(a, b)
+    word = plots.verdict(lo, hi, len(a), len(b))
+    if word != "exploratory" and hi - lo < 1e-12:
+        word = "no spread"
+    if word in ("exploratory", "no spread"):
+        lo = hi = None
+    row = {**key, "measure": measure, "seeds_a": len(a), "seeds_b": len(b), "iqm_diff": d, "ci_low": lo,
+           "ci_high": hi, "verdict": word, "scores_a": " ".join(f"{v:.3f}" for v in a),
+           "scores_b": " ".join(f"{v:.3f}" for v in b)}
+    common = sorted(set(seeds_a) & set(seeds_b))
+    if len(common) >= plots.MIN_INTERVAL_RUNS:
+        ia, ib = ({s: i for i, s in enumerate(seeds)} for seeds in (seeds_a, seeds_b))
+        pd, plo, phi = plots.paired_diff_ci(a[[ia[s] for s in common]], b[[ib[s] for s in common]])
+        row.update({"paired_seeds": len(common), "paired_diff": pd, "paired_low": plo, "paired_high": phi})
+    return row
+
+
 def tables(figure: str, done: list, results_root: Path) -> dict:
     """Aggregate the exported runs `done` [(spec, summary)] into results/FIGURE/{final,coverage,walltime}.csv, and
     the figure's claims (COMPARE) into compare.csv: IQM difference a - b over runs with a 95% bootstrap interval
@@ -114,6 +139,7 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
         groups.setdefault((spec.task, spec.label), []).append((spec, summ))
     final_rows, cov_rows, wall_rows, per = [], [], [], {}
     for (task, label), members in groups.items():
+        provenance.check_poolable(f"{task} {label}", [root / "runs" / sp.name for sp, _ in members])
         for fid in ("kinematic", "physics"):
             rows = [r for r in (_reported(root / "runs" / sp.name / "final.csv", fid) for sp, _ in members) if r]
             if not rows:
@@ -121,7 +147,8 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             exps = list(evaluate.EXPERIMENTS)
             rates = np.array([[float(r[f"exp{e}"]) for e in exps] for r in rows])  # (runs, 6)
             n = np.array([[_episodes(r, e) for e in exps] for r in rows])            # (runs, 6) episodes each
-            per[(task, label, fid)] = (rates, n)
+            seeds = np.array([int(r["seed"]) for r in rows])
+            per[(task, label, fid)] = (rates, n, seeds)
             for e in exps:
                 final_rows.append({**_ci_row(rates[:, e - 1], task=task, method=label, fidelity=fid, experiment=e),
                                    "episodes": _span(n[:, e - 1]), "solved": _solved(rates[:, e - 1], n[:, e - 1])})
@@ -139,40 +166,44 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
                           "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
     cmp_rows = []
     for a, b, exps in COMPARE.get(figure, []):
-        for (task, label, fid), (ra, na) in per.items():
+        for (task, label, fid), (ra, na, sa) in per.items():
             if label != a or (task, b, fid) not in per:
                 continue
-            rb, nb = per[(task, b, fid)]
+            rb, nb, sb = per[(task, b, fid)]
             if min(len(ra), len(rb)) < MIN_RUNS:
                 continue
-            cols = [e - 1 for e in exps]
-            for name, ca in [("success, exps " + ",".join(map(str, exps)), cols)] + [
-                    (f"success, exp {e + 1}", [e]) for e in cols]:
+            key = {"task": task, "a": a, "b": b, "fidelity": fid}
+            # door and key Experiments 1-3 are one deterministic trial per seed: they are counted as seeds solved
+            # (solved_diff_ci), never averaged with the 100-episode rates of the others (docs/design.md)
+            trials = [e for e in exps if (na[:, e - 1] == 1).all() and (nb[:, e - 1] == 1).all()]
+            rated = [e for e in exps if e not in trials]
+            for name, cols in ([("success, exps " + ",".join(map(str, rated)), [e - 1 for e in rated])] if rated
+                               else []) + [(f"success, exp {e}", [e - 1]) for e in rated]:
                 # the run is the unit: its mean over the measure's experiments is its one score
-                d, lo, hi = plots.diff_ci(ra[:, ca].mean(1), rb[:, ca].mean(1))
-                one = len(ca) == 1 and (na[:, ca] == 1).all() and (nb[:, ca] == 1).all()
-                cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": fid, "measure": name,
-                                 "seeds_a": len(ra), "seeds_b": len(rb), "iqm_diff": d, "ci_low": lo, "ci_high": hi,
-                                 "solved_a": _solved(ra[:, ca[0]], na[:, ca[0]]) if one else "",
-                                 "solved_b": _solved(rb[:, ca[0]], nb[:, ca[0]]) if one else ""})
+                cmp_rows.append(compare_row(key, name, ra[:, cols].mean(1), rb[:, cols].mean(1), sa, sb))
+            for e in trials:
+                ka, kb = int((ra[:, e - 1] >= 0.5).sum()), int((rb[:, e - 1] >= 0.5).sum())
+                d, lo, hi = plots.solved_diff_ci(ka, len(ra), kb, len(rb))
+                cmp_rows.append({**key, "measure": f"seeds solved, exp {e}", "seeds_a": len(ra), "seeds_b": len(rb),
+                                 "iqm_diff": d, "ci_low": lo, "ci_high": hi,
+                                 "verdict": plots.verdict(lo, hi, len(ra), len(rb)),
+                                 "solved_a": f"{ka}/{len(ra)}", "solved_b": f"{kb}/{len(rb)}"})
         if figure not in ("initial_positions", "training_strategies"):
             continue
         for task in dict.fromkeys(t for t, _ in groups):  # Q1: how far and how fast the good starts spread
             ga, gb = groups.get((task, a)), groups.get((task, b))
             if not ga or not gb or min(len(ga), len(gb)) < MIN_RUNS:
                 continue
+            key = {"task": task, "a": a, "b": b, "fidelity": "-"}
+            sa, sb = [sp.seed for sp, _ in ga], [sp.seed for sp, _ in gb]
             if figure == "training_strategies":  # Q3: "common pools are less stable": a - b < 0 means a is steadier
-                d, lo, hi = plots.diff_ci([_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in ga],
-                                          [_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in gb])
-                cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": "-",
-                                 "measure": "curve drawdown, exps " + ",".join(map(str, STABILITY_EXPS)),
-                                 "seeds_a": len(ga), "seeds_b": len(gb), "iqm_diff": d, "ci_low": lo, "ci_high": hi})
-            for key, short in (("coverage_at", "coverage"), ("reach_p90_at", "reach p90")):
-                for t in sorted(set.intersection(*(set(s.get(key, {})) for _, s in ga + gb)), key=int):
-                    d, lo, hi = plots.diff_ci([s[key][t] for _, s in ga], [s[key][t] for _, s in gb])
-                    cmp_rows.append({"task": task, "a": a, "b": b, "fidelity": "-", "measure": f"{short} @ it {t}",
-                                     "seeds_a": len(ga), "seeds_b": len(gb), "iqm_diff": d, "ci_low": lo,
-                                     "ci_high": hi})
+                cmp_rows.append(compare_row(key, "curve drawdown, exps " + ",".join(map(str, STABILITY_EXPS)),
+                                            [_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in ga],
+                                            [_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in gb], sa, sb))
+            for k, short in (("coverage_at", "coverage"), ("reach_p90_at", "reach p90")):
+                for t in sorted(set.intersection(*(set(s.get(k, {})) for _, s in ga + gb)), key=int):
+                    cmp_rows.append(compare_row(key, f"{short} @ it {t}", [s[k][t] for _, s in ga],
+                                                [s[k][t] for _, s in gb], sa, sb))
     out = root / figure
     for name, rows in (("final", final_rows), ("coverage", cov_rows), ("walltime", wall_rows),
                        ("compare", cmp_rows)):
@@ -271,22 +302,34 @@ def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -
     return "\n".join(lines)
 
 
+def _interval(r: dict, key: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_high") -> str:
+    """'+0.12 [+0.03, +0.20]'; where no interval was written, the runs themselves or 'every resample equal'."""
+    d = f"{float(r[key]):+.2f}"
+    if r.get(lo) not in (None, ""):
+        return f"{d} [{float(r[lo]):+.2f}, {float(r[hi]):+.2f}]"
+    if r.get("verdict") == "no spread":
+        return f"{d} (every resample equal: no interval)"
+    return f"{d} (exploratory; runs a: {r.get('scores_a', '')}; b: {r.get('scores_b', '')})"
+
+
 def markdown_compare(figure: str, results_root="results", measures=None) -> str:
     """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals over
-    runs (a run's score: its mean over the measure's experiments); on a one-trial experiment also the seeds solved.
-    measures: keep only these measure names (e.g. the headline "success, exps 2,3,5,6"); None keeps all."""
+    runs (a run's score: its mean over the measure's experiments), the verdict word (plots.verdict), the paired
+    per-seed difference beside it, and for one-trial experiments the seeds solved with Newcombe's interval.
+    measures: keep only these measure names (e.g. the headline "success, exps 5,6"); None keeps all."""
     path = Path(results_root) / figure / "compare.csv"
     if not path.exists():
         return f"(no comparisons for {figure} yet)"
-    lines = ["| task | a - b | fidelity | measure | IQM difference [95% CI] | seeds a / b |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| task | a - b | fidelity | measure | IQM difference [95% CI] | verdict | paired mean [95% CI] | "
+             "seeds a / b |", "|---|---|---|---|---|---|---|---|"]
     for r in read_csv(path):
         if measures is not None and r["measure"] not in measures:
             continue
-        solved = f" (solved {r['solved_a']} vs {r['solved_b']})" if r.get("solved_a") else ""
+        solved = f" ({r['solved_a']} vs {r['solved_b']})" if r.get("solved_a") else ""
+        paired = (_interval(r, "paired_diff", "paired_low", "paired_high") + f" ({r['paired_seeds']} seeds)"
+                  if r.get("paired_diff") not in (None, "") else "-")
         lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']}{solved} | "
-                     f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}] | "
-                     f"{r['seeds_a']} / {r['seeds_b']} |")
+                     f"{_interval(r)} | {r.get('verdict', '')} | {paired} | {r['seeds_a']} / {r['seeds_b']} |")
     return "\n".join(lines)
 
 

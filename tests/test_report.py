@@ -35,6 +35,9 @@ def _write_run(root, spec: RunSpec, outs: dict, selected: str, coverage: float =
             "coverage_union": coverage, "coverage_mean_model": coverage / 2, "reach_p90": 0.3, "reach_max": 0.4,
             "coverage_at": {"100": coverage / 2, "200": coverage}, "reach_p90_at": {"100": 0.2, "200": 0.3}}
     (d / "summary.json").write_text(json.dumps(summ))
+    (d / "provenance.json").write_text(json.dumps(
+        {"source": "recorded", "configs": {"prcg": {"m": spec.m, "K": spec.K}}, "seed": spec.seed, "task": spec.task,
+         "method": spec.method, "fidelity": "kinematic", "env": {"tolerances": {"x": 0.05}}}))
     return spec, summ
 
 
@@ -71,16 +74,19 @@ def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
     # Experiment 1 is one trial per seed: seeds solved out of S
     assert final[("RCG", 1)]["solved"] == "2/3" and final[("PRCG(4,20)", 1)]["solved"] == "3/3"
     assert final[("RCG", 3)]["solved"] == "0/3" and final[("RCG", 1)]["episodes"] == "1"
-    # the headline claim: a run's score is its mean over exps 2, 3, 5, 6, then the IQM difference over runs
-    a = np.mean([[1, 1, .9, .9], [0, 1, .7, .7], [1, 1, 1, 1]], axis=1)
-    b = np.mean([[0, 0, .2, .2], [0, 0, .4, .4], [1, 0, .3, .3]], axis=1)
+    # the headline claim on door: exps 2 and 3 are one trial per seed, so the score is the mean over the rated
+    # exps 5 and 6, then the IQM difference over runs; with 3 runs per arm it is exploratory: no interval, the runs
+    a, b = np.array([.9, .7, 1.0]), np.array([.2, .4, .3])
     cmp = {(r["a"], r["b"], r["measure"]): r for r in tab["compare"]}
-    head = cmp[("PRCG(4,20)", "RCG", "success, exps 2,3,5,6")]
+    assert ("PRCG(4,20)", "RCG", "success, exps 2,3,5,6") not in cmp
+    head = cmp[("PRCG(4,20)", "RCG", "success, exps 5,6")]
     assert head["iqm_diff"] == pytest.approx(plots.iqm(a) - plots.iqm(b))
-    assert (head["iqm_diff"], head["ci_low"], head["ci_high"]) == pytest.approx(plots.diff_ci(a, b))
-    assert head["seeds_a"] == head["seeds_b"] == 3 and head["solved_a"] == ""
-    one = cmp[("PRCG(4,20)", "RCG", "success, exp 2")]
-    assert (one["solved_a"], one["solved_b"], one["iqm_diff"]) == ("2/3", "1/3", pytest.approx(2 / 3 - 1 / 3))
+    assert head["ci_low"] is None and head["verdict"] == "exploratory"
+    assert head["scores_a"] == "0.900 0.700 1.000" and head["seeds_a"] == head["seeds_b"] == 3
+    # the one-trial experiments: seeds solved out of S, and Newcombe's interval of the difference
+    one = cmp[("PRCG(4,20)", "RCG", "seeds solved, exp 2")]
+    assert (one["solved_a"], one["solved_b"]) == ("2/3", "1/3")
+    assert (one["iqm_diff"], one["ci_low"], one["ci_high"]) == pytest.approx(plots.solved_diff_ci(2, 3, 1, 3))
     cov = {(r["method"], r["metric"]): r for r in tab["coverage"]}
     assert cov[("RCG", "coverage_union")]["iqm"] == pytest.approx(0.4)  # 0.3, 0.4, 0.5: one number per run
     assert (root / "learning_curves" / "final.csv").exists() and (root / "learning_curves" / "compare.csv").exists()
@@ -93,8 +99,10 @@ def test_markdown_shows_seeds_solved_on_one_trial_experiments(door_runs):
     rcg = next(line for line in md if line.startswith("| door | RCG |"))
     cells = [c.strip() for c in rcg.split("|")[1:-1]]
     assert cells[3:6] == ["2/3", "1/3", "0/3"] and cells[6] == "0.30 [0.20, 0.40]"  # exp 4: 0.2, 0.4, 0.3
-    cmp = report.markdown_compare("learning_curves", root, measures=("success, exp 2",)).splitlines()
-    assert len(cmp) == 2 + 1 and "success, exp 2 (solved 2/3 vs 1/3)" in cmp[2] and "+0.33" in cmp[2]
+    cmp = report.markdown_compare("learning_curves", root, measures=("seeds solved, exp 2",)).splitlines()
+    assert len(cmp) == 2 + 1 and "seeds solved, exp 2 (2/3 vs 1/3)" in cmp[2] and "+0.33 [" in cmp[2]
+    head = report.markdown_compare("learning_curves", root, measures=("success, exps 5,6",)).splitlines()[2]
+    assert "+0.57 (exploratory; runs a: 0.900 0.700 1.000; b: 0.200 0.400 0.300) | exploratory | - |" in head
     assert report.markdown("learning_curves", root, fidelity="physics").count("\n") == 1  # header only
     assert [p.name for p in report.figures("learning_curves", done, root)] == ["curves_door.png"]
 
@@ -192,3 +200,28 @@ def test_no_difference_over_a_single_run(door_runs):
     assert (root / "learning_curves" / "compare.csv").exists()
     report.tables("learning_curves", one_prcg, root)  # the older, 3-run table must not survive
     assert not (root / "learning_curves" / "compare.csv").exists()
+
+
+def test_five_runs_a_side_give_an_interval_a_verdict_and_the_paired_difference(door_runs):
+    root, done = door_runs
+    for seed, (det, k_rcg, k_prcg) in zip((3, 4), (("100", 1, 8), ("010", 5, 10))):
+        done.append(_write_run(root, RunSpec("door", "rcg", 1, None, 200, seed),
+                               {"0": {"kinematic": _door_outcomes(det, k_rcg)}}, "0"))
+        done.append(_write_run(root, RunSpec("door", "prcg", 4, 20, 200, seed),
+                               {"0": {"kinematic": _door_outcomes("111", k_prcg)}}, "0"))
+    head = next(r for r in report.tables("learning_curves", done, root)["compare"]
+                if r["measure"] == "success, exps 5,6")
+    a, b = np.array([.9, .7, 1.0, .8, 1.0]), np.array([.2, .4, .3, .1, .5])
+    assert (head["iqm_diff"], head["ci_low"], head["ci_high"]) == pytest.approx(plots.diff_ci(a, b))
+    assert head["verdict"] == plots.verdict(head["ci_low"], head["ci_high"], 5, 5) == "ahead"
+    assert head["paired_seeds"] == 5
+    assert (head["paired_diff"], head["paired_low"], head["paired_high"]) == pytest.approx(plots.paired_diff_ci(a, b))
+
+
+def test_runs_of_one_method_with_other_tolerances_are_not_pooled(door_runs):
+    root, done = door_runs
+    prov = root / "runs" / done[1][0].name / "provenance.json"
+    prov.write_text(prov.read_text().replace('"x": 0.05', '"x": 0.06'))
+    with pytest.raises(ValueError, match=r"^door RCG: runs trained with different settings cannot be pooled: "
+                                         r"door_rcg-m1_it200_s0, door_rcg-m1_it200_s2; door_rcg-m1_it200_s1$"):
+        report.tables("learning_curves", done, root)

@@ -97,3 +97,66 @@ def test_identical_columns_shrink_the_per_column_interval():
     ratio = (chi - clo) / (hi - lo)
     print(f"per-column / run-level width with six identical columns: {ratio:.3f}")
     assert 0.3 < ratio < 0.55
+
+
+# ---------------------------------------------------------------------------------------------------
+# The interval method at the run counts the docs use, and the rule that words its verdicts
+# ---------------------------------------------------------------------------------------------------
+_SCORES = {"low, skewed": lambda r, n: r.beta(2.5, 5.8, n),      # per-run scores like key's (mean 0.3, sd 0.15)
+           "high, skewed": lambda r, n: r.beta(8, 2, n),         # like grasp's (mean 0.8)
+           "middle": lambda r, n: np.clip(r.normal(0.5, 0.2, n), 0, 1)}
+
+
+def _coverage(na: int, nb: int, a: str, b: str, reps: int = 300, seed: int = 0) -> float:
+    rng = np.random.default_rng(seed)
+    big = np.random.default_rng(1)
+    true = plots.iqm(_SCORES[a](big, 400_000)) - plots.iqm(_SCORES[b](big, 400_000))  # the population IQMs
+    hits = 0
+    for _ in range(reps):
+        _, lo, hi = plots.diff_ci(_SCORES[a](rng, na), _SCORES[b](rng, nb), n_boot=1000, rng=rng)
+        hits += lo <= true <= hi
+    return hits / reps
+
+
+@pytest.mark.parametrize("na,nb", [(5, 5), (10, 10), (20, 20), (10, 5), (20, 5)])
+def test_interval_coverage_at_the_run_counts_in_use(na, nb):
+    """Nominal 95% run-level intervals cover the true IQM difference at least 90% of the time at every run count
+    the tables use (5 runs per arm and up); plots.MIN_INTERVAL_RUNS keeps smaller counts exploratory."""
+    for a, b in (("low, skewed", "middle"), ("high, skewed", "low, skewed")):
+        cov = _coverage(na, nb, a, b)
+        print(f"{na} vs {nb} runs, {a} - {b}: coverage {cov:.3f}")
+        assert cov >= 0.90
+
+
+def test_three_runs_per_arm_fall_short_which_is_why_they_are_exploratory():
+    cov = _coverage(3, 3, "low, skewed", "middle")
+    print(f"3 vs 3 runs: coverage {cov:.3f}")
+    assert cov < 0.90 and plots.MIN_INTERVAL_RUNS == 5
+
+
+def test_paired_diff_ci_oracle_and_bad_input():
+    a = np.array([0.5, 0.7, 0.2, 0.9, 0.4])
+    assert plots.paired_diff_ci(a, a - 0.1) == pytest.approx((0.1, 0.1, 0.1))  # every seed differs by 0.1
+    d, lo, hi = plots.paired_diff_ci(a, a[::-1])
+    assert d == pytest.approx(0.0) and lo < 0 < hi
+    with pytest.raises(ValueError, match="paired runs: a and b must hold the same seeds; got 5 and 4 runs"):
+        plots.paired_diff_ci(a, a[:4])
+
+
+def test_solved_diff_ci_is_newcombes_interval():
+    # Newcombe (1998), Table II, example (a): 56/70 - 48/80 = 0.2000, hybrid score interval 0.0524 to 0.3339
+    d, lo, hi = plots.solved_diff_ci(56, 70, 48, 80)
+    assert (round(d, 4), round(lo, 4), round(hi, 4)) == (0.2, 0.0524, 0.3339)
+    d, lo, hi = plots.solved_diff_ci(0, 5, 0, 5)  # nobody solved it: a width, not a point
+    assert d == 0 and lo < -0.4 and hi > 0.4
+    assert plots.wilson(0, 5)[0] == 0.0 and plots.wilson(5, 5)[1] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="wilson: need 0 <= k <= n and n >= 1; got k=6, n=5"):
+        plots.wilson(6, 5)
+
+
+@pytest.mark.parametrize("lo,hi,na,nb,word", [
+    (0.01, 0.30, 5, 5, "ahead"), (-0.30, -0.01, 20, 20, "behind"), (-0.04, 0.05, 10, 10, "level"),
+    (-0.06, 0.04, 10, 10, "no difference detected"), (-0.2, 0.3, 20, 5, "no difference detected"),
+    (0.1, 0.3, 3, 5, "exploratory"), (0.0, 0.3, 5, 5, "no difference detected")])
+def test_the_verdict_rule(lo, hi, na, nb, word):
+    assert plots.verdict(lo, hi, na, nb) == word
