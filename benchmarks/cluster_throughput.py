@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from prcg_minimal import cluster, evaluate, reproduce
+from prcg_minimal.experiments import cluster, csvio, reproduce
 
 
 def _csv_bytes(root: Path) -> dict:
@@ -51,7 +51,7 @@ def main() -> None:
               f"{r['runs_per_min']:.2f} runs/min")
     print(f"ray / serial throughput: {rows[1]['runs_per_min'] / rows[0]['runs_per_min']:.2f}x; "
           f"same CSV files (wall-time columns aside): {same}")
-    evaluate.write_rows(args.out, rows)
+    csvio.write_rows(args.out, rows)
     print(f"wrote {args.out}")
 
 

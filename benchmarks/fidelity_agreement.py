@@ -223,14 +223,14 @@ def onpolicy_attempts(run_dirs: list, episodes: int, all_policies: bool = False,
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the tasks)
-    from prcg_minimal import policy_file, runs
+    from prcg_minimal.experiments import policy_file, registry
 
     rows = []
     for run in map(Path, run_dirs):
         meta = policy_file.load_meta(run / "policies.npz")
         pols = policy_file.load(run / "policies.npz")
         reported = meta.get("reported", meta.get("reported_policy"))
-        kin = gym.make(runs.TASKS[meta["task"]])
+        kin = gym.make(registry.TASKS[meta["task"]])
         phys = TASKS[meta["task"]](fidelity="physics")
         n0 = len(rows)
         for name, pol in (pols.items() if all_policies else [(reported, pols[reported])]):

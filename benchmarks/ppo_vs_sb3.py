@@ -33,9 +33,8 @@ ENV, EVAL_EVERY, EVAL_EPISODES = "InvertedPendulum-v5", 5000, 10
 
 
 def run_ours(seed: int, steps: int) -> dict:
-    hist = ppo.train(ppo.PPOConfig(), lambda: gym.make(ENV), seed=seed, total_steps=steps,
-                     eval_every=EVAL_EVERY, eval_episodes=EVAL_EPISODES, verbose=False,
-                     numpy_policy=True)  # the rollouts' speed switch (ppo.collect); same numbers up to rounding
+    hist, _ = ppo.train(ppo.PPOConfig(), lambda: gym.make(ENV), seed=seed, total_steps=steps,
+                        eval_every=EVAL_EVERY, eval_episodes=EVAL_EPISODES, verbose=False)  # ppo.train as it is
     evals = [(r["steps"], r["eval_return"], r["eval_min"]) for r in hist if "eval_return" in r]
     last = hist[-1]
     if evals[-1][0] != last["steps"]:

@@ -33,8 +33,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from prcg_minimal import runs
-from prcg_minimal.fast import FastPath
+from prcg_minimal.experiments import registry, runs
+from prcg_minimal.fast.path import FastPath
 
 
 def measure(task: str, method: str, m: int, iterations: int, workers: int = 1, threads: int = 1,
@@ -90,7 +90,7 @@ def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, o
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--task", default="grasp", choices=sorted(runs.TASKS))
+    ap.add_argument("--task", default="grasp", choices=sorted(registry.TASKS))
     ap.add_argument("--iterations", type=int, default=4)
     ap.add_argument("--out", default="results/prcg_walltime.csv")
     args = ap.parse_args()

@@ -1,13 +1,13 @@
-"""Cross-check of the run-level statistics (prcg_minimal.plots) against rliable (Agarwal et al. 2021).
+"""Cross-check of the run-level statistics (prcg_minimal.experiments.plots) against rliable (Agarwal et al. 2021).
 
-Dependencies: prcg_minimal.plots, prcg_minimal.report (COMPARE, read_csv, figure_runs); rliable
+Dependencies: prcg_minimal.experiments.plots, prcg_minimal.experiments.report (COMPARE, read_csv, figure_runs); rliable
 (requirements-bench.txt).
 
     scores      per run: the reported policy's mean kinematic success over a claim's experiments, from
                 results/runs/*/final.csv where those are in the current export format (n1..n6 columns) of the main
                 comparison (report.figure_runs; the K search's 100-iteration runs carry the same labels), else
                 synthetic: per run a latent skill u ~ N(mu, 0.1^2), six columns clip(u + N(0, 0.02^2), 0, 1)
-    ours        plots.bootstrap_ci(scores) per method; plots.diff_ci(a, b) per claim
+    ours        stats.bootstrap_ci(scores) per method; stats.diff_ci(a, b) per claim
     rliable     metrics.aggregate_iqm and library.get_interval_estimates on a (runs, 1) matrix (one task column:
                 the run is the unit), percentile bootstrap; the claims with StratifiedIndependentBootstrap
                 (each method's runs resampled on their own), percentile
@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 from rliable import library, metrics
 
-from prcg_minimal import plots, report
+from prcg_minimal.experiments import csvio, registry, report, stats
 
 ROOT = Path(__file__).resolve().parents[1]
-HEADLINE = (2, 3, 5, 6)  # the experiments of the paper's main claim (report.COMPARE)
+HEADLINE = (2, 3, 5, 6)  # the experiments of the paper's main claim (registry.COMPARE)
 
 
 def committed_groups(results_root: Path) -> dict:
@@ -39,7 +39,7 @@ def committed_groups(results_root: Path) -> dict:
     current format (report.figure_runs: a K-search run of 100 iterations has the same label)."""
     groups: dict = {}
     for _, sp, s in report.figure_runs(results_root, ("learning_curves",)):
-        rows = [r for r in report.read_csv(sp.parent / "final.csv")
+        rows = [r for r in csvio.read_csv(sp.parent / "final.csv")
                 if r["fidelity"] == "kinematic" and r["selected"] == "True"]
         if len(rows) != 1 or "n1" not in rows[0]:
             continue
@@ -88,7 +88,7 @@ def main() -> None:
     t0 = time.time()
     for (task, label), x in groups.items():
         per_run = x[:, cols].mean(1)
-        m, lo, hi = plots.bootstrap_ci(per_run, n_boot=args.reps)
+        m, lo, hi = stats.bootstrap_ci(per_run, n_boot=args.reps)
         rm, rlo, rhi = rliable_ci(per_run[:, None], args.reps)
         _, clo, chi = rliable_ci(x[:, cols], args.reps)
         ratio = (hi - lo) / (rhi - rlo) if rhi > rlo else float("nan")
@@ -97,13 +97,13 @@ def main() -> None:
               f"   {ratio:18.3f}  {col:.3f}")
     print(f"\n{'task':10s} {'a - b':32s} {'ours diff [CI]':26s} {'rliable diff [CI]':26s} width ours/rliable")
     pairs = [(t, a, b) for t in dict.fromkeys(t for t, _ in groups) for a, b, exps in
-             report.COMPARE["learning_curves"] if exps == HEADLINE and (t, a) in groups and (t, b) in groups]
+             registry.COMPARE["learning_curves"] if exps == HEADLINE and (t, a) in groups and (t, b) in groups]
     if not pairs:  # synthetic: every pair of methods
         labs = [lab for _, lab in groups]
         pairs = [("synthetic", a, b) for i, a in enumerate(labs) for b in labs[i + 1:]]
     for task, a, b in pairs:
         xa, xb = groups[(task, a)][:, cols].mean(1), groups[(task, b)][:, cols].mean(1)
-        d, lo, hi = plots.diff_ci(xa, xb, n_boot=args.reps)
+        d, lo, hi = stats.diff_ci(xa, xb, n_boot=args.reps)
         rd, rlo, rhi = rliable_diff(xa[:, None], xb[:, None], args.reps)
         ratio = (hi - lo) / (rhi - rlo) if rhi > rlo else float("nan")
         print(f"{task:10s} {a + ' - ' + b:32s} {d:+.3f} [{lo:+.3f}, {hi:+.3f}]     "

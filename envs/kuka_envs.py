@@ -88,7 +88,7 @@ def _rpy(r: float, pi_: float, y: float) -> np.ndarray:
 
 def euler(R: np.ndarray) -> np.ndarray:
     """(..., 3) = (roll, pitch, yaw) of rotations R (..., 3, 3) = Rz(yaw) Ry(pitch) Rx(roll), as PyBullet."""
-    out = np.empty((*R.shape[:-2], 3))  # (filled in place: np.stack costs more than the maths here)
+    out = np.empty((*R.shape[:-2], 3))  # filled in place
     out[..., 0] = np.arctan2(R[..., 2, 1], R[..., 2, 2])
     out[..., 1] = np.arcsin(np.minimum(np.maximum(-R[..., 2, 0], -1.0), 1.0))
     out[..., 2] = np.arctan2(R[..., 1, 0], R[..., 0, 0])
@@ -171,8 +171,9 @@ class KukaConfig:
             raise ValueError(f"render_size must be (height >= 16, width >= 16), got {self.render_size}")
 
     @classmethod
-    def tiny(cls) -> KukaConfig:
-        return cls(render_size=(48, 64))
+    def tiny(cls, **kw) -> KukaConfig:
+        """A small render size, for tests that draw frames."""
+        return cls(**{"render_size": (48, 64), **kw})
 
 
 class KukaEnv(gym.Env):
@@ -391,7 +392,7 @@ class KukaEnv(gym.Env):
             raise ValueError(f"action must have shape {shape}, got shape {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a}")
-        return np.minimum(np.maximum(a, -1.0), 1.0)  # (np.clip is several times slower on 7 numbers)
+        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip, without its per-call overhead on 7 numbers
 
     def step(self, action):
         a = self._check_action(np.asarray(action, dtype=np.float64), (7,))
@@ -681,9 +682,8 @@ class KukaDoorEnv(KukaEnv):
     OPEN_ANGLE = 0.2618  # success: hinge beyond 15 degrees (the authors' environment code)
     CAMERA: ClassVar[tuple] = ([0.45, 0.3, 0.25], 1.5, -20, -20)
     STANDOFF, W, H, T = 0.07, 0.4, 0.5, 0.02  # handle-to-panel gap, panel width, height, thickness
-    # calibrated like KukaGraspEnv.TOL (fit on the seed-0 and seed-1 runs' attempts, checked on seeds 3 and 4):
-    # of the five, only z_hi moved (0.0345 -> 0.0229, the fit 0.02294 rounded: physics lost most handles held
-    # nearer the fingertips)
+    # calibrated like KukaGraspEnv.TOL (fit on the seed-0 and seed-1 runs' attempts, checked on seeds 3 and 4); a
+    # low z_hi: physics loses most handles held near the fingertips
     TOL: ClassVar[dict] = {"x": 0.048, "y": 0.065, "z_lo": -0.04, "z_hi": 0.0229, "align": 0.5}
 
     def __init__(self, *args, **kwargs):

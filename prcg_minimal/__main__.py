@@ -30,26 +30,27 @@ from pathlib import Path
 def _demo(args) -> None:
     import torch
 
-    from prcg_minimal import runs
-    from prcg_minimal.fast import FastPath
+    from prcg_minimal.experiments import demo
+    from prcg_minimal.fast.path import FastPath
 
     torch.set_num_threads(1)
     print(f"demo: PRCG(4,20) on the kinematic {args.task} task, {args.iterations} iterations, seed {args.seed} "
           f"-> {args.out}/")
-    runs.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task, fast=FastPath())
+    demo.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task, fast=FastPath())
 
 
 def _demo_ppo(args) -> None:
     import gymnasium as gym
     import torch
 
-    from prcg_minimal import plots, ppo
+    from prcg_minimal import ppo
+    from prcg_minimal.experiments import plots
 
     torch.set_num_threads(1)
     out = Path(args.out)
     print(f"demo: PPO (paper settings) on InvertedPendulum-v5, {args.steps} env steps, seed {args.seed} -> {out}/")
     ppo.train(ppo.PPOConfig(), lambda: gym.make("InvertedPendulum-v5"), seed=args.seed, total_steps=args.steps,
-              eval_every=5000, out_dir=out, numpy_policy=True)
+              eval_every=5000, out_dir=out)
     png = plots.learning_curve_png(out / "progress.csv", out / "learning_curve.png",
                                    title=f"PPO on InvertedPendulum-v5 (seed {args.seed})")
     print(f"wrote {out / 'config.json'}, {out / 'progress.csv'}, {png}")
@@ -58,8 +59,8 @@ def _demo_ppo(args) -> None:
 def _train(args) -> None:
     import torch
 
-    from prcg_minimal import runs
-    from prcg_minimal.fast import FastPath
+    from prcg_minimal.experiments import runs
+    from prcg_minimal.fast.path import FastPath
 
     torch.set_num_threads(1)
     runs.train_run(args.task, args.method, args.out, seed=args.seed, m=args.m, K=args.K, iterations=args.iterations,
@@ -72,7 +73,7 @@ def _train(args) -> None:
 def _evaluate(args) -> None:
     import torch
 
-    from prcg_minimal import replay
+    from prcg_minimal.experiments import replay
 
     torch.set_num_threads(1)
     replay.evaluate_run_folder(args.run, n_episodes=args.episodes, fidelity=args.fidelity, model=args.model,
@@ -82,7 +83,7 @@ def _evaluate(args) -> None:
 def _render(args) -> None:
     import torch
 
-    from prcg_minimal import replay
+    from prcg_minimal.experiments import replay
 
     torch.set_num_threads(1)
     replay.render_episode(args.run, model=args.model, experiment=args.experiment, fidelity=args.fidelity,
@@ -92,16 +93,16 @@ def _render(args) -> None:
 def _reproduce(args) -> None:
     import torch
 
-    from prcg_minimal import reproduce
+    from prcg_minimal.experiments import registry, reproduce
 
     torch.set_num_threads(1)
-    figs = sorted(reproduce.FIGURES) if args.figure == "all" else [args.figure]
+    figs = sorted(registry.FIGURES) if args.figure == "all" else [args.figure]
     tasks = args.tasks.split(",") if args.tasks else None
     kw = dict(seeds=args.seeds, tasks=tasks, runs_root=args.runs, results_root=args.results, episodes=args.episodes,
               physics_episodes=args.physics_episodes, iterations=args.iterations, tiny=args.tiny,
               first_seed=args.first_seed)
     if args.backend == "ray" and not args.no_train:
-        from prcg_minimal import cluster
+        from prcg_minimal.experiments import cluster
 
         for fig in figs:
             cluster.reproduce_ray(fig, address=args.address, cpus_per_run=args.cpus_per_run, **kw)
@@ -113,7 +114,7 @@ def _reproduce(args) -> None:
 def _queue(args) -> None:
     import torch
 
-    from prcg_minimal import reproduce
+    from prcg_minimal.experiments import reproduce
 
     torch.set_num_threads(1)
     names = [n.strip() for n in open(args.file).read().split() if n.strip()] if args.file else args.names
@@ -151,7 +152,7 @@ def main(argv=None) -> None:
     d.add_argument("--out", default="runs/demo-ppo")
     d.set_defaults(fn=_demo_ppo)
 
-    from prcg_minimal.runs import METHODS, TASKS  # cheap: names only
+    from prcg_minimal.experiments.registry import METHODS, TASKS  # cheap: names only
 
     t = sub.add_parser("train", help="train a method on a task into a run folder")
     t.add_argument("--task", required=True, choices=sorted(TASKS))

@@ -37,17 +37,17 @@ except ImportError:  # copied beside swap.py, rcg.py and ppo.py
 # ---------------------------------------------------------------------------------------------------
 # Ensemble
 # ---------------------------------------------------------------------------------------------------
-def ensemble_policy(agents: list):
-    """obs (obs_dim,) -> the mean of the agents' mean actions (numpy snapshots of the actors)."""
-    means = [a.actor.numpy_mean() for a in agents]
-    return lambda obs: np.mean([f(obs) for f in means], axis=0)
+def ensemble_policy(policies: list):
+    """obs -> the mean of the policies' mean actions; `policies` are callables obs -> mean action, e.g.
+    [ppo.numpy_policy(ln.agent.actor) for ln in learners]."""
+    return lambda obs: np.mean([f(obs) for f in policies], axis=0)
 
 
 def train_ensemble(iterations: int, env_fn, seed: int, rcg_cfg=None, ppo_cfg=None, **kw):
-    """Two independent RCG learners (no exchange); combine them afterwards with ensemble_policy."""
-    cfg = swap.PRCGConfig(m=2, strategy="none", iterations=iterations,
-                          **{k: kw.pop(k) for k in ("checkpoint_every", "eval_every") if k in kw})
-    return swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, **kw)
+    """Two independent RCG learners (no exchange); combine them afterwards with ensemble_policy. kw: swap.train's
+    hooks and fast. Returns what swap.train returns."""
+    return swap.train(swap.PRCGConfig(m=2, strategy="none", iterations=iterations), env_fn, seed, rcg_cfg, ppo_cfg,
+                      **kw)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -125,9 +125,8 @@ class AsyncExchange:
 
 
 def train_arcg(iterations: int, env_fn, seed: int, m: int = 2, K: int = 10, rcg_cfg=None, ppo_cfg=None, **kw):
-    """ARCG(m, K) through swap.train. Returns (what swap.train returns, the AsyncExchange holding the
-    global model: exchange.global_agent(learners[0].agent) is the policy to evaluate)."""
+    """ARCG(m, K) through swap.train (kw: its hooks and fast). Returns (history, learners, the AsyncExchange
+    holding the global model: exchange.global_agent(learners[0].agent) is the policy to evaluate)."""
     exchange = AsyncExchange(K)
-    cfg = swap.PRCGConfig(m=m, K=K, strategy="none", iterations=iterations,
-                          **{k: kw.pop(k) for k in ("checkpoint_every", "eval_every") if k in kw})
-    return swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, exchange=exchange, **kw), exchange
+    cfg = swap.PRCGConfig(m=m, K=K, strategy="none", iterations=iterations)
+    return (*swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, exchange=exchange, **kw), exchange)

@@ -1,6 +1,6 @@
 """The six test experiments of PRCG (Sec. 5.2, Table 2), the selection episodes, and best-of-m selection.
 
-Project dependencies: none (numpy; a policy is any callable obs -> action, e.g. ppo.Actor.numpy_mean()).
+Project dependencies: none (numpy; a policy is any callable obs -> action, e.g. ppo.numpy_policy(actor)).
 Environment contract: eval_start(level, variable, rng), reset(options={"start": s, "keep_object": True}),
 info["is_success"].
 
@@ -23,9 +23,6 @@ Selection apart from the test set, by construction:
 The best of m (PRCG Sec. 4.2) is chosen on the selection episodes alone; the test episodes only report.
 """
 from __future__ import annotations
-
-import csv
-from pathlib import Path
 
 import numpy as np
 
@@ -106,14 +103,3 @@ def select_best(policies: list, env, n_per_level: int) -> tuple[int, list]:
     """Index of the best policy by its selection score, and every policy's score. Ties go to the lowest index."""
     scores = [selection_score(p, env, n_per_level) for p in policies]
     return int(np.argmax(scores)), scores
-
-
-def write_rows(path, rows: list) -> None:
-    """Write a list of flat dicts as CSV (the union of their keys as columns)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)

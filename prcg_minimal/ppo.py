@@ -15,7 +15,7 @@ Baselines" (PRCG Sec. 5.1; Baselines `ppo1/pposgd_simple.py`). One PPO iteration
          ratio   = exp(log pi(a|s) - log pi_old(a|s))
          L_actor = -mean(min(ratio * A, clip(ratio, 1 - eps, 1 + eps) * A)) - c_ent * entropy
          L_critic = mean((V(s) - G)^2)
-       each with its own Adam (so a critic can be swapped with its optimizer state, PRCG Alg. 1 l. 16)
+       each with its own Adam (so a critic can be swapped with its optimizer state, PRCG Alg. 1 l. 17)
     5  update the observation normalizers with the batch (after the update: the stored log-probs stay
        exact for the first epoch)
 
@@ -23,11 +23,9 @@ Traps flagged in the code: the bootstrap on truncation (never on termination); a
 unclipped (the log-prob must be of the sampled action), clipped only when sent to the env; torch's default
 initializers use the global RNG, so every weight is re-drawn here from an explicit generator.
 
-The pieces rcg.py needs are functions: `collect(..., starts=...)` runs episodes from given start states
-(each reset at one drawn uniformly; whole episodes with finish_episodes=True, else exactly n_steps with the
-last one cut) and records which start each episode used; `episode_returns_at_t0(batch, gamma, lam)` gives
-the per-episode lambda-return at t = 0 (or the Monte Carlo return); `ppo_update(agent, batch, ...)`.
-`PPOConfig.bootstrap_truncation=False` makes the time limit the task's horizon (PRCG's finite-horizon R).
+What rcg.py uses: `collect(..., starts=...)` (episodes from given starts, each drawn uniformly, and which start
+each used), `episode_returns_at_t0` (the lambda-return at t = 0, or Monte Carlo), `ppo_update`, and
+`PPOConfig.bootstrap_truncation=False` (the time limit as the task's horizon: PRCG's finite-horizon R).
 """
 from __future__ import annotations
 
@@ -114,12 +112,11 @@ class PPOConfig:
     @classmethod
     def tiny(cls, **kw) -> PPOConfig:
         """A seconds-long preset for tests: small networks, small batches."""
-        base = dict(hidden=(32, 32), batch_steps=256, epochs=4, minibatch=64)
-        return cls(**{**base, **kw})
+        return cls(**{"hidden": (32, 32), "batch_steps": 256, "epochs": 4, "minibatch": 64, **kw})
 
 
 _ACTS = {"tanh": nn.Tanh, "relu": nn.ReLU, "identity": nn.Identity}
-_NP_ACTS = {nn.Tanh: np.tanh, nn.ReLU: lambda h: np.maximum(h, 0), nn.Identity: lambda h: h}
+_NP_ACTS = {nn.Tanh: np.tanh, nn.ReLU: lambda h: np.maximum(h, 0), nn.Identity: lambda h: h}  # numpy_policy
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -180,32 +177,6 @@ class Actor(nn.Module):
     def mean(self, obs: torch.Tensor) -> torch.Tensor:  # (N, obs_dim) -> (N, act_dim)
         return self.mu(self.norm(obs))
 
-    def numpy_mean(self):
-        """A numpy snapshot of mean(): obs (obs_dim,) float32 -> (act_dim,). For rollouts: on one
-        observation torch's per-call overhead (~45 us) is ~7x the arithmetic; numpy does it in ~6 us.
-        A snapshot: it does not follow later updates of the weights (tested against mean())."""
-        layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
-                  if isinstance(m, nn.Linear) else _NP_ACTS[type(m)] for m in self.mu]
-        # Linear, identity, Linear is one linear map: (h W1 + b1) W2 + b2 = h (W1 W2) + (b1 W2 + b2). With the
-        # paper's "linear after the second" layer this drops the (N, 256) x (256, 256) product from every step.
-        i = 0
-        while i + 2 < len(layers):
-            if isinstance(layers[i], tuple) and layers[i + 1] is _NP_ACTS[nn.Identity]:
-                (w1, b1), (w2, b2) = layers[i], layers[i + 2]
-                layers[i:i + 3] = [(w1 @ w2, b1 @ w2 + b2)]
-            else:
-                i += 1
-        mean = self.norm.mean.numpy().astype(np.float32)
-        inv_std = (1.0 / np.sqrt(self.norm.var.numpy() + 1e-8)).astype(np.float32)
-        enabled, clip = self.norm.enabled, np.float32(self.norm.clip)
-
-        def f(obs: np.ndarray) -> np.ndarray:
-            h = np.clip((obs - mean) * inv_std, -clip, clip) if enabled else obs
-            for layer in layers:
-                h = h @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(h)
-            return h
-        return f
-
     def log_prob(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:  # -> (N,)
         return gaussian_log_prob(act, self.mean(obs), self.log_std)
 
@@ -249,8 +220,7 @@ class Agent:
 
 
 def make_agent(obs_dim: int, act_dim: int, cfg: PPOConfig, gen: torch.Generator) -> Agent:
-    actor, critic = Actor(obs_dim, act_dim, cfg, gen), Critic(obs_dim, cfg, gen)
-    # fused=True: one kernel per step over all parameters, ~20% faster here on small networks, same math.
+    actor, critic = Actor(obs_dim, act_dim, cfg, gen), Critic(obs_dim, cfg, gen)  # fused: one kernel per step
     return Agent(actor, critic, torch.optim.Adam(actor.parameters(), lr=cfg.lr, eps=cfg.adam_eps, fused=True),
                  torch.optim.Adam(critic.parameters(), lr=cfg.lr, eps=cfg.adam_eps, fused=True))
 
@@ -280,12 +250,31 @@ class Batch:
     ep_complete: list = field(default_factory=list)  # False if the batch end cut the episode
 
 
-def _torch_mean(actor: Actor):
-    """obs (obs_dim,) float32 -> the actor's mean action (act_dim,), through the torch module itself."""
+def numpy_policy(actor: Actor):
+    """A numpy copy of actor.mean for one observation: obs (obs_dim,) float32 -> mean action (act_dim,). The
+    rollouts act with it: a torch call on one observation costs several times its arithmetic. A copy, made anew
+    per batch (it does not follow later updates); equal to actor.mean up to float rounding (tests/test_ppo.py)."""
+    layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()) if isinstance(m, nn.Linear)
+              else _NP_ACTS[type(m)] for m in actor.mu]                 # (in, out) weights, (out,) biases
+    mean = actor.norm.mean.numpy().astype(np.float32)
+    inv_std = (1.0 / np.sqrt(actor.norm.var.numpy() + 1e-8)).astype(np.float32)
+    enabled, clip = actor.norm.enabled, np.float32(actor.norm.clip)
+
     def f(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return actor.mean(torch.as_tensor(obs)).numpy()
+        h = np.clip((obs - mean) * inv_std, -clip, clip) if enabled else obs
+        for layer in layers:
+            h = h @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(h)
+        return h
     return f
+
+
+@dataclass
+class Cursor:
+    """Where the env stands between two collect calls (plain PPO continues an episode across iterations)."""
+
+    obs: np.ndarray   # the current observation
+    start: int        # index into `starts` of the running episode's start, or -1
+    ret: float = 0.0  # undiscounted return of the running episode so far
 
 
 def _reset(env, rng: np.random.Generator, starts, seed):
@@ -296,59 +285,48 @@ def _reset(env, rng: np.random.Generator, starts, seed):
     return env.reset(seed=seed, options={"start": np.asarray(starts[k])})[0], k
 
 
-def collect(agent: Agent, env, n_steps: int, rng: np.random.Generator, starts=None,
-            finish_episodes: bool = False, state: dict | None = None, seed=None,
-            numpy_policy: bool = False) -> Batch:
-    """Run the actor in `env` for n_steps (plus the rest of the last episode if finish_episodes).
+def collect(agent: Agent, env, n_steps: int, rng: np.random.Generator, starts=None, cursor: Cursor | None = None,
+            seed=None) -> tuple[Batch, Cursor]:
+    """Run the actor in `env` for exactly n_steps; the batch end cuts the last episode. -> (batch, cursor).
 
     starts: optional (N, start_dim) start states; every episode then resets at one drawn uniformly.
-    state: a dict that carries the env's current observation across calls (plain PPO continues episodes
-    across iterations); None resets first. seed: passed to the first reset only.
-    rng draws the action noise and the starts.
-    numpy_policy: act with a numpy snapshot of the actor's mean (Actor.numpy_mean: the same numbers up to float
-    rounding, several times faster per step; a speed switch for long runs) instead of the torch actor.
+    cursor: where the previous call left the env (plain PPO continues episodes across iterations); None resets
+    first, with `seed`. rng draws the action noise and the starts.
     """
-    state = {} if state is None else state
     low, high = env.action_space.low, env.action_space.high
-    policy = agent.actor.numpy_mean() if numpy_policy else _torch_mean(agent.actor)
-    std = agent.actor.log_std.detach().exp().numpy()
-    if "obs" not in state:
-        obs, k = _reset(env, rng, starts, seed)
-        state.update(obs=obs, start=k, ret=0.0)
-    buf = {k: [] for k in ("obs", "act", "rew", "term", "end", "next")}
-    b = Batch(*([None] * 7))  # tensors filled at the end; episode lists grow during the loop
-    state["t0"], t = 0, 0
-    while t < n_steps or (finish_episodes and not (buf["end"] and buf["end"][-1])):
-        o = np.asarray(state["obs"], dtype=np.float32)
+    policy, std = numpy_policy(agent.actor), agent.actor.log_std.detach().exp().numpy()
+    if cursor is None:
+        cursor = Cursor(*_reset(env, rng, starts, seed))
+    steps, ends, episodes, t0 = [], [], [], 0  # steps: (obs, action, reward, terminated, next obs) per row
+    for t in range(1, n_steps + 1):
+        o = np.asarray(cursor.obs, dtype=np.float32)
         a = policy(o) + std * rng.standard_normal(std.shape).astype(np.float32)
         # Trap: the log-prob is of the unclipped sample a; only the env sees the clipped action.
         obs2, r, term, trunc, info = env.step(np.clip(a, low, high))
-        buf["obs"].append(o), buf["act"].append(a), buf["rew"].append(float(r))
-        buf["term"].append(bool(term)), buf["next"].append(np.asarray(obs2, dtype=np.float32))
-        state["ret"] += float(r)
-        t += 1
-        cut = t >= n_steps and not finish_episodes
-        buf["end"].append(bool(term or trunc or cut))
-        if term or trunc or cut:
-            b.ep_t0.append(state["t0"]), b.ep_len.append(t - state["t0"]), b.ep_return.append(state["ret"])
-            b.ep_success.append(bool(info.get("is_success", False))), b.ep_start.append(state["start"])
-            b.ep_complete.append(bool(term or trunc))
-            state["t0"] = t  # the next episode (or segment) starts at the next row
+        steps.append((o, a, float(r), bool(term), np.asarray(obs2, dtype=np.float32)))
+        cursor.ret += float(r)
+        ends.append(bool(term or trunc or t == n_steps))
+        if ends[-1]:  # (t0, length, return, success, start, complete); the next episode starts at row t
+            episodes.append((t0, t - t0, cursor.ret, bool(info.get("is_success", False)), cursor.start,
+                             bool(term or trunc)))
+            t0 = t
         if term or trunc:
             obs2, k = _reset(env, rng, starts, None)
-            state.update(start=k, ret=0.0)
-        state["obs"] = obs2
-    # A cut episode continues in the next call as a new, bootstrapped segment; state["ret"] carries its
-    # return so far, so that the completed episode's ep_return is the whole episode's.
-    b.obs, b.actions = torch.as_tensor(np.stack(buf["obs"])), torch.as_tensor(np.stack(buf["act"]))
+            cursor.start, cursor.ret = k, 0.0
+        cursor.obs = obs2
+    # A cut episode continues in the next call as a new, bootstrapped segment; cursor.ret carries its return so
+    # far, so that the completed episode's ep_return is the whole episode's.
+    obs_l, act_l, rew_l, term_l, next_l = zip(*steps)
+    ep_t0, ep_len, ep_return, ep_success, ep_start, ep_complete = (list(x) for x in zip(*episodes))
+    obs_t, act_t = torch.as_tensor(np.stack(obs_l)), torch.as_tensor(np.stack(act_l))
     with torch.no_grad():  # log pi_old in one batched torch pass: the first epoch then sees ratio == 1
-        b.logp = agent.actor.log_prob(b.obs, b.actions)
-    b.rewards = torch.tensor(buf["rew"], dtype=torch.float32)
-    b.terminated, b.ends = torch.tensor(buf["term"]), torch.tensor(buf["end"])
-    b.cut = torch.zeros_like(b.ends)
-    b.cut[-1] = not (term or trunc)
-    b.next_obs = torch.as_tensor(np.stack(buf["next"]))
-    return b
+        logp = agent.actor.log_prob(obs_t, act_t)
+    cut = torch.zeros(n_steps, dtype=torch.bool)
+    cut[-1] = not ep_complete[-1]
+    batch = Batch(obs_t, act_t, logp, torch.tensor(rew_l, dtype=torch.float32), torch.tensor(term_l),
+                  torch.tensor(ends), torch.as_tensor(np.stack(next_l)), cut, ep_t0=ep_t0, ep_len=ep_len,
+                  ep_return=ep_return, ep_success=ep_success, ep_start=ep_start, ep_complete=ep_complete)
+    return batch, cursor
 
 
 @torch.no_grad()
@@ -380,11 +358,10 @@ def gae(rewards, values, next_values, terminated, ends, gamma: float, lam: float
     decay = gamma * lam * ~end
     adv = np.empty_like(delta)
     last = 0.0
-    for t in range(len(delta) - 1, -1, -1):  # numpy scalars: ~20x faster than indexing tensors
+    for t in range(len(delta) - 1, -1, -1):  # on numpy scalars: indexing tensors one by one is far slower
         last = delta[t] + decay[t] * last
         adv[t] = last
-    adv = torch.as_tensor(adv, dtype=torch.float32)
-    return adv, adv + torch.as_tensor(v, dtype=torch.float32)
+    return (adv := torch.as_tensor(adv, dtype=torch.float32)), adv + torch.as_tensor(v, dtype=torch.float32)
 
 
 def episode_returns_at_t0(batch: Batch, gamma: float, lam: float, monte_carlo: bool = False) -> np.ndarray:
@@ -415,25 +392,22 @@ def ppo_update(agent: Agent, batch: Batch, cfg: PPOConfig, gen: torch.Generator,
     """E epochs of minibatch updates on actor and critic; returns the logged statistics."""
     if batch.values is None:
         evaluate_values(agent.critic, batch, cfg.bootstrap_truncation)
-    adv, ret = gae(batch.rewards, batch.values, batch.next_values, batch.terminated, batch.ends,
-                   cfg.gamma, cfg.lam)
+    adv, ret = gae(batch.rewards, batch.values, batch.next_values, batch.terminated, batch.ends, cfg.gamma, cfg.lam)
     if cfg.adv_norm:
         adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
     for opt in (agent.actor_opt, agent.critic_opt):
         for g in opt.param_groups:
             g["lr"] = cfg.lr * lr_frac
-    T = batch.obs.shape[0]
     stats = {k: [] for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac")}
     for _ in range(cfg.epochs):
-        perm = torch.randperm(T, generator=gen)
-        for i in range(0, T, cfg.minibatch):
+        perm = torch.randperm(batch.obs.shape[0], generator=gen)
+        for i in range(0, len(perm), cfg.minibatch):
             idx = perm[i:i + cfg.minibatch]
             logp = agent.actor.log_prob(batch.obs[idx], batch.actions[idx])
             ent = agent.actor.entropy()
             pl = clipped_surrogate(logp, batch.logp[idx], adv[idx], cfg.clip)
             vl = ((agent.critic(batch.obs[idx]) - ret[idx]) ** 2).mean()
-            # One backward through both losses: the networks share no parameters, so each gets exactly
-            # the gradient of its own loss, at one autograd call instead of two.
+            # one backward through both losses: the networks share no parameters, so each gets its own gradient
             agent.actor_opt.zero_grad(set_to_none=True)
             agent.critic_opt.zero_grad(set_to_none=True)
             (pl - cfg.ent_coef * ent + vl).backward()
@@ -442,9 +416,9 @@ def ppo_update(agent: Agent, batch: Batch, cfg: PPOConfig, gen: torch.Generator,
                     nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
                 opt.step()
             with torch.no_grad():
-                lr_ = logp - batch.logp[idx]
-                stats["approx_kl"].append(float(((lr_.exp() - 1) - lr_).mean()))  # k3 estimator
-                stats["clip_frac"].append(float(((lr_.exp() - 1).abs() > cfg.clip).float().mean()))
+                log_ratio = logp - batch.logp[idx]
+                stats["approx_kl"].append(float(((log_ratio.exp() - 1) - log_ratio).mean()))  # k3 estimator
+                stats["clip_frac"].append(float(((log_ratio.exp() - 1).abs() > cfg.clip).float().mean()))
             stats["policy_loss"].append(pl.item()), stats["value_loss"].append(vl.item())
             stats["entropy"].append(ent.item())
     out = {k: float(np.mean(v)) for k, v in stats.items()}
@@ -458,35 +432,27 @@ def ppo_update(agent: Agent, batch: Batch, cfg: PPOConfig, gen: torch.Generator,
 # ---------------------------------------------------------------------------------------------------
 # Plain PPO on a Gymnasium env
 # ---------------------------------------------------------------------------------------------------
-@torch.no_grad()
 def evaluate_policy(agent: Agent, env, n_episodes: int, seed: int) -> list:
     """Undiscounted returns of the deterministic (mean-action) policy over n_episodes."""
-    low, high = env.action_space.low, env.action_space.high
-    out = []
+    policy, low, high, out = numpy_policy(agent.actor), env.action_space.low, env.action_space.high, []
     for i in range(n_episodes):
-        obs, _ = env.reset(seed=seed + i)
-        done, total = False, 0.0
+        obs, done, total = env.reset(seed=seed + i)[0], False, 0.0
         while not done:
-            mu = agent.actor.mean(torch.as_tensor(np.asarray(obs, np.float32))[None])[0]
-            obs, r, term, trunc, _ = env.step(np.clip(mu.numpy(), low, high))
+            obs, r, term, trunc, _ = env.step(np.clip(policy(np.asarray(obs, np.float32)), low, high))
             total, done = total + float(r), term or trunc
         out.append(total)
     return out
 
 
 def train(cfg: PPOConfig, env_fn, seed: int, total_steps: int, eval_every: int = 0, eval_episodes: int = 10,
-          out_dir: str | Path | None = None, verbose: bool = True, return_agent: bool = False,
-          numpy_policy: bool = False):
-    """Plain PPO for total_steps env steps. Returns the history (one dict per iteration), and the
-    trained Agent too if return_agent. numpy_policy: the rollouts' speed switch (see collect).
+          out_dir: str | Path | None = None, verbose: bool = True) -> tuple[list, Agent]:
+    """Plain PPO for total_steps env steps. Returns (history: one dict per iteration, the trained Agent).
 
     env_fn() -> a Gymnasium env (called twice: training and evaluation). Evaluation, every eval_every
     steps (0: never), uses seeds 10**6 + seed * 1000 + i, disjoint from training. With out_dir, writes
     config.json, progress.csv (one row per iteration) and checkpoint.pt (tensors only) there.
     """
-    gen = torch.Generator().manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    env, eval_env = env_fn(), env_fn()
+    gen, rng, env, eval_env = torch.Generator().manual_seed(seed), np.random.default_rng(seed), env_fn(), env_fn()
     agent = make_agent(env.observation_space.shape[0], env.action_space.shape[0], cfg, gen)
     n_iter = max(1, math.ceil(total_steps / cfg.batch_steps))
     out = Path(out_dir) if out_dir is not None else None
@@ -494,19 +460,16 @@ def train(cfg: PPOConfig, env_fn, seed: int, total_steps: int, eval_every: int =
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps({"ppo": asdict(cfg), "seed": seed,
                                                      "total_steps": total_steps}, indent=1))
-    history, state, steps, next_eval, train_s, train_cpu = [], {}, 0, eval_every, 0.0, 0.0
-    recent = []
+    history, recent, cursor, steps, next_eval, train_s, train_cpu = [], [], None, 0, eval_every, 0.0, 0.0
     for it in range(1, n_iter + 1):
         t0, c0 = time.time(), time.process_time()
-        batch = collect(agent, env, cfg.batch_steps, rng, state=state, seed=seed if it == 1 else None,
-                        numpy_policy=numpy_policy)
+        batch, cursor = collect(agent, env, cfg.batch_steps, rng, cursor=cursor, seed=seed if it == 1 else None)
         frac = 1.0 - (it - 1) / n_iter if cfg.lr_schedule == "linear" else 1.0
         t1 = time.time()
         row = {"iteration": it, **ppo_update(agent, batch, cfg, gen, frac)}
         steps += batch.obs.shape[0]
         recent = (recent + [r for r, ok in zip(batch.ep_return, batch.ep_complete) if ok])[-20:]
-        # Training time only (evaluation below is not counted); CPU time too, which a busy machine
-        # disturbs less than wall time.
+        # training time only (not the evaluation below); CPU time too, which a busy machine disturbs less
         train_s, train_cpu = train_s + time.time() - t0, train_cpu + time.process_time() - c0
         row.update(steps=steps, train_return=float(np.mean(recent)) if recent else float("nan"),
                    collect_s=t1 - t0, update_s=time.time() - t1, steps_per_s=steps / train_s,
@@ -518,23 +481,20 @@ def train(cfg: PPOConfig, env_fn, seed: int, total_steps: int, eval_every: int =
                 next_eval += eval_every
         history.append(row)
         if verbose:
-            ev = f" eval {row['eval_return']:7.1f}" if "eval_return" in row else ""
-            print(f"it {it:4d}/{n_iter} steps {steps:7d} return {row['train_return']:7.1f}{ev} "
-                  f"kl {row['approx_kl']:.4f} clip {row['clip_frac']:.2f} ev {row['explained_var']:.2f} "
+            print(f"it {it:4d}/{n_iter} steps {steps:7d} return {row['train_return']:7.1f} eval "
+                  f"{row.get('eval_return', float('nan')):7.1f} kl {row['approx_kl']:.4f} clip {row['clip_frac']:.2f} "
                   f"{row['steps_per_s']:.0f} steps/s", flush=True)
         if out is not None:
             write_progress(out / "progress.csv", history)
     if out is not None:
-        torch.save({"agent": agent.state_dict(), "config": asdict(cfg), "steps": steps},
-                   out / "checkpoint.pt")
+        torch.save({"agent": agent.state_dict(), "config": asdict(cfg), "steps": steps}, out / "checkpoint.pt")
     env.close(), eval_env.close()
-    return (history, agent) if return_agent else history
+    return history, agent
 
 
 def write_progress(path: Path, history: list) -> None:
     """All logged keys as CSV columns (rows missing a key get an empty cell)."""
-    keys = list(dict.fromkeys(k for row in history for k in row))
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
+        w = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for row in history for k in row)))
         w.writeheader()
         w.writerows(history)

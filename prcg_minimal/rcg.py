@@ -45,8 +45,8 @@ Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
   attempt describes the state after it, so train SampleNearby in kinematic mode. The one-env loop checks
   visited states with env.is_feasible (our envs never leave a feasible state; the check guards other
   envs); batch_step guarantees feasibility itself.
-- If the filter keeps no start, the next SampleNearby seeds from the pool instead (an empty seed set
-  would end the curriculum).
+- If the filter keeps no start, the next SampleNearby grows from starts drawn from the pool instead (an empty
+  set of starts would end the curriculum).
 - Starts that no episode used in this batch get no estimate and are not kept. The batch is exactly
   batch_steps long; the episode the batch end cuts is estimated like the others (its lambda-return
   bootstraps from the critic), or dropped with the Monte Carlo estimate.
@@ -89,8 +89,6 @@ class RCGConfig:
     """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc' (Monte Carlo)."""
     dedup_decimals: int = 6
     """Starts equal after rounding to this many decimals count as one in the pool (near-duplicates)."""
-    lanes: int = 64
-    """Episodes run side by side by the lockstep fast path (fast/lockstep.py; unused by the plain path)."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -106,7 +104,6 @@ class RCGConfig:
         need(self.sigma > 0, "sigma", "> 0")
         need(self.return_estimate in ("critic", "mc"), "return_estimate", "'critic' or 'mc'")
         need(0 <= self.dedup_decimals <= 12, "dedup_decimals", "in [0, 12]")
-        need(self.lanes >= 1, "lanes", ">= 1")
 
     @classmethod
     def tiny(cls, **kw) -> RCGConfig:
@@ -159,8 +156,8 @@ class StartPool:
 # ---------------------------------------------------------------------------------------------------
 # Procedure 1: SampleNearby
 # ---------------------------------------------------------------------------------------------------
-def sample_nearby(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.random.Generator) -> np.ndarray:
-    """(n_new, start_dim) feasible states reached by Gaussian random walks from `seeds` (Procedure 1).
+def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Generator) -> np.ndarray:
+    """(n_new, start_dim) feasible states reached by Gaussian random walks from `starts` (Procedure 1).
 
     env: the unwrapped env (a walk of T_B = 50 steps outlives the registered T_max = 10).
     """
@@ -168,7 +165,7 @@ def sample_nearby(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.random.Generat
     low, high = space.low, space.high
     visited = []
     while len(visited) < cfg.n_visited:
-        env.reset(options={"start": seeds[rng.integers(len(seeds))]})
+        env.reset(options={"start": starts[rng.integers(len(starts))]})
         for _ in range(cfg.horizon):
             a = np.clip(rng.normal(0.0, cfg.sigma, size=space.shape), low, high).astype(space.dtype)
             _, _, terminated, _, _ = env.step(a)
@@ -187,6 +184,10 @@ def sample_nearby(env, seeds: np.ndarray, cfg: RCGConfig, rng: np.random.Generat
 def returns_per_start(batch: ppo.Batch, n_starts: int, gamma: float, lam: float,
                       monte_carlo: bool = False) -> np.ndarray:
     """(n_starts,) mean estimated return of the episodes that began at each start; NaN where none did."""
+    if not monte_carlo and batch.values is None:
+        # Trap: without the critic's values every lambda-return would be NaN and the filter would keep nothing
+        raise ValueError("returns_per_start: the batch has no critic values; call ppo.evaluate_values(critic, "
+                         "batch) first (or pass monte_carlo=True)")
     r_ep = ppo.episode_returns_at_t0(batch, gamma, lam, monte_carlo)
     idx = np.asarray(batch.ep_start, dtype=np.int64)
     ok = (idx >= 0) & np.isfinite(r_ep)
@@ -207,7 +208,8 @@ def select_starts(starts: np.ndarray, returns: np.ndarray, r_min: float, r_max: 
 # One learner: actor-critic + its curriculum state
 # ---------------------------------------------------------------------------------------------------
 class RCGLearner:
-    """One actor-critic pair with its curriculum: `seeds` (starts[n]) and `pool` (starts_old[n])."""
+    """One actor-critic pair with its curriculum: `starts` (Alg. 1's starts[n], what the next SampleNearby grows
+    from) and `pool` (starts_old[n]); `good` is the last filter's result, `batch` the last rollouts."""
 
     def __init__(self, env_fn, ppo_cfg: ppo.PPOConfig, rcg_cfg: RCGConfig, seed_seq: np.random.SeedSequence):
         self.env = env_fn()
@@ -222,15 +224,15 @@ class RCGLearner:
         goal = np.asarray(base.goal_starts(), dtype=np.float64)      # Alg. 1, l. 2-3
         self.pool = StartPool(goal.shape[1], rcg_cfg.dedup_decimals)
         self.pool.add(goal, 0)
-        self.seeds = goal.copy()
+        self.starts = goal.copy()
         self.good, self.batch = goal[:0], None  # this iteration's good starts; its rollouts
 
     def collect(self, iteration: int) -> dict:
         """Alg. 1, l. 6-12 for this learner; the PPO update is left to `update` (l. 13-14)."""
         cfg = self.cfg
         t0 = time.perf_counter()
-        new = self.sample_nearby(self.seeds)                                     # l. 6
-        starts = np.concatenate([new, self.pool.sample(cfg.n_old, self.rng)])    # l. 7
+        starts = self.sample_nearby(self.starts)                                 # l. 6
+        starts = np.concatenate([starts, self.pool.sample(cfg.n_old, self.rng)]) # l. 7
         t1 = time.perf_counter()
         batch = self.rollouts(starts)                                            # l. 8-9
         t2 = time.perf_counter()
@@ -240,8 +242,8 @@ class RCGLearner:
                                  cfg.return_estimate == "mc")                    # l. 10
         good = select_starts(starts, rews, cfg.r_min, cfg.r_max)                 # l. 11
         n_added = self.pool.add(good, iteration)                                 # l. 12
-        # An empty filter result would leave SampleNearby nothing to grow from: seed from the pool then.
-        self.seeds = good if len(good) else self.pool.sample(max(1, cfg.n_old), self.rng)
+        # An empty filter result would leave SampleNearby nothing to grow from: draw from the pool then.
+        self.starts = good if len(good) else self.pool.sample(max(1, cfg.n_old), self.rng)
         self.good, self.batch = good, batch
         evaluated = np.isfinite(rews)
         return {"pool": len(self.pool), "good": len(good), "added": n_added,
@@ -250,14 +252,15 @@ class RCGLearner:
                 "steps": int(batch.obs.shape[0]), "mean_R": float(np.nanmean(rews)) if evaluated.any() else 0.0,
                 "nearby_s": t1 - t0, "rollout_s": t2 - t1, "filter_s": time.perf_counter() - t2}
 
-    def sample_nearby(self, seeds: np.ndarray) -> np.ndarray:
-        """Alg. 1, l. 6: Procedure 1 from this learner's seeds (a fast path may replace this method)."""
-        return sample_nearby(self.env.unwrapped, seeds, self.cfg, self.rng)
+    def sample_nearby(self, starts: np.ndarray) -> np.ndarray:
+        """Alg. 1, l. 6: Procedure 1 from these starts (fast/lockstep.py replaces this method)."""
+        return sample_nearby(self.env.unwrapped, starts, self.cfg, self.rng)
 
     def rollouts(self, starts: np.ndarray) -> ppo.Batch:
         """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the batch end
-        cuts is bootstrapped. Equal batch lengths let a fast path update the m models in one pass."""
-        return ppo.collect(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts=starts)
+        cuts is bootstrapped. Equal batch lengths let fast/stacked.py update the m models in one pass; the
+        cursor is dropped: every RCG episode begins at a start (fast/lockstep.py replaces this method)."""
+        return ppo.collect(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts=starts)[0]
 
     def update(self, lr_frac: float) -> dict:
         """Alg. 1, l. 13-14: the PPO update on this iteration's batch."""
@@ -268,13 +271,13 @@ class RCGLearner:
     # --- checkpointing: tensors and plain Python values only (torch.load(..., weights_only=True)) ---
     def state_dict(self) -> dict:
         return {"agent": self.agent.state_dict(), "pool": self.pool.state_dict(),
-                "seeds": torch.as_tensor(self.seeds), "gen": self.gen.get_state(),
+                "starts": torch.as_tensor(self.starts), "gen": self.gen.get_state(),
                 "rng": self.rng.bit_generator.state, "env_rng": self.env.unwrapped.np_random.bit_generator.state}
 
     def load_state_dict(self, sd: dict) -> None:
         self.agent.load_state_dict(sd["agent"])
         self.pool.load_state_dict(sd["pool"])
-        self.seeds = sd["seeds"].numpy().copy()
+        self.starts = sd["starts"].numpy().copy()
         self.gen.set_state(sd["gen"])
         self.rng.bit_generator.state = sd["rng"]
         self.env.unwrapped.np_random.bit_generator.state = sd["env_rng"]

@@ -27,19 +27,16 @@ SampleNearby of every learner grows from the union of all learners' good starts 
 
 This file is the plain path: the learners one after the other, each updated by ppo.ppo_update. `train(...,
 fast=...)` takes a fast path from outside (prcg_minimal/fast/: lockstep walks and rollouts, the m updates in
-one batched pass, the learners in worker processes), through three plug points: the learner class, the
-update of the m learners, and the team that holds them. The checkpoint records which path ran.
+one batched pass, the learners in worker processes), through two plug points: the learner class and the team
+that holds the learners (with its update). Resume, checkpoints, evaluation and progress are the harness's: it
+hands train a Hooks object (experiments/checkpoints.RunFolder).
 """
 from __future__ import annotations
 
-import json
-import os
 import time
-from dataclasses import asdict, dataclass
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 try:
     from prcg_minimal import ppo, rcg
@@ -63,10 +60,6 @@ class PRCGConfig:
     """What is swapped or shared: one of STRATEGIES (PRCG Sec. 4.3)."""
     iterations: int = 500
     """Training iterations I (PRCG Sec. 5.1: grasp 500, door and key 200)."""
-    checkpoint_every: int = 25
-    """Write checkpoint.pt every this many iterations (and at the end); 0 only at the end."""
-    eval_every: int = 0
-    """Call the evaluation hook every this many iterations (and at the end); 0 never."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -79,13 +72,11 @@ class PRCGConfig:
             need(self.m >= 2 and self.m % 2 == 0, "m", f"even and >= 2 for strategy {self.strategy!r}")
         need(self.K >= 1, "K", ">= 1")
         need(self.iterations >= 1, "iterations", ">= 1")
-        need(self.checkpoint_every >= 0, "checkpoint_every", ">= 0")
-        need(self.eval_every >= 0, "eval_every", ">= 0")
 
     @classmethod
     def tiny(cls, **kw) -> PRCGConfig:
         """A seconds-long preset for tests: PRCG(2, 2) for 4 iterations."""
-        return cls(**{"m": 2, "K": 2, "iterations": 4, "checkpoint_every": 2, **kw})
+        return cls(**{"m": 2, "K": 2, "iterations": 4, **kw})
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -108,52 +99,51 @@ def swap_critics(a: ppo.Agent, b: ppo.Agent) -> None:
 def swap_pools(a: rcg.RCGLearner, b: rcg.RCGLearner) -> None:
     """Exchange start pools (starts_old) and current starts; networks stay (the -i variant)."""
     a.pool, b.pool = b.pool, a.pool
-    a.seeds, b.seeds = b.seeds, a.seeds
+    a.starts, b.starts = b.starts, a.starts
 
 
 # ---------------------------------------------------------------------------------------------------
-# Training
+# Training: Alg. 1, l. 1-17
 # ---------------------------------------------------------------------------------------------------
 def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
                  learner_cls=None):
     """Learner n of m, with its own env and generators: child n of the run's seed sequence. The child does not
     depend on m or on the method, so learner 0 of every method run with one seed starts from the same streams: such
-    runs are paired, not independent (docs/design.md, "Statistics")."""
+    runs are paired, not independent (docs/design.md, "Provenance and the planned run counts")."""
     cls = learner_cls or rcg.RCGLearner
     return cls(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
 
 
 def make_learners(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
                   learner_cls=None):
-    """The m learners (each with its own env and generators, all from one seed) and the pairing RNG."""
+    """Alg. 1, l. 1-3: the m learners (each with its own env and generators, all from one seed) and the team's
+    generator (child m of the seed): it draws the random matchings (l. 16) and a common pool's fallback starts."""
     learners = [make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learner_cls) for n in range(cfg.m)]
-    _link_common_pool(cfg, learners)
+    link_common_pool(cfg, learners)
     return learners, np.random.default_rng(np.random.SeedSequence(seed).spawn(cfg.m + 1)[cfg.m])
 
 
-def _link_common_pool(cfg: PRCGConfig, learners) -> None:
+def link_common_pool(cfg: PRCGConfig, learners) -> None:
+    """-ci strategies: every learner adds to and replays from learner 0's pool (one starts_old for all)."""
     if cfg.strategy.startswith("common"):
         for ln in learners[1:]:
             ln.pool = learners[0].pool
 
 
-def update_each(learners: list, frac: float, ppo_cfg: ppo.PPOConfig) -> list:
-    """Alg. 1, l. 13-14: each learner's PPO update on its own batch (ppo.ppo_update, autograd)."""
-    return [ln.update(frac) for ln in learners]
-
-
-def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
-         pair_rng: np.random.Generator, update=None):
-    """Alg. 1, l. 5-14 for these learners: collect (RCG l. 6-12), then the PPO updates (`update`, default
-    update_each; a fast path hands in a batched one). -> (rows, ups, update seconds)."""
+def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCGConfig,
+         team_rng: np.random.Generator, update=None):
+    """Alg. 1, l. 5-14 for these learners: each collects (RCG l. 6-12), then the PPO updates; `update` is
+    fast/stacked.py's batched update of all of them, None the learners' own. -> (rows, ups, update seconds)."""
     rows = [ln.collect(it) for ln in learners]                                   # l. 5-12
-    if cfg.strategy.startswith("common"):  # every learner grows from the union of good starts
+    if cfg.strategy.startswith("common"):
+        # a common pool grows from the union of this iteration's good starts: that set replaces the starts each
+        # learner's collect just chose (its own draws from the pool, where its filter kept none, stay drawn)
         good = np.concatenate([ln.good for ln in learners])
-        seeds = good if len(good) else learners[0].pool.sample(max(1, rcg_cfg.n_old), pair_rng)
+        starts = good if len(good) else learners[0].pool.sample(max(1, rcg_cfg.n_old), team_rng)
         for ln in learners:
-            ln.seeds = seeds
+            ln.starts = starts
     t_up = time.perf_counter()
-    ups = (update or update_each)(learners, frac, ppo_cfg)                       # l. 13-14
+    ups = update(learners, frac) if update else [ln.update(frac) for ln in learners]   # l. 13-14
     return rows, ups, time.perf_counter() - t_up
 
 
@@ -166,152 +156,101 @@ def swap_pair(a: rcg.RCGLearner, b: rcg.RCGLearner, strategy: str) -> None:
 
 
 class Team:
-    """The m learners, all in this process. fast/parallel.ProcessTeam has the same four methods."""
+    """The m learners, all in this process. It exists because fast/parallel.ProcessTeam holds them in worker
+    processes instead, behind the same four methods."""
 
-    def __init__(self, cfg, learners, rcg_cfg, ppo_cfg, pair_rng, update=None):
-        self.cfg, self.learners, self.rcg_cfg, self.ppo_cfg, self.pair_rng = cfg, learners, rcg_cfg, ppo_cfg, pair_rng
-        self.update = update
+    def __init__(self, cfg: PRCGConfig, learners: list, rcg_cfg: rcg.RCGConfig, team_rng, update=None):
+        self.cfg, self.learners, self.rcg_cfg, self.team_rng, self.update = cfg, learners, rcg_cfg, team_rng, update
 
     def step(self, it: int, frac: float):
-        return step(self.learners, it, frac, self.cfg, self.rcg_cfg, self.ppo_cfg, self.pair_rng, self.update)
+        return step(self.learners, it, frac, self.cfg, self.rcg_cfg, self.team_rng, self.update)
 
     def swap(self, pairs: list) -> None:
         for i, j in pairs:
             swap_pair(self.learners[i], self.learners[j], self.cfg.strategy)
 
     def local(self) -> list:
-        """The learners, up to date (for evaluation hooks, exchanges and checkpoints)."""
+        """The learners, up to date (ProcessTeam fetches them from its workers)."""
         return self.learners
 
     def close(self) -> None:
-        pass
+        """Nothing to release here (ProcessTeam ends its workers)."""
+
+
+class Hooks:
+    """What train calls around Alg. 1's loop; these do nothing. The harness's run folder
+    (experiments/checkpoints.RunFolder) resumes, evaluates, prints progress and writes checkpoints through them."""
+
+    def begin(self, learners: list, team_rng, exchange) -> list:
+        """Before the first iteration: the history so far ([] for a new run; a resumed run restores its learners,
+        team_rng and exchange here and returns its history)."""
+        return []
+
+    def end_iteration(self, history: list, team, team_rng, exchange) -> bool:
+        """After each iteration (history[-1] is its row, team.local() its learners): True stops the run."""
+        return False
+
+
+def log_row(it: int, event: str, rows: list, ups: list, update_s: float) -> dict:
+    """One iteration's history row: the swaps (or exchange) and every learner's statistics, suffixed _n."""
+    row = {"iteration": it, "swaps": event, "env_steps": sum(r["steps"] for r in rows)}
+    for n, (r, u) in enumerate(zip(rows, ups)):
+        row.update({f"{k}_{n}": v for k, v in {**r, **u}.items()})
+    row["update_s"] = update_s
+    return row
 
 
 def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = None,
-          ppo_cfg: ppo.PPOConfig | None = None, out_dir=None, resume: bool = False, evaluate_fn=None,
-          stop_after: int | None = None, verbose: bool = True, return_learners: bool = False, exchange=None,
-          fast=None):
-    """Train cfg.m RCG learners with the chosen strategy. Returns the history (one dict per iteration).
+          ppo_cfg: ppo.PPOConfig | None = None, hooks: Hooks | None = None, exchange=None, fast=None):
+    """Alg. 1: train cfg.m RCG learners with cfg.strategy. Returns (history: one dict per iteration, learners).
 
-    env_fn() -> a wrapped env with the start-state API (one per learner). evaluate_fn(learners) -> dict
-    of extra columns, called every cfg.eval_every iterations. With out_dir, writes config.json,
-    progress.csv and checkpoint.pt there; resume=True continues from out_dir/checkpoint.pt and ends
-    bit-identical to an uninterrupted run. stop_after ends the call after that iteration (with a
-    checkpoint), to split a run over sessions. exchange: an optional hook that replaces the swap
-    (baselines.AsyncExchange for ARCG): exchange(iteration, learners) -> event text, with start(learners),
-    state_dict() and load_state_dict(); its state travels in the checkpoint.
-    fast: None (the plain path) or a fast path (prcg_minimal.fast.FastPath): its `learner_cls`, `update`
-    and `make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, pair_rng, exchange)`, and its `name`, which
-    the checkpoint records (a run resumes only on the path that wrote it).
+    env_fn() -> an env with the start-state API (one per learner). hooks: see Hooks (None: none). exchange:
+    replaces the swap (baselines.AsyncExchange, ARCG): exchange.start(learners) before a new run, then
+    exchange(it, learners) -> event text every iteration. fast: None (the plain path) or a
+    prcg_minimal.fast.FastPath, which supplies the learner class and the team (lockstep, stacked, workers).
     """
-    rcg_cfg, ppo_cfg = rcg_cfg or rcg.RCGConfig(), ppo_cfg or ppo.PPOConfig()
-    learners, pair_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg, fast.learner_cls if fast else None)
-    out = Path(out_dir) if out_dir is not None else None
-    history, first = [], 1
-    # plain JSON types (tuples become lists), so that a loaded checkpoint's copy compares equal
-    meta = json.loads(json.dumps({"prcg": asdict(cfg), "rcg": asdict(rcg_cfg), "ppo": asdict(ppo_cfg), "seed": seed,
-                                  "path": fast.name if fast else "plain"}))
-    if resume:
-        if out is None or not (out / "checkpoint.pt").exists():
-            raise FileNotFoundError(f"resume: no checkpoint.pt in {out}")
-        ck = load_checkpoint(out / "checkpoint.pt")
-        if _current_meta(ck["meta"]) != meta:
-            raise ValueError(f"resume: {out}/checkpoint.pt was written with another config, seed or path")
-        for ln, sd in zip(learners, ck["learners"]):
-            ln.load_state_dict(sd)
-        _link_common_pool(cfg, learners)
-        pair_rng.bit_generator.state = ck["pair_rng"]
-        if exchange is not None:
-            exchange.load_state_dict(ck["exchange"])
-        history, first = ck["history"], ck["iteration"] + 1
-    elif exchange is not None:
+    rcg_cfg, ppo_cfg, hooks = rcg_cfg or rcg.RCGConfig(), ppo_cfg or ppo.PPOConfig(), hooks or Hooks()
+    learners, team_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg, fast.learner_cls if fast else None)
+    history = hooks.begin(learners, team_rng, exchange)
+    if not history and exchange is not None:
         exchange.start(learners)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps(meta, indent=1))
-    if fast is not None:
-        team = fast.make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, pair_rng, exchange)
-    else:
-        team = Team(cfg, learners, rcg_cfg, ppo_cfg, pair_rng)
-    t_run, it_times = time.time(), []
-    last = min(cfg.iterations, stop_after) if stop_after else cfg.iterations
+    team = (fast.make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange) if fast
+            else Team(cfg, learners, rcg_cfg, team_rng))
     try:
-        for it in range(first, last + 1):
-            t0 = time.time()
+        for it in range(len(history) + 1, cfg.iterations + 1):                        # l. 4
             frac = 1.0 - (it - 1) / cfg.iterations if ppo_cfg.lr_schedule == "linear" else 1.0
-            rows, ups, t_up = team.step(it, frac)                                     # l. 5-14
+            rows, ups, update_s = team.step(it, frac)                                 # l. 5-14
             pairs = []
             if cfg.strategy in SWAPPING and it % cfg.K == 0:                          # l. 15
-                pairs = random_pairing(cfg.m, pair_rng)                               # l. 16
+                pairs = random_pairing(cfg.m, team_rng)                               # l. 16
                 team.swap(pairs)                                                      # l. 17
             event = " ".join(f"{i}-{j}" for i, j in pairs)
             if exchange is not None:
                 event = exchange(it, team.local())
-            it_times.append(time.time() - t0)
-            row = {"iteration": it, "swaps": event, "env_steps": sum(r["steps"] for r in rows)}
-            for n, (r, u) in enumerate(zip(rows, ups)):
-                row.update({f"{k}_{n}": v for k, v in {**r, **u}.items()})
-            if evaluate_fn is not None and cfg.eval_every and (it % cfg.eval_every == 0 or it == cfg.iterations):
-                row.update(evaluate_fn(team.local()))
-            row["update_s"] = t_up
-            row["time_s"] = it_times[-1]
-            row["steps_per_s"] = row["env_steps"] / it_times[-1]
-            row["eta_s"] = float(np.mean(it_times)) * (cfg.iterations - it)
-            history.append(row)
-            if verbose:
-                print(progress_line(row, cfg), flush=True)
-            if out is not None:
-                ppo.write_progress(out / "progress.csv", history)
-                if it == last or (cfg.checkpoint_every and it % cfg.checkpoint_every == 0):
-                    save_checkpoint({"meta": meta, "iteration": it, "history": history,
-                                     "pair_rng": pair_rng.bit_generator.state,
-                                     "learners": [ln.state_dict() for ln in team.local()],
-                                     "exchange": exchange.state_dict() if exchange is not None else {}},
-                                    out / "checkpoint.pt")
-        learners = team.local()
+            history.append(log_row(it, event, rows, ups, update_s))
+            if hooks.end_iteration(history, team, team_rng, exchange):
+                break
+        return history, team.local()
     finally:
         team.close()
-    if verbose:
-        print(f"done: {len(history)} iterations in this call, {time.time() - t_run:.0f} s", flush=True)
-    return (history, learners) if return_learners else history
 
 
-def _current_meta(meta: dict) -> dict:
-    """A checkpoint's meta in today's layout. Older checkpoints carried the fast path inside the PRCG config
-    (batched, workers) and always ran lockstep where the env allowed it."""
-    if "path" in meta:
-        return meta
-    prcg_meta = dict(meta["prcg"])
-    batched, workers = prcg_meta.pop("batched", False), prcg_meta.pop("workers", 1)
-    path = "lockstep" + ("+stacked" if batched else "") + (f"+{workers} workers" if workers > 1 else "")
-    return {**meta, "prcg": prcg_meta, "path": path}
+# ---------------------------------------------------------------------------------------------------
+# A run's state, for checkpoints (tensors and plain Python values only)
+# ---------------------------------------------------------------------------------------------------
+def state(history: list, learners: list, team_rng, exchange) -> dict:
+    """Everything a resumed run needs to end bit-identical to an uninterrupted one."""
+    return {"iteration": len(history), "history": history, "team_rng": team_rng.bit_generator.state,
+            "learners": [ln.state_dict() for ln in learners],
+            "exchange": exchange.state_dict() if exchange is not None else {}}
 
 
-def save_checkpoint(state: dict, path) -> None:
-    """torch.save to a temporary file beside `path`, then os.replace: a kill during the save leaves the last
-    complete checkpoint in place (a save in place would leave a truncated file and lose the run)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
-
-
-def load_checkpoint(path) -> dict:
-    """torch.load(path, weights_only=True); a truncated or foreign file raises one ValueError naming it."""
-    try:
-        return torch.load(path, weights_only=True)
-    except FileNotFoundError:
-        raise
-    except Exception as err:  # torch raises RuntimeError, EOFError, UnpicklingError, KeyError... by the damage
-        first = (str(err).strip().split(". ")[0].splitlines() or [type(err).__name__])[0][:120]
-        raise ValueError(f"checkpoint {path} is corrupt or not a checkpoint ({first}); delete it to restart "
-                         "the run") from None
-
-
-def progress_line(row: dict, cfg: PRCGConfig) -> str:
-    m = cfg.m
-    per = lambda k, f: "/".join(format(row[f"{k}_{n}"], f) for n in range(m))  # noqa: E731
-    eta = int(row["eta_s"])
-    return (f"it {row['iteration']:4d}/{cfg.iterations} pool {per('pool', 'd')} good {per('good_frac', '.2f')} "
-            f"succ {per('train_success', '.2f')} swap [{row['swaps']}] {row['steps_per_s']:.0f} steps/s "
-            f"ETA {eta // 60}m{eta % 60:02d}s")
+def restore(st: dict, cfg: PRCGConfig, learners: list, team_rng, exchange) -> list:
+    """Load `state(...)` into fresh learners, team_rng and exchange; returns the history."""
+    for ln, sd in zip(learners, st["learners"]):
+        ln.load_state_dict(sd)
+    link_common_pool(cfg, learners)
+    team_rng.bit_generator.state = st["team_rng"]
+    if exchange is not None:
+        exchange.load_state_dict(st["exchange"])
+    return list(st["history"])

@@ -7,6 +7,7 @@ import torch
 
 from envs.point_env import PointEnv
 from prcg_minimal import baselines, ppo, rcg, swap
+from prcg_minimal.experiments import checkpoints
 
 PPO_T, RCG_T = ppo.PPOConfig.tiny(batch_steps=128), rcg.RCGConfig.tiny()
 
@@ -19,8 +20,9 @@ def test_ensemble_policy_is_the_mean_of_the_mean_actions():
     g = torch.Generator().manual_seed(0)
     agents = [ppo.make_agent(4, 2, PPO_T, g) for _ in range(2)]
     obs = np.array([0.1, -0.2, 0.3, 0.4], np.float32)
-    want = (agents[0].actor.numpy_mean()(obs) + agents[1].actor.numpy_mean()(obs)) / 2
-    np.testing.assert_allclose(baselines.ensemble_policy(agents)(obs), want, rtol=1e-6)
+    means = [ppo.numpy_policy(a.actor) for a in agents]
+    want = (means[0](obs) + means[1](obs)) / 2
+    np.testing.assert_allclose(baselines.ensemble_policy(means)(obs), want, rtol=1e-6)
 
 
 def test_async_sync_sends_updates_and_takes_the_global_model_back():
@@ -46,10 +48,10 @@ def test_async_sync_sends_updates_and_takes_the_global_model_back():
 
 def test_arcg_logs_syncs_every_K_and_resumes_bit_identically(tmp_path):
     def run(out, **kw):
-        (hist, learners), ex = baselines.train_arcg(4, point_env, 0, m=2, K=2, rcg_cfg=RCG_T, ppo_cfg=PPO_T,
-                                                    out_dir=out, verbose=False, return_learners=True,
-                                                    checkpoint_every=2, **kw)
-        return hist, learners, ex
+        cfg = swap.PRCGConfig(m=2, K=2, strategy="none", iterations=4)
+        hooks = checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, 0, None), checkpoint_every=2,
+                                      verbose=False, **kw)
+        return baselines.train_arcg(4, point_env, 0, m=2, K=2, rcg_cfg=RCG_T, ppo_cfg=PPO_T, hooks=hooks)
     hist, learners, ex = run(tmp_path / "full")
     assert [h["swaps"] for h in hist] == ["", "sync 0 1", "", "sync 0 1"]
     run(tmp_path / "split", stop_after=2)
@@ -61,6 +63,6 @@ def test_arcg_logs_syncs_every_K_and_resumes_bit_identically(tmp_path):
 
 
 def test_ensemble_trains_two_independent_models():
-    hist, learners = baselines.train_ensemble(2, point_env, 0, RCG_T, PPO_T, verbose=False, return_learners=True)
+    hist, learners = baselines.train_ensemble(2, point_env, 0, RCG_T, PPO_T)
     assert len(learners) == 2 and all(h["swaps"] == "" for h in hist)
     assert learners[0].pool is not learners[1].pool

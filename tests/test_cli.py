@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from prcg_minimal import __main__ as cli
-from prcg_minimal import runs
+from prcg_minimal.experiments import registry, runs
 
 
 def test_train_evaluate_and_resume_on_point(tmp_path, capsys):
@@ -59,7 +59,7 @@ def test_demo_writes_its_plots(tmp_path):
         assert (tmp_path / "demo" / name).stat().st_size > 0, name
 
 
-@pytest.mark.parametrize("method", sorted(runs.METHODS))
+@pytest.mark.parametrize("method", sorted(registry.METHODS))
 def test_every_method_trains_and_evaluates_on_the_point_task(method, tmp_path):
     hist, learners, _ = runs.train_run("point", method, tmp_path, iterations=2, tiny=True, eval_every=2,
                                        eval_episodes=1, verbose=False)

@@ -16,7 +16,7 @@ import pytest
 
 ray = pytest.importorskip("ray", reason="the Ray backend is optional: pip install -r requirements-cluster.txt")
 
-from prcg_minimal import cluster, reproduce, swap  # noqa: E402
+from prcg_minimal.experiments import checkpoints, cluster, reproduce  # noqa: E402
 
 WALL = {"train_minutes_mean"}  # the only wall-time column of the CSV files
 
@@ -63,7 +63,7 @@ def test_a_killed_worker_is_retried_and_the_run_resumes(tmp_path, local_ray):
         while not finished.is_set() and "at" not in killed:
             if ck.exists() and lock.exists():
                 try:
-                    at = swap.load_checkpoint(ck)["iteration"]  # read first: the kill is then after it
+                    at = checkpoints.load_checkpoint(ck)["iteration"]  # read first: the kill is then after it
                     pid = int(lock.read_text())
                     os.kill(pid, signal.SIGKILL)
                     killed["at"] = at

@@ -24,7 +24,7 @@ from prcg_minimal.ddpg_ai import (
     td_target,
     train,
 )
-from prcg_minimal.ddpg_eval import load_curves
+from prcg_minimal.experiments.ddpg_eval import load_curves
 
 
 def _batch(m, B, obs_dim=4, zd=4, act_dim=1, seed=0):

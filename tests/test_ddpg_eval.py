@@ -7,8 +7,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from prcg_minimal import ddpg_eval
-from prcg_minimal.ddpg_eval import MAX_RETURN, normalized_auc, run_scores, steps_to_threshold, tables
+from prcg_minimal.experiments import ddpg_eval
+from prcg_minimal.experiments.ddpg_eval import MAX_RETURN, normalized_auc, run_scores, steps_to_threshold, tables
 
 STEPS = np.array([2000, 4000, 6000, 8000])
 

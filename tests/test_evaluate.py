@@ -7,6 +7,7 @@ import pytest
 
 from envs.point_env import PointEnv
 from prcg_minimal import evaluate
+from prcg_minimal.experiments import registry
 
 
 def env():
@@ -42,9 +43,8 @@ def test_bad_arguments_raise(kw, match):
 
 @pytest.mark.parametrize("task", ["point", "grasp", "door", "key"])
 def test_selection_episodes_share_no_episode_with_the_test_set(task):
-    from prcg_minimal import runs
 
-    e = runs.env_fn_for(task)()
+    e = registry.env_fn_for(task)()
     test = np.concatenate([evaluate.experiment_starts(e, x, 100) for x in evaluate.EXPERIMENTS])
     sel = evaluate.selection_starts(e, 100)
     assert len(sel) == 300 and len(np.unique(sel, axis=0)) == 300

@@ -91,7 +91,7 @@ def test_batch_step_matches_step_loop(cls):
 
 def test_render_rgb_array_both_fidelities():
     for fid in ("kinematic", "physics"):
-        env = KukaDoorEnv(render_mode="rgb_array", cfg=KukaConfig(fidelity=fid, render_size=(48, 64)))
+        env = KukaDoorEnv(render_mode="rgb_array", cfg=KukaConfig.tiny(fidelity=fid))
         env.reset(seed=0)
         img = env.render()
         assert img.shape == (48, 64, 3) and img.dtype == np.uint8 and img.std() > 1.0

@@ -13,15 +13,17 @@ import pytest
 import torch
 from toy_envs import LineEnv
 
-from prcg_minimal import ppo, rcg, runs
+from prcg_minimal import ppo, rcg
+from prcg_minimal.experiments import registry, runs
 from prcg_minimal.fast import lockstep
+from prcg_minimal.fast.folded import folded_mean
 
 
 def test_lockstep_sample_nearby_counts_and_reach():
     env, cfg = LineEnv(), rcg.RCGConfig.tiny(n_new=50, n_visited=400, horizon=8)
     seeds = np.array([[0.5], [-0.7]])
     out = lockstep.sample_nearby_lockstep(env, seeds, cfg, np.random.default_rng(0))
-    assert lockstep.lockstep(env) and out.shape == (50, 1)
+    assert lockstep.supports(env) and out.shape == (50, 1)
     assert np.all(np.min(np.abs(out - seeds.T), axis=1) <= 8 * 0.2 + 1e-9)  # within T_B steps of a seed
 
 
@@ -46,8 +48,9 @@ def test_lockstep_learner_is_deterministic_and_the_plain_learner_is_the_default(
     env_fn = lambda: gym.wrappers.TimeLimit(LineEnv(), max_episode_steps=10)  # noqa: E731
     rows = []
     for _ in range(2):
-        ln = lockstep.LockstepLearner(env_fn, ppo.PPOConfig.tiny(batch_steps=200), rcg.RCGConfig.tiny(lanes=8),
+        ln = lockstep.LockstepLearner(env_fn, ppo.PPOConfig.tiny(batch_steps=200), rcg.RCGConfig.tiny(),
                                       np.random.SeedSequence(3))
+        ln.lanes = 8
         r = ln.collect(1)
         ln.update(1.0)
         rows.append({k: v for k, v in r.items() if not k.endswith("_s")})
@@ -118,7 +121,7 @@ def _nearby_features(task: str, starts: np.ndarray) -> np.ndarray:
 
 def _task(task: str):
     """(wrapped env, its unwrapped env, its goal starts (G, d))."""
-    env = runs.env_fn_for(task)()
+    env = registry.env_fn_for(task)()
     env.unwrapped.reset(seed=0)
     return env, env.unwrapped, np.asarray(env.unwrapped.goal_starts(), np.float64)
 
@@ -150,7 +153,7 @@ def test_lockstep_rollouts_give_the_plain_success_rates_and_returns_per_start(ta
         starts = np.array([[0.2, -0.6], [0.6, -0.1], [0.3, -0.3]])
     agent = _policy_agent(env.observation_space.shape[0], env.action_space.shape[0], 0)
     n = 12000
-    plain = ppo.collect(agent, env, n, np.random.default_rng(1), starts=starts)
+    plain, _ = ppo.collect(agent, env, n, np.random.default_rng(1), starts=starts)
     fast = lockstep.collect_lockstep(agent, base, n, np.random.default_rng(2), starts, t_max=10, lanes=64)
     bad = lockstep.collect_lockstep(agent, broken(base), n, np.random.default_rng(2), starts, t_max=10, lanes=64)
 
@@ -169,3 +172,19 @@ def test_lockstep_rollouts_give_the_plain_success_rates_and_returns_per_start(ta
     lens = lambda b: np.array(b.ep_len, float)[np.array(b.ep_complete)][:, None]  # noqa: E731
     assert _same_distribution(lens(plain), lens(fast), floor=0.05)
     env.close()
+
+
+def test_folded_mean_is_the_actor_mean_and_a_snapshot():
+    """fast/folded.py folds the paper's (tanh, identity) actor into two numpy layers: the same mean actions up to
+    float rounding, for one observation and for a batch; a later change of the weights leaves it as it was."""
+    agent = ppo.make_agent(19, 7, ppo.PPOConfig(), torch.Generator().manual_seed(2))
+    agent.actor.norm.update(torch.randn(200, 19) * 3 + 1)
+    obs = np.random.default_rng(0).normal(size=(50, 19)).astype(np.float32) * 4
+    f = folded_mean(agent.actor)
+    ref = agent.actor.mean(torch.as_tensor(obs)).detach().numpy()
+    np.testing.assert_allclose(f(obs), ref, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(f(obs[0]), ref[0], rtol=0, atol=1e-5)
+    with torch.no_grad():
+        agent.actor.mu[2].weight.mul_(2.0)  # the identity-activated layer, which the fold merged away
+    np.testing.assert_allclose(f(obs), ref, rtol=0, atol=1e-5)
+    assert np.abs(folded_mean(agent.actor)(obs) - ref).max() > 1e-3

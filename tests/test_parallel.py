@@ -9,7 +9,8 @@ import torch
 
 from envs.point_env import PointEnv
 from prcg_minimal import baselines, ppo, rcg, swap
-from prcg_minimal.fast import FastPath
+from prcg_minimal.experiments import checkpoints
+from prcg_minimal.fast.path import FastPath
 
 PPO_T, RCG_T = ppo.PPOConfig.tiny(batch_steps=128), rcg.RCGConfig.tiny()
 
@@ -20,10 +21,11 @@ def point_env():
 
 def run(workers, out=None, **kw):
     fields = {k: kw.pop(k) for k in list(kw) if k not in ("resume", "stop_after")}
-    cfg = swap.PRCGConfig(**{"m": 4, "K": 1, "strategy": "critics", "iterations": 2, "checkpoint_every": 1,
-                             **fields})
-    return swap.train(cfg, point_env, 3, RCG_T, PPO_T, out_dir=out, verbose=False, return_learners=True,
-                      fast=FastPath(workers=workers), **kw)
+    cfg = swap.PRCGConfig(**{"m": 4, "K": 1, "strategy": "critics", "iterations": 2, **fields})
+    fast = FastPath(workers=workers)
+    hooks = None if out is None else checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, 3, fast),
+                                                           checkpoint_every=1, verbose=False, **kw)
+    return swap.train(cfg, point_env, 3, RCG_T, PPO_T, hooks=hooks, fast=fast)
 
 
 def _nets(learners, part):
@@ -48,7 +50,7 @@ def test_two_workers_compute_what_one_process_does(strategy):
         for a, b in zip(_nets(l1, part), _nets(l2, part)):
             torch.testing.assert_close(a, b, rtol=0, atol=1e-6)  # float rounding of the batched update only
     for a, b in zip(l1, l2):
-        assert np.array_equal(a.pool.starts, b.pool.starts) and np.array_equal(a.seeds, b.seeds)
+        assert np.array_equal(a.pool.starts, b.pool.starts) and np.array_equal(a.starts, b.starts)
         opt_a, opt_b = a.agent.critic_opt.state_dict()["state"], b.agent.critic_opt.state_dict()["state"]
         for k in opt_a:
             torch.testing.assert_close(opt_a[k]["exp_avg_sq"], opt_b[k]["exp_avg_sq"], rtol=0, atol=1e-9)
@@ -95,7 +97,7 @@ def test_two_worker_runs_are_deterministic_and_resume_bit_identically(tmp_path):
 ])
 def test_bad_worker_configs_raise(kw, workers, match):
     with pytest.raises(ValueError, match=match):
-        swap.train(swap.PRCGConfig(**{"K": 1, "iterations": 1, **kw}), point_env, 0, RCG_T, PPO_T, verbose=False,
+        swap.train(swap.PRCGConfig(**{"K": 1, "iterations": 1, **kw}), point_env, 0, RCG_T, PPO_T,
                    fast=FastPath(workers=workers))
     with pytest.raises(ValueError, match=r"FastPath.workers must be >= 1; got 0"):
         FastPath(workers=0)
@@ -104,7 +106,7 @@ def test_bad_worker_configs_raise(kw, workers, match):
 def test_arcg_refuses_workers():
     with pytest.raises(ValueError, match="workers must be 1 with an exchange hook"):
         swap.train(swap.PRCGConfig(m=2, K=1, strategy="none", iterations=1), point_env, 0, RCG_T, PPO_T,
-                   exchange=baselines.AsyncExchange(1), verbose=False, fast=FastPath(workers=2))
+                   exchange=baselines.AsyncExchange(1), fast=FastPath(workers=2))
 
 
 def test_parallel_runs_alone_beside_swap_rcg_ppo(standalone):
@@ -114,11 +116,11 @@ def test_parallel_runs_alone_beside_swap_rcg_ppo(standalone):
         "from point_env import PointEnv\n"
         "torch.set_num_threads(1)\n"
         "class TwoWorkers:\n"
-        "    name, learner_cls, update = 'plain+2 workers', None, None\n"
-        "    def make_team(self, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, pair_rng, exchange=None):\n"
+        "    name, learner_cls = 'plain+2 workers', None\n"
+        "    def make_team(self, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange=None):\n"
         "        return parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, 2)\n"
-        "h = swap.train(swap.PRCGConfig.tiny(m=4), lambda: gym.wrappers.TimeLimit(PointEnv(), 10),\n"
-        "               seed=0, rcg_cfg=rcg.RCGConfig.tiny(), ppo_cfg=ppo.PPOConfig.tiny(batch_steps=128),\n"
-        "               verbose=False, fast=TwoWorkers())\n"
+        "h, _ = swap.train(swap.PRCGConfig.tiny(m=4), lambda: gym.wrappers.TimeLimit(PointEnv(), 10),\n"
+        "                  seed=0, rcg_cfg=rcg.RCGConfig.tiny(), ppo_cfg=ppo.PPOConfig.tiny(batch_steps=128),\n"
+        "                  fast=TwoWorkers())\n"
         "print('ok', len(h), h[1]['swaps'])\n"))
     assert out.strip().split("\n")[-1].startswith("ok 4 ") and "-" in out.strip().split("\n")[-1]

@@ -4,16 +4,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prcg_minimal import plots
+from prcg_minimal.experiments import plots, stats
 
 
 def test_iqm_oracle():
-    assert plots.iqm([1, 2, 3]) == 2.0                       # n < 4: nothing trimmed, the mean
-    assert plots.iqm([0, 1, 2, 3, 100, -50, 7, 8]) == np.mean([1, 2, 3, 7])  # 2 of 8 dropped at each end
-    assert plots.iqm([5, 1, 9, 3]) == 4.0                    # sorted 1 3 5 9 -> mean of 3 and 5
-    np.testing.assert_allclose(plots.iqm(np.array([[1, 10], [2, 20], [3, 30]]), axis=0), [2, 20])
+    assert stats.iqm([1, 2, 3]) == 2.0                       # n < 4: nothing trimmed, the mean
+    assert stats.iqm([0, 1, 2, 3, 100, -50, 7, 8]) == np.mean([1, 2, 3, 7])  # 2 of 8 dropped at each end
+    assert stats.iqm([5, 1, 9, 3]) == 4.0                    # sorted 1 3 5 9 -> mean of 3 and 5
+    np.testing.assert_allclose(stats.iqm(np.array([[1, 10], [2, 20], [3, 30]]), axis=0), [2, 20])
     with pytest.raises(ValueError, match="at least one value"):
-        plots.iqm([])
+        stats.iqm([])
 
 
 def test_per_column_helpers_are_gone():
@@ -22,17 +22,17 @@ def test_per_column_helpers_are_gone():
 
 
 def test_iqm_band_shapes_and_constant_curves():
-    mid, lo, hi = plots.iqm_band(np.tile([0.0, 0.5, 1.0], (4, 1)))
+    mid, lo, hi = stats.iqm_band(np.tile([0.0, 0.5, 1.0], (4, 1)))
     for x in (mid, lo, hi):
         np.testing.assert_allclose(x, [0, 0.5, 1])
     with pytest.raises(ValueError, match=r"curves must be \(runs, T\)"):
-        plots.iqm_band([1.0, 2.0])
+        stats.iqm_band([1.0, 2.0])
 
 
 def test_iqm_band_resamples_whole_runs():
     # two runs that are each constant over time: every resample picks whole runs, so at every time point the
     # resampled IQM is one of 0, 0.5, 1 and the band is the same at all points
     curves = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
-    mid, lo, hi = plots.iqm_band(curves, rng=np.random.default_rng(3))
+    mid, lo, hi = stats.iqm_band(curves, rng=np.random.default_rng(3))
     np.testing.assert_allclose(mid, 0.5)
     assert lo.tolist() == [lo[0]] * 3 and hi.tolist() == [hi[0]] * 3 and lo[0] == 0.0 and hi[0] == 1.0

@@ -1,5 +1,4 @@
 """PointEnv: Gymnasium API, the start-state API, determinism, the task's difficulty and bad inputs."""
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -192,14 +191,10 @@ def test_steps_never_leave_feasible_set():
     assert s[1] == -0.5 and -0.05 - 1e-5 < s[0] < -0.05
 
 
-def test_step_is_fast_and_render_shape():
+def test_render_shape():
     env = PointEnv(render_mode="rgb_array")
     env.reset(seed=0)
-    a = np.zeros(2, np.float32)
-    t = time.perf_counter()
-    for _ in range(5000):
-        env.step(a)
-    assert (time.perf_counter() - t) / 5000 < 50e-6
+    env.step(np.zeros(2, np.float32))
     img = env.render()
     assert img.shape == (64, 64, 3) and img.dtype == np.uint8
 

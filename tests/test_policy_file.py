@@ -12,7 +12,9 @@ import torch
 from PIL import Image
 
 from prcg_minimal import __main__ as cli
-from prcg_minimal import baselines, evaluate, policy_file, ppo, replay, runs
+from prcg_minimal import baselines, evaluate, ppo
+from prcg_minimal.experiments import policy_file, registry, replay, reproduce, runs
+from prcg_minimal.fast.folded import folded_mean
 
 META = {"task": "point", "method": "prcg", "seed": 0, "iteration": 3, "fidelity": "kinematic", "reported": "1"}
 
@@ -58,7 +60,7 @@ def trained(tmp_path_factory):
         _, learners, exchange = runs.train_run("point", method, root / method, tiny=True, eval_every=0,
                                                verbose=False, **kw)
         agents = [ln.agent for ln in learners]
-        actors, combined = replay.run_actors(method, agents, exchange)
+        actors, combined = reproduce.run_actors(method, agents, exchange)
         path = policy_file.save(root / f"{method}_only" / "policies.npz", actors, combined,
                                 meta={**META, "method": method})
         out[method] = {"agents": agents, "file": path, "run": root / method}
@@ -72,7 +74,7 @@ def test_file_actions_equal_the_live_actors(trained):
     for name, agent in zip(pols, agents):
         live = agent.actor.mean(torch.as_tensor(obs)).detach().numpy()
         np.testing.assert_allclose(pols[name](obs), live, rtol=0, atol=1e-5)
-        np.testing.assert_allclose(pols[name](obs), agent.actor.numpy_mean()(obs), rtol=0, atol=1e-5)
+        np.testing.assert_allclose(pols[name](obs), folded_mean(agent.actor)(obs), rtol=0, atol=1e-5)
         one = pols[name](obs[3])
         assert one.shape == (2,) and one.dtype == np.float32
         np.testing.assert_allclose(one, live[3], rtol=0, atol=1e-5)
@@ -84,7 +86,7 @@ def test_ensemble_file_holds_the_combined_policy(trained):
     agents, pols = trained["ensemble"]["agents"], policy_file.load(trained["ensemble"]["file"])
     assert list(pols) == ["0", "1", "ens"] and [m.name for m in pols["ens"].members] == ["0", "1"]
     obs = _obs(16, 4, seed=1)
-    live = baselines.ensemble_policy(agents)
+    live = baselines.ensemble_policy([folded_mean(a.actor) for a in agents])
     np.testing.assert_allclose(np.stack([pols["ens"](o) for o in obs]), np.stack([live(o) for o in obs]),
                                rtol=0, atol=1e-5)
     np.testing.assert_allclose(pols["ens"](obs), 0.5 * (pols["0"](obs) + pols["1"](obs)), rtol=0, atol=1e-7)
@@ -92,15 +94,15 @@ def test_ensemble_file_holds_the_combined_policy(trained):
 
 
 def test_six_experiments_give_the_same_success_from_the_file(trained, tmp_path):
-    env = runs.env_fn_for("point")()
+    env = registry.env_fn_for("point")()
     pols = policy_file.load(trained["prcg"]["file"])
     for name, agent in zip(pols, trained["prcg"]["agents"]):
-        assert evaluate.evaluate_policy(pols[name], env, 3) == evaluate.evaluate_policy(agent.actor.numpy_mean(),
+        assert evaluate.evaluate_policy(pols[name], env, 3) == evaluate.evaluate_policy(folded_mean(agent.actor),
                                                                                          env, 3)
     steer = _steering_actor()
     path = policy_file.save(tmp_path / "steer.npz", {"s": steer})
     from_file = evaluate.evaluate_policy(policy_file.load(path)["s"], env, 3)
-    assert from_file == evaluate.evaluate_policy(steer.numpy_mean(), env, 3)
+    assert from_file == evaluate.evaluate_policy(folded_mean(steer), env, 3)
     assert from_file[1] == 1.0 and from_file[3] == 0.0  # a mix: the comparison above is not between zeros
 
 
@@ -147,7 +149,7 @@ def test_a_kuka_sized_actor_is_about_6900_numbers(tmp_path):
 
 def test_action_scale_multiplies_every_policy(trained, tmp_path):
     agents = trained["ensemble"]["agents"]
-    actors, combined = replay.run_actors("ensemble", agents)
+    actors, combined = reproduce.run_actors("ensemble", agents)
     plain = policy_file.load(trained["ensemble"]["file"])
     scaled = policy_file.load(policy_file.save(tmp_path / "s.npz", actors, combined, action_scale=[2.0, -1.0]))
     obs = _obs(8, 4)
@@ -170,10 +172,31 @@ def test_other_versions_and_other_files_are_refused(trained, tmp_path):
         policy_file.load_meta(other)
     text = tmp_path / "notes.npz"
     text.write_text("hello")
-    with pytest.raises(ValueError, match=re.escape(f"{text} is not a policy file (not an .npz: ")):
+    with pytest.raises(ValueError, match=re.escape(f"{text} is not a policy file (not a readable .npz: ")):
         policy_file.load(text)
     with pytest.raises(FileNotFoundError, match=re.escape(f"no policy file {tmp_path / 'none.npz'}")):
         policy_file.load(tmp_path / "none.npz")
+    # a policy file of our kind with an actor's arrays missing
+    partial = tmp_path / "partial.npz"
+    np.savez(partial, **{k: v for k, v in arrays.items() if k != "actor/0/log_std"})
+    with pytest.raises(ValueError, match=re.escape(f"{partial} is not a complete policy file (KeyError: ")):
+        policy_file.load(partial)
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.9, 0.999])
+def test_a_truncated_policy_file_gives_one_line_naming_it(trained, tmp_path, keep):
+    """A copy cut short (an interrupted download or commit) fails in zipfile or zlib, at the open or only when an
+    array is read: each way ends in the same one-line ValueError, also through the CLI's evaluate."""
+    data = trained["prcg"]["file"].read_bytes()
+    cut = tmp_path / "run" / "policies.npz"
+    cut.parent.mkdir()
+    cut.write_bytes(data[:int(len(data) * keep)])
+    with pytest.raises(ValueError, match=re.escape(f"{cut} is not a policy file (")) as err:
+        policy_file.load(cut)
+    assert "\n" not in str(err.value)
+    with pytest.raises(SystemExit) as ex:
+        cli.main(["evaluate", "--run", str(cut.parent), "--episodes", "1"])
+    assert ex.value.code == 2
 
 
 @pytest.mark.parametrize("kw, message", [
@@ -197,7 +220,7 @@ def test_loading_needs_numpy_only(trained, tmp_path, standalone):
     src = tmp_path / "src"
     src.mkdir()
     (src / "policies.npz").write_bytes(trained["ensemble"]["file"].read_bytes())
-    out = standalone(["prcg_minimal/policy_file.py", str(src / "policies.npz")], (
+    out = standalone(["prcg_minimal/experiments/policy_file.py", str(src / "policies.npz")], (
         "sys.modules['torch'] = None  # any torch import now fails\n"
         "import json, numpy as np, policy_file\n"
         "pols = policy_file.load('policies.npz')\n"
@@ -215,9 +238,9 @@ def test_cli_evaluates_a_folder_with_only_policies(trained, capsys, tmp_path):
     run = trained["prcg"]["file"].parent
     cli.main(["evaluate", "--run", str(run), "--episodes", "2"])
     lines = capsys.readouterr().out.strip().splitlines()
-    env = runs.env_fn_for("point")()
+    env = registry.env_fn_for("point")()
     expected = [f"policy {n:6s} " + " ".join(f"exp{e} {r:.2f}" for e, r in
-                                              evaluate.evaluate_policy(a.actor.numpy_mean(), env, 2).items())
+                                              evaluate.evaluate_policy(folded_mean(a.actor), env, 2).items())
                 for n, a in zip(("0", "1"), trained["prcg"]["agents"])]
     assert lines == [expected[0], expected[1] + "  <- reported"]
     assert sorted(p.name for p in run.iterdir()) == ["policies.npz"]  # nothing written into the run folder
@@ -236,14 +259,14 @@ def test_cli_evaluate_model_on_a_checkpoint_folder(trained):
 def test_render_writes_the_first_test_episode_as_a_gif(tmp_path, capsys):
     run = tmp_path / "steer"
     policy_file.save(run / "policies.npz", {"s": _steering_actor()}, meta={"task": "point", "reported": "s"})
-    env = runs.env_fn_for("point")()
+    env = registry.env_fn_for("point")()
     for e in (1, 3):
         gif = tmp_path / f"ep{e}.gif"
         cli.main(["render", "--run", str(run), "--experiment", str(e), "--out", str(gif)])
         text = capsys.readouterr().out
         won = evaluate.run_experiment(policy_file.load(run / "policies.npz")["s"], env, e, 1) == 1.0
-        assert text.startswith(f"wrote {gif}: policy s, Experiment {e}") and text.strip().endswith(
-            "success" if won else "failure")
+        assert text.startswith(f"wrote {gif}: policy s = the reported policy, Experiment {e}")
+        assert text.strip().endswith("success" if won else "failure")
         assert won == (e == 1)  # the near start is won, the far one is not: both outcomes are rendered
         with Image.open(gif) as im:
             steps = int(re.search(r"(\d+) steps", text).group(1))
@@ -255,6 +278,19 @@ def test_render_from_a_checkpoint_folder(trained, tmp_path):
                                 verbose=False)
     with Image.open(tmp_path / "ck.gif") as im:
         assert im.n_frames == res["frames"] >= 2 and res["policy"] == "1"
+
+
+def test_render_from_a_checkpoint_uses_the_model_chosen_on_the_selection_episodes(trained, tmp_path, capsys):
+    """Without --model, a checkpoint folder's GIF shows the reported policy: the best of m on the selection
+    episodes, the same model evaluate_run (and so the export) reports, and the printed line says so."""
+    run = trained["prcg"]["run"]
+    rows = runs.evaluate_run(run, n_episodes=100, verbose=False, write=False)
+    chosen = next(r["policy"] for r in rows if r["selected"])
+    sel = {r["policy"]: r["selection_score"] for r in rows}
+    res = replay.render_episode(run, experiment=1, out=tmp_path / "rep.gif")
+    assert res["policy"] == chosen and res["reported"]
+    assert f"policy {chosen} = the reported policy (best on the selection episodes)" in capsys.readouterr().out
+    assert sel[chosen] == max(sel.values())
 
 
 @pytest.mark.parametrize("args, message", [
@@ -281,7 +317,7 @@ def test_arcg_file_holds_the_global_model(tmp_path):
     _, learners, exchange = runs.train_run("point", "arcg", tmp_path / "arcg", iterations=2, tiny=True,
                                            eval_every=0, verbose=False)
     agents = [ln.agent for ln in learners]
-    actors, combined = replay.run_actors("arcg", agents, exchange)
+    actors, combined = reproduce.run_actors("arcg", agents, exchange)
     assert list(actors) == ["0", "1", "global"] and combined == {}
     pols = policy_file.load(policy_file.save(tmp_path / "p.npz", actors, combined))
     obs = _obs(8, 4)

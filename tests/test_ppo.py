@@ -71,8 +71,12 @@ def test_numpy_actor_matches_torch_actor():
     agent = ppo.make_agent(3, 2, cfg, torch.Generator().manual_seed(1))
     agent.actor.norm.update(torch.randn(100, 3) * 4 + 2)
     obs = np.random.default_rng(0).normal(size=(20, 3)).astype(np.float32) * 5
-    f = agent.actor.numpy_mean()
+    f = ppo.numpy_policy(agent.actor)
     ref = agent.actor.mean(torch.as_tensor(obs)).detach().numpy()
+    np.testing.assert_allclose(np.stack([f(o) for o in obs]), ref, atol=1e-5)
+    # a copy: a later change of the weights leaves it as it was
+    with torch.no_grad():
+        agent.actor.mu[0].weight.add_(1.0)
     np.testing.assert_allclose(np.stack([f(o) for o in obs]), ref, atol=1e-5)
 
 
@@ -85,33 +89,32 @@ def test_gaussian_log_prob_matches_torch_normal():
 def test_collect_cuts_and_bootstraps_and_continues():
     cfg = ppo.PPOConfig.tiny()
     agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
-    env, rng, state = CounterEnv(limit=5), np.random.default_rng(0), {}
-    b = ppo.collect(agent, env, 7, rng, state=state, seed=0)
+    env, rng = CounterEnv(limit=5), np.random.default_rng(0)
+    b, cursor = ppo.collect(agent, env, 7, rng, seed=0)
     assert b.obs[:, 0].tolist() == [0, 1, 2, 3, 4, 0, 1]
     assert b.ends.tolist() == [False] * 4 + [True, False, True]  # truncation at 5, cut at 7
     assert not b.terminated.any()
     assert b.ep_complete == [True, False] and b.ep_return == [5.0, 2.0]
-    b2 = ppo.collect(agent, env, 3, rng, state=state)
+    b2, _ = ppo.collect(agent, env, 3, rng, cursor=cursor)
     assert b2.obs[:, 0].tolist() == [2, 3, 4]  # the cut episode continues
     assert b2.ep_return == [5.0]  # the whole episode's return, carried across the cut
 
 
-def test_collect_from_starts_finishes_episodes_and_records_starts():
+def test_collect_from_starts_records_each_episodes_start():
     cfg = ppo.PPOConfig.tiny()
     agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
     starts = np.array([[0.0], [3.0], [4.0]])
-    b = ppo.collect(agent, CounterEnv(limit=5), 10, np.random.default_rng(0), starts=starts,
-                    finish_episodes=True, seed=0)
-    assert b.obs.shape[0] >= 10 and b.ends[-1] and all(b.ep_complete)
-    for t0, n, k in zip(b.ep_t0, b.ep_len, b.ep_start):
-        assert b.obs[t0, 0].item() == starts[k, 0] and n == 5 - starts[k, 0]
-    assert set(b.ep_start) == {0, 1, 2}
+    b, _ = ppo.collect(agent, CounterEnv(limit=5), 30, np.random.default_rng(0), starts=starts, seed=0)
+    assert b.obs.shape[0] == 30 and b.ends[-1]
+    for t0, n, k, done in zip(b.ep_t0, b.ep_len, b.ep_start, b.ep_complete):
+        assert b.obs[t0, 0].item() == starts[k, 0] and (n == 5 - starts[k, 0] if done else n <= 5 - starts[k, 0])
+    assert all(b.ep_complete[:-1]) and set(b.ep_start) == {0, 1, 2}
 
 
 def test_ppo_learns_a_trivial_continuous_task():
     cfg = ppo.PPOConfig.tiny(lr=3e-3, lr_schedule="constant", init_log_std=-0.5)
     hist, agent = ppo.train(cfg, lambda: TrackEnv(), seed=0, total_steps=256 * 30, eval_every=256 * 30,
-                            eval_episodes=50, verbose=False, return_agent=True)
+                            eval_episodes=50, verbose=False)
     assert hist[0]["train_return"] < -0.5
     assert hist[-1]["eval_return"] > -0.05, hist[-1]
     assert hist[-1]["train_return"] > hist[0]["train_return"] + 0.4
@@ -124,11 +127,11 @@ def _strip_times(hist):
 def test_two_runs_with_the_same_seed_are_identical(tmp_path):
     cfg = ppo.PPOConfig.tiny()
     runs = [ppo.train(cfg, lambda: TrackEnv(horizon=3), seed=3, total_steps=600, eval_every=300,
-                      verbose=False, return_agent=True) for _ in range(2)]
+                      verbose=False) for _ in range(2)]
     assert _strip_times(runs[0][0]) == _strip_times(runs[1][0])
     for a, b in zip(runs[0][1].state_dict()["actor"].values(), runs[1][1].state_dict()["actor"].values()):
         assert torch.equal(a, b)
-    other = ppo.train(cfg, lambda: TrackEnv(horizon=3), seed=4, total_steps=600, verbose=False)
+    other, _ = ppo.train(cfg, lambda: TrackEnv(horizon=3), seed=4, total_steps=600, verbose=False)
     assert _strip_times(other) != _strip_times(runs[0][0])
 
 
@@ -147,7 +150,7 @@ def test_run_folder_and_weights_only_checkpoint(tmp_path):
 def test_update_logs_the_usual_statistics():
     cfg = ppo.PPOConfig.tiny()
     agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
-    b = ppo.collect(agent, TrackEnv(horizon=4), 256, np.random.default_rng(0), seed=0)
+    b, _ = ppo.collect(agent, TrackEnv(horizon=4), 256, np.random.default_rng(0), seed=0)
     stats = ppo.ppo_update(agent, b, cfg, torch.Generator().manual_seed(0))
     assert set(stats) == {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "explained_var"}
     assert stats["approx_kl"] >= 0 and 0 <= stats["clip_frac"] <= 1
@@ -178,8 +181,8 @@ def test_ppo_runs_alone_in_an_empty_folder(standalone):
     out = standalone(["prcg_minimal/ppo.py"], (
         "import gymnasium as gym, torch, ppo\n"
         "torch.set_num_threads(1)\n"
-        "h = ppo.train(ppo.PPOConfig.tiny(), lambda: gym.make('Pendulum-v1'), seed=0, total_steps=512,\n"
-        "              eval_every=512, eval_episodes=1, verbose=False)\n"
+        "h, _ = ppo.train(ppo.PPOConfig.tiny(), lambda: gym.make('Pendulum-v1'), seed=0, total_steps=512,\n"
+        "                 eval_every=512, eval_episodes=1, verbose=False)\n"
         "print('ok', len(h), round(h[-1]['eval_return'], 1))\n"))
     assert out.startswith("ok 2 ")
 

@@ -1,7 +1,6 @@
 """The hand-written verdicts quote the generated comparison tables: every "+0.32 [+0.02, +0.51]" they quote must be a
 row of some results/FIGURE/compare.csv as it stands, so a re-run that changes a table and leaves the prose behind
-fails here. Quoted intervals of earlier evaluations live under "### Compared with the earlier evaluation" and are
-not checked."""
+fails here."""
 import csv
 import json
 import re

@@ -3,21 +3,21 @@ import json
 
 import pytest
 
-from prcg_minimal import provenance, reproduce
+from prcg_minimal.experiments import provenance, registry, reproduce
 
 
 def test_run_names_parse_back_to_their_spec():
-    for spec in (reproduce.RunSpec("key", "prcg", 4, 20, 200, 7), reproduce.RunSpec("grasp", "rcg", 1, None, 500, 0),
-                 reproduce.RunSpec("door", "rcg-best", 4, None, 200, 3, tiny=True),
-                 reproduce.RunSpec("key", "prcg-ci", 4, 20, 200, 1)):
-        assert reproduce.RunSpec.parse(spec.name) == spec
+    for spec in (registry.RunSpec("key", "prcg", 4, 20, 200, 7), registry.RunSpec("grasp", "rcg", 1, None, 500, 0),
+                 registry.RunSpec("door", "rcg-best", 4, None, 200, 3, tiny=True),
+                 registry.RunSpec("key", "prcg-ci", 4, 20, 200, 1)):
+        assert registry.RunSpec.parse(spec.name) == spec
 
 
 @pytest.mark.parametrize("name", ["key_prcg_s0", "moon_rcg-m1_it200_s0", "key_sac-m1_it200_s0",
                                   "key_rcg-m1_it200_s0_big"])
 def test_bad_run_names_raise(name):
     with pytest.raises(ValueError, match=r"not a run name \(TASK_METHOD-mM\[-KK\]_itI_sS\)"):
-        reproduce.RunSpec.parse(name)
+        registry.RunSpec.parse(name)
 
 
 def test_training_record_appends_a_commit_only_when_it_changes():
@@ -74,3 +74,11 @@ def test_runs_without_provenance_or_with_unknown_settings_are_refused(tmp_path):
     c = _export(tmp_path, "c", 2, configs=None, source="export-commit")
     with pytest.raises(ValueError, match=r"^g: the training settings of c are unknown"):
         provenance.check_poolable("g", [a, c])
+
+
+def test_recorded_runs_and_runs_known_only_from_their_export_commit_are_not_mixed(tmp_path):
+    a = _export(tmp_path, "key_rcg-m1_it200_s0", 0)
+    b = _export(tmp_path, "key_rcg-m1_it200_s7", 7, source="export-commit")
+    with pytest.raises(ValueError, match=r"cannot be pooled: key_rcg-m1_it200_s0; key_rcg-m1_it200_s7$"):
+        provenance.check_poolable("key RCG", [a, b])
+    provenance.check_poolable("key RCG", [b, _export(tmp_path, "c", 8, source="export-commit")])

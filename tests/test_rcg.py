@@ -82,3 +82,14 @@ def test_one_learner_iteration_grows_the_pool_from_the_goal():
 def test_bad_rcg_config_raises(kw, match):
     with pytest.raises(ValueError, match=match):
         rcg.RCGConfig(**kw)
+
+
+def test_returns_per_start_refuses_a_batch_without_critic_values():
+    """The trap: without ppo.evaluate_values every lambda-return is NaN and the filter silently keeps nothing."""
+    b = ppo.Batch(obs=torch.zeros(2, 1), actions=torch.zeros(2, 1), logp=torch.zeros(2), rewards=torch.zeros(2),
+                  terminated=torch.tensor([False, True]), ends=torch.tensor([False, True]), next_obs=torch.zeros(2, 1),
+                  ep_t0=[0], ep_len=[2], ep_start=[0], ep_complete=[True])
+    with pytest.raises(ValueError, match=r"returns_per_start: the batch has no critic values; call "
+                                         r"ppo.evaluate_values\(critic, batch\) first"):
+        rcg.returns_per_start(b, 1, gamma=0.99, lam=0.95)
+    assert rcg.returns_per_start(b, 1, gamma=0.99, lam=0.95, monte_carlo=True).tolist() == [0.0]

@@ -10,8 +10,9 @@ import json
 import numpy as np
 import pytest
 
-from prcg_minimal import evaluate, plots, report
-from prcg_minimal.reproduce import RunSpec
+from prcg_minimal import evaluate
+from prcg_minimal.experiments import csvio, report, stats
+from prcg_minimal.experiments.registry import RunSpec
 
 
 def _write_run(root, spec: RunSpec, outs: dict, selected: str, coverage: float = 0.5) -> tuple:
@@ -27,8 +28,8 @@ def _write_run(root, spec: RunSpec, outs: dict, selected: str, coverage: float =
                          **{f"exp{e}": np.mean([c == "1" for c in s]) for e, s in zip(evaluate.EXPERIMENTS, strings)},
                          **{f"n{e}": len(s) for e, s in zip(evaluate.EXPERIMENTS, strings)},
                          **{f"out{e}": s for e, s in zip(evaluate.EXPERIMENTS, strings)}})
-    evaluate.write_rows(d / "final.csv", rows)
-    evaluate.write_rows(d / "curves.csv", [{"iteration": it, **{f"exp{e}_rep": 0.1 * it for e in evaluate.EXPERIMENTS}}
+    csvio.write_rows(d / "final.csv", rows)
+    csvio.write_rows(d / "curves.csv", [{"iteration": it, **{f"exp{e}_rep": 0.1 * it for e in evaluate.EXPERIMENTS}}
                                            for it in (10, 20)])
     summ = {"name": spec.name, "label": spec.label, "task": spec.task, "method": spec.method, "m": spec.m,
             "K": spec.K, "seed": spec.seed, "iterations": spec.iterations, "train_wall_s": 60.0, "env_steps": 1000,
@@ -70,7 +71,7 @@ def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
     # Experiment 4: per-run rates 0.9, 0.7, 1.0 of the reported policy -> IQM and interval over these 3 runs
     r = final[("PRCG(4,20)", 4)]
     assert (r["seeds"], r["episodes"], r["solved"]) == (3, "10", "")
-    assert (r["iqm"], r["ci_low"], r["ci_high"]) == pytest.approx(plots.bootstrap_ci([0.9, 0.7, 1.0]))
+    assert (r["iqm"], r["ci_low"], r["ci_high"]) == pytest.approx(stats.bootstrap_ci([0.9, 0.7, 1.0]))
     # Experiment 1 is one trial per seed: seeds solved out of S
     assert final[("RCG", 1)]["solved"] == "2/3" and final[("PRCG(4,20)", 1)]["solved"] == "3/3"
     assert final[("RCG", 3)]["solved"] == "0/3" and final[("RCG", 1)]["episodes"] == "1"
@@ -80,13 +81,13 @@ def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
     cmp = {(r["a"], r["b"], r["measure"]): r for r in tab["compare"]}
     assert ("PRCG(4,20)", "RCG", "success, exps 2,3,5,6") not in cmp
     head = cmp[("PRCG(4,20)", "RCG", "success, exps 5,6")]
-    assert head["iqm_diff"] == pytest.approx(plots.iqm(a) - plots.iqm(b))
+    assert head["iqm_diff"] == pytest.approx(stats.iqm(a) - stats.iqm(b))
     assert head["ci_low"] is None and head["verdict"] == "exploratory"
     assert head["scores_a"] == "0.900 0.700 1.000" and head["seeds_a"] == head["seeds_b"] == 3
     # the one-trial experiments: seeds solved out of S, and Newcombe's interval of the difference
     one = cmp[("PRCG(4,20)", "RCG", "seeds solved, exp 2")]
     assert (one["solved_a"], one["solved_b"]) == ("2/3", "1/3")
-    assert (one["iqm_diff"], one["ci_low"], one["ci_high"]) == pytest.approx(plots.solved_diff_ci(2, 3, 1, 3))
+    assert (one["iqm_diff"], one["ci_low"], one["ci_high"]) == pytest.approx(stats.solved_diff_ci(2, 3, 1, 3))
     cov = {(r["method"], r["metric"]): r for r in tab["coverage"]}
     assert cov[("RCG", "coverage_union")]["iqm"] == pytest.approx(0.4)  # 0.3, 0.4, 0.5: one number per run
     assert (root / "learning_curves" / "final.csv").exists() and (root / "learning_curves" / "compare.csv").exists()
@@ -212,10 +213,10 @@ def test_five_runs_a_side_give_an_interval_a_verdict_and_the_paired_difference(d
     head = next(r for r in report.tables("learning_curves", done, root)["compare"]
                 if r["measure"] == "success, exps 5,6")
     a, b = np.array([.9, .7, 1.0, .8, 1.0]), np.array([.2, .4, .3, .1, .5])
-    assert (head["iqm_diff"], head["ci_low"], head["ci_high"]) == pytest.approx(plots.diff_ci(a, b))
-    assert head["verdict"] == plots.verdict(head["ci_low"], head["ci_high"], 5, 5) == "ahead"
+    assert (head["iqm_diff"], head["ci_low"], head["ci_high"]) == pytest.approx(stats.diff_ci(a, b))
+    assert head["verdict"] == stats.verdict(head["ci_low"], head["ci_high"], 5, 5) == "ahead"
     assert head["paired_seeds"] == 5
-    assert (head["paired_diff"], head["paired_low"], head["paired_high"]) == pytest.approx(plots.paired_diff_ci(a, b))
+    assert (head["paired_diff"], head["paired_low"], head["paired_high"]) == pytest.approx(stats.paired_diff_ci(a, b))
 
 
 def test_runs_of_one_method_with_other_tolerances_are_not_pooled(door_runs):

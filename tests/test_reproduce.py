@@ -11,8 +11,8 @@ import pytest
 import torch
 
 from prcg_minimal import __main__ as cli
-from prcg_minimal import report, reproduce, runs
-from prcg_minimal.fast import FastPath
+from prcg_minimal.experiments import registry, report, reproduce, runs
+from prcg_minimal.fast.path import FastPath
 
 
 def _rows(path):
@@ -32,9 +32,9 @@ def test_specs_are_seed_major_with_the_papers_names():
     ps = reproduce.specs("parameter_search", seeds=1, tasks=["key"])
     assert [s.label for s in ps] == ["RCG", "PRCG(4,5)", "PRCG(4,10)", "PRCG(4,20)", "PRCG(4,50)"]
     assert {s.iterations for s in ps} == {100}
-    names = [s.name for f in reproduce.FIGURES for s in reproduce.specs(f, 3)]
+    names = [s.name for f in registry.FIGURES for s in reproduce.specs(f, 3)]
     by_name = {}
-    for f in reproduce.FIGURES:
+    for f in registry.FIGURES:
         for s in reproduce.specs(f, 3):
             assert by_name.setdefault(s.name, s) == s  # one name, one run: figures share runs only when equal
     assert len(set(names)) == len(by_name)
@@ -122,14 +122,16 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert (res / "initial_positions" / "positions_point.png").stat().st_size > 1000
     assert len(_rows(res / "initial_positions" / "coverage.csv")) == 4 * (4 + 2)  # 4 final metrics, 2 at t = 4
     cmp = _rows(res / "initial_positions" / "compare.csv")
+    # the point task's fixed experiments are one deterministic trial: counted as seeds solved, not in the score
     assert len(cmp) == 3 * (5 + 2) and {r["measure"] for r in cmp} == {
-        "success, exps 2,3,5,6", "success, exp 2", "success, exp 3", "success, exp 5", "success, exp 6",
+        "success, exps 5,6", "success, exp 5", "success, exp 6", "seeds solved, exp 2", "seeds solved, exp 3",
         "coverage @ it 4", "reach p90 @ it 4"}
+    assert {r["verdict"] for r in cmp if r["measure"] == "success, exps 5,6"} == {"exploratory"}  # 2 runs a side
     assert {(r["a"], r["b"]) for r in cmp} == {("PRCG(4,20)", "RCG"), ("PRCG(2,20)", "RCG"),
                                                ("PRCG(4,20)", "RCG best-of-4")}
     assert len(report.markdown_compare("initial_positions", res).splitlines()) == 2 + 21
-    head = report.markdown_compare("initial_positions", res, measures=("success, exps 2,3,5,6",)).splitlines()
-    assert len(head) == 2 + 3 and all("success, exps 2,3,5,6" in line for line in head[2:])
+    head = report.markdown_compare("initial_positions", res, measures=("success, exps 5,6",)).splitlines()
+    assert len(head) == 2 + 3 and all("success, exps 5,6" in line and "exploratory" in line for line in head[2:])
     md = report.markdown("initial_positions", res).splitlines()
     assert len(md) == 2 + 4 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 3 + 2
     assert "no results for rcg_bias yet" in report.markdown("rcg_bias", res)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from prcg_minimal import results_doc
+from prcg_minimal.experiments import results_doc
 
 
 def test_refresh_replaces_only_marked_blocks(tmp_path):

@@ -15,7 +15,8 @@ from prcg_minimal.fast import stacked
 def _setup(m=3, seed=0, **kw):
     cfg = ppo.PPOConfig.tiny(batch_steps=200, minibatch=64, **kw)
     agents = [ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(seed + n)) for n in range(m)]
-    batches = [ppo.collect(a, TrackEnv(horizon=3), 200, np.random.default_rng(n), seed=n) for n, a in enumerate(agents)]
+    batches = [ppo.collect(a, TrackEnv(horizon=3), 200, np.random.default_rng(n), seed=n)[0]
+               for n, a in enumerate(agents)]
     return cfg, agents, batches
 
 
@@ -53,6 +54,6 @@ def test_stacked_update_equals_m_plain_updates_twice_in_a_row(kw):
 
 def test_stacked_update_rejects_unequal_batches():
     cfg, agents, batches = _setup(m=2)
-    batches[1] = ppo.collect(agents[1], TrackEnv(horizon=3), 150, np.random.default_rng(0), seed=0)
+    batches[1] = ppo.collect(agents[1], TrackEnv(horizon=3), 150, np.random.default_rng(0), seed=0)[0]
     with pytest.raises(ValueError, match=r"equal batch lengths; got \[200, 150\]"):
         stacked.ppo_update_stacked(agents, batches, cfg, [torch.Generator() for _ in range(2)])

@@ -19,19 +19,19 @@ def test_stacked_with_ppo_alone(standalone):
         "import numpy as np, ppo, stacked\n"
         "cfg = ppo.PPOConfig.tiny()\n"
         "agents = [ppo.make_agent(4, 2, cfg, torch.Generator().manual_seed(n)) for n in range(2)]\n"
-        "bs = [ppo.collect(a, env_fn(), 256, np.random.default_rng(n), seed=n) for n, a in enumerate(agents)]\n"
+        "bs = [ppo.collect(a, env_fn(), 256, np.random.default_rng(n), seed=n)[0] for n, a in enumerate(agents)]\n"
         "st = stacked.ppo_update_stacked(agents, bs, cfg, [torch.Generator().manual_seed(n) for n in range(2)])\n"
         "print('ok', len(st))\n"))
     assert out.strip().endswith("ok 2")
 
 
 def test_lockstep_with_rcg_and_ppo_alone(standalone):
-    out = standalone(["prcg_minimal/fast/lockstep.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py",
-                      "envs/point_env.py"], POINT + (
+    out = standalone(["prcg_minimal/fast/lockstep.py", "prcg_minimal/fast/folded.py", "prcg_minimal/rcg.py",
+                      "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
         "import numpy as np, ppo, rcg, lockstep\n"
         "ln = lockstep.LockstepLearner(env_fn, ppo.PPOConfig.tiny(), rcg.RCGConfig.tiny(), np.random.SeedSequence(0))\n"
         "row = ln.collect(1); ln.update(1.0)\n"
-        "print('ok', row['steps'], lockstep.lockstep(ln.env.unwrapped))\n"))
+        "print('ok', row['steps'], lockstep.supports(ln.env.unwrapped))\n"))
     assert out.strip().endswith("ok 256 True")
 
 
@@ -39,8 +39,8 @@ def test_baselines_with_their_dependencies_alone(standalone):
     out = standalone(["prcg_minimal/baselines.py", "prcg_minimal/swap.py", "prcg_minimal/rcg.py",
                       "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
         "import baselines, ppo, rcg\n"
-        "(h, ex) = baselines.train_arcg(2, env_fn, 0, K=2, rcg_cfg=rcg.RCGConfig.tiny(),\n"
-        "                               ppo_cfg=ppo.PPOConfig.tiny(), verbose=False)\n"
+        "h, learners, ex = baselines.train_arcg(2, env_fn, 0, K=2, rcg_cfg=rcg.RCGConfig.tiny(),\n"
+        "                                       ppo_cfg=ppo.PPOConfig.tiny())\n"
         "print('ok', h[-1]['swaps'])\n"))
     assert out.strip().endswith("ok sync 0 1")
 

@@ -1,4 +1,4 @@
-"""Run-level intervals (plots.bootstrap_ci, plots.diff_ci): oracles, bad input, and coverage on correlated data.
+"""Run-level intervals (stats.bootstrap_ci, stats.diff_ci): oracles, bad input, and coverage on correlated data.
 
 Coverage setting: per run a latent skill u ~ N(mu, 0.1^2); the run's six experiment columns are
 clip(u + N(0, 0.02^2), 0, 1). With mu = 0.6 and 0.5 clipping is 20 sd away, so a run's mean over its columns is
@@ -9,51 +9,51 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prcg_minimal import plots
+from prcg_minimal.experiments import stats
 
 
 def test_bootstrap_ci_oracle():
-    assert plots.bootstrap_ci([0.7, 0.7, 0.7]) == pytest.approx((0.7, 0.7, 0.7))  # constant: zero width
-    assert plots.bootstrap_ci([0.3]) == pytest.approx((0.3, 0.3, 0.3))            # one run: nothing to resample
-    mid, lo, hi = plots.bootstrap_ci([0.0, 1.0, 2.0, 3.0, 100.0], rng=np.random.default_rng(1))
+    assert stats.bootstrap_ci([0.7, 0.7, 0.7]) == pytest.approx((0.7, 0.7, 0.7))  # constant: zero width
+    assert stats.bootstrap_ci([0.3]) == pytest.approx((0.3, 0.3, 0.3))            # one run: nothing to resample
+    mid, lo, hi = stats.bootstrap_ci([0.0, 1.0, 2.0, 3.0, 100.0], rng=np.random.default_rng(1))
     assert mid == pytest.approx(2.0)                                              # IQM: drops 0 and 100
     assert 0.0 <= lo < 2.0 < hi <= 100.0
     # seeded: the same generator state gives the same interval
-    assert plots.bootstrap_ci([0.1, 0.5, 0.9], rng=np.random.default_rng(5)) == \
-        plots.bootstrap_ci([0.1, 0.5, 0.9], rng=np.random.default_rng(5))
+    assert stats.bootstrap_ci([0.1, 0.5, 0.9], rng=np.random.default_rng(5)) == \
+        stats.bootstrap_ci([0.1, 0.5, 0.9], rng=np.random.default_rng(5))
 
 
 def test_bootstrap_ci_bad_input():
     with pytest.raises(ValueError, match=r"^per_run must be \(runs,\) with at least one run \(one score per run: "
                                          r"aggregate each run over its experiments first\); got shape \(0,\)$"):
-        plots.bootstrap_ci([])
+        stats.bootstrap_ci([])
     with pytest.raises(ValueError, match=r"^per_run must be \(runs,\) with at least one run .*got shape \(3, 6\)$"):
-        plots.bootstrap_ci(np.zeros((3, 6)))
+        stats.bootstrap_ci(np.zeros((3, 6)))
     with pytest.raises(ValueError, match=r"^per_run must be finite; got \[0.5, nan\]$"):
-        plots.bootstrap_ci([0.5, float("nan")])
+        stats.bootstrap_ci([0.5, float("nan")])
     with pytest.raises(ValueError, match=r"^alpha must be in \(0, 1\); got 1.5$"):
-        plots.bootstrap_ci([1.0], alpha=1.5)
+        stats.bootstrap_ci([1.0], alpha=1.5)
     with pytest.raises(ValueError, match=r"^n_boot must be an integer >= 1; got 0$"):
-        plots.bootstrap_ci([1.0], n_boot=0)
+        stats.bootstrap_ci([1.0], n_boot=0)
 
 
 def test_diff_ci_oracle():
-    assert plots.diff_ci([0.9] * 3, [0.4] * 5) == pytest.approx((0.5, 0.5, 0.5))
-    d, lo, hi = plots.diff_ci([0.0, 1.0, 1.0], [0.0, 0.0, 1.0], rng=np.random.default_rng(2))
+    assert stats.diff_ci([0.9] * 3, [0.4] * 5) == pytest.approx((0.5, 0.5, 0.5))
+    d, lo, hi = stats.diff_ci([0.0, 1.0, 1.0], [0.0, 0.0, 1.0], rng=np.random.default_rng(2))
     assert d == pytest.approx(1 / 3) and lo < 0 < d < hi        # three seeds each: the interval straddles 0
-    d, lo, hi = plots.diff_ci([1.0, 0.9], [0.0, 0.1])
+    d, lo, hi = stats.diff_ci([1.0, 0.9], [0.0, 0.1])
     assert d == pytest.approx(0.9) and lo == pytest.approx(0.8) and hi == pytest.approx(1.0)  # the extremes
-    d = plots.diff_ci([0, 1, 2, 3, 100], [1, 1, 1])[0]
+    d = stats.diff_ci([0, 1, 2, 3, 100], [1, 1, 1])[0]
     assert d == pytest.approx(2.0 - 1.0)                        # IQM(a) - IQM(b)
 
 
 def test_diff_ci_bad_input():
     with pytest.raises(ValueError, match=r"^a must be \(runs,\) with at least one run .*got shape \(3, 2\)$"):
-        plots.diff_ci(np.zeros((3, 2)), np.zeros(3))
+        stats.diff_ci(np.zeros((3, 2)), np.zeros(3))
     with pytest.raises(ValueError, match=r"^b must be \(runs,\) with at least one run .*got shape \(0,\)$"):
-        plots.diff_ci([0.5], [])
+        stats.diff_ci([0.5], [])
     with pytest.raises(ValueError, match=r"^alpha must be in \(0, 1\); got 0.0$"):
-        plots.diff_ci([0.5], [0.5], alpha=0.0)
+        stats.diff_ci([0.5], [0.5], alpha=0.0)
 
 
 def _per_column_diff(xa, xb, n_boot, rng):
@@ -61,7 +61,7 @@ def _per_column_diff(xa, xb, n_boot, rng):
     statistic the per-column IQM averaged over columns. xa: (runs_a, cols), xb: (runs_b, cols) -> (lo, hi)."""
     def boots(x):
         idx = rng.integers(0, len(x), size=(n_boot,) + x.shape)          # (n_boot, runs, cols)
-        return plots.iqm(np.take_along_axis(x[None], idx, axis=1), axis=1).mean(1)
+        return stats.iqm(np.take_along_axis(x[None], idx, axis=1), axis=1).mean(1)
     lo, hi = np.percentile(boots(xa) - boots(xb), [2.5, 97.5])
     return lo, hi
 
@@ -77,7 +77,7 @@ def test_run_level_interval_covers_the_true_difference_and_per_column_does_not()
     hit_run = hit_col = 0
     for _ in range(reps):
         xa, xb = _runs(rng, 0.6, runs), _runs(rng, 0.5, runs)
-        _, lo, hi = plots.diff_ci(xa.mean(1), xb.mean(1), n_boot=n_boot, rng=rng)
+        _, lo, hi = stats.diff_ci(xa.mean(1), xb.mean(1), n_boot=n_boot, rng=rng)
         hit_run += lo <= true <= hi
         lo, hi = _per_column_diff(xa, xb, n_boot, rng)
         hit_col += lo <= true <= hi
@@ -92,7 +92,7 @@ def test_identical_columns_shrink_the_per_column_interval():
     # about 1/sqrt(6) = 0.41 although no information was added
     rng = np.random.default_rng(4)
     a, b = rng.normal(0.6, 0.1, 5), rng.normal(0.5, 0.1, 5)
-    _, lo, hi = plots.diff_ci(a, b, n_boot=4000, rng=np.random.default_rng(0))
+    _, lo, hi = stats.diff_ci(a, b, n_boot=4000, rng=np.random.default_rng(0))
     clo, chi = _per_column_diff(np.tile(a[:, None], 6), np.tile(b[:, None], 6), 4000, np.random.default_rng(0))
     ratio = (chi - clo) / (hi - lo)
     print(f"per-column / run-level width with six identical columns: {ratio:.3f}")
@@ -110,10 +110,10 @@ _SCORES = {"low, skewed": lambda r, n: r.beta(2.5, 5.8, n),      # per-run score
 def _coverage(na: int, nb: int, a: str, b: str, reps: int = 300, seed: int = 0) -> float:
     rng = np.random.default_rng(seed)
     big = np.random.default_rng(1)
-    true = plots.iqm(_SCORES[a](big, 400_000)) - plots.iqm(_SCORES[b](big, 400_000))  # the population IQMs
+    true = stats.iqm(_SCORES[a](big, 400_000)) - stats.iqm(_SCORES[b](big, 400_000))  # the population IQMs
     hits = 0
     for _ in range(reps):
-        _, lo, hi = plots.diff_ci(_SCORES[a](rng, na), _SCORES[b](rng, nb), n_boot=1000, rng=rng)
+        _, lo, hi = stats.diff_ci(_SCORES[a](rng, na), _SCORES[b](rng, nb), n_boot=1000, rng=rng)
         hits += lo <= true <= hi
     return hits / reps
 
@@ -121,7 +121,7 @@ def _coverage(na: int, nb: int, a: str, b: str, reps: int = 300, seed: int = 0) 
 @pytest.mark.parametrize("na,nb", [(5, 5), (10, 10), (20, 20), (10, 5), (20, 5)])
 def test_interval_coverage_at_the_run_counts_in_use(na, nb):
     """Nominal 95% run-level intervals cover the true IQM difference at least 90% of the time at every run count
-    the tables use (5 runs per arm and up); plots.MIN_INTERVAL_RUNS keeps smaller counts exploratory."""
+    the tables use (5 runs per arm and up); stats.MIN_INTERVAL_RUNS keeps smaller counts exploratory."""
     for a, b in (("low, skewed", "middle"), ("high, skewed", "low, skewed")):
         cov = _coverage(na, nb, a, b)
         print(f"{na} vs {nb} runs, {a} - {b}: coverage {cov:.3f}")
@@ -131,27 +131,27 @@ def test_interval_coverage_at_the_run_counts_in_use(na, nb):
 def test_three_runs_per_arm_fall_short_which_is_why_they_are_exploratory():
     cov = _coverage(3, 3, "low, skewed", "middle")
     print(f"3 vs 3 runs: coverage {cov:.3f}")
-    assert cov < 0.90 and plots.MIN_INTERVAL_RUNS == 5
+    assert cov < 0.90 and stats.MIN_INTERVAL_RUNS == 5
 
 
 def test_paired_diff_ci_oracle_and_bad_input():
     a = np.array([0.5, 0.7, 0.2, 0.9, 0.4])
-    assert plots.paired_diff_ci(a, a - 0.1) == pytest.approx((0.1, 0.1, 0.1))  # every seed differs by 0.1
-    d, lo, hi = plots.paired_diff_ci(a, a[::-1])
+    assert stats.paired_diff_ci(a, a - 0.1) == pytest.approx((0.1, 0.1, 0.1))  # every seed differs by 0.1
+    d, lo, hi = stats.paired_diff_ci(a, a[::-1])
     assert d == pytest.approx(0.0) and lo < 0 < hi
     with pytest.raises(ValueError, match="paired runs: a and b must hold the same seeds; got 5 and 4 runs"):
-        plots.paired_diff_ci(a, a[:4])
+        stats.paired_diff_ci(a, a[:4])
 
 
 def test_solved_diff_ci_is_newcombes_interval():
     # Newcombe (1998), Table II, example (a): 56/70 - 48/80 = 0.2000, hybrid score interval 0.0524 to 0.3339
-    d, lo, hi = plots.solved_diff_ci(56, 70, 48, 80)
+    d, lo, hi = stats.solved_diff_ci(56, 70, 48, 80)
     assert (round(d, 4), round(lo, 4), round(hi, 4)) == (0.2, 0.0524, 0.3339)
-    d, lo, hi = plots.solved_diff_ci(0, 5, 0, 5)  # nobody solved it: a width, not a point
+    d, lo, hi = stats.solved_diff_ci(0, 5, 0, 5)  # nobody solved it: a width, not a point
     assert d == 0 and lo < -0.4 and hi > 0.4
-    assert plots.wilson(0, 5)[0] == 0.0 and plots.wilson(5, 5)[1] == pytest.approx(1.0)
+    assert stats.wilson(0, 5)[0] == 0.0 and stats.wilson(5, 5)[1] == pytest.approx(1.0)
     with pytest.raises(ValueError, match="wilson: need 0 <= k <= n and n >= 1; got k=6, n=5"):
-        plots.wilson(6, 5)
+        stats.wilson(6, 5)
 
 
 @pytest.mark.parametrize("lo,hi,na,nb,word", [
@@ -159,4 +159,4 @@ def test_solved_diff_ci_is_newcombes_interval():
     (-0.06, 0.04, 10, 10, "no difference detected"), (-0.2, 0.3, 20, 5, "no difference detected"),
     (0.1, 0.3, 3, 5, "exploratory"), (0.0, 0.3, 5, 5, "no difference detected")])
 def test_the_verdict_rule(lo, hi, na, nb, word):
-    assert plots.verdict(lo, hi, na, nb) == word
+    assert stats.verdict(lo, hi, na, nb) == word

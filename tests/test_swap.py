@@ -13,6 +13,7 @@ import torch
 
 from envs.point_env import PointEnv
 from prcg_minimal import ppo, rcg, swap
+from prcg_minimal.experiments import checkpoints
 
 PPO_T, RCG_T = ppo.PPOConfig.tiny(batch_steps=128), rcg.RCGConfig.tiny()
 
@@ -22,11 +23,15 @@ def point_env():
 
 
 def tiny_run(tmp_path=None, **kw):
-    cfg = swap.PRCGConfig.tiny(**{k: v for k, v in kw.items() if k in ("m", "K", "strategy", "iterations",
-                                                                          "checkpoint_every")})
-    rest = {k: v for k, v in kw.items() if k in ("resume", "stop_after", "seed")}
-    return swap.train(cfg, point_env, seed=rest.pop("seed", 0), rcg_cfg=RCG_T, ppo_cfg=PPO_T, out_dir=tmp_path,
-                      verbose=False, return_learners=True, **rest)
+    """A tiny PRCG run; with tmp_path, in a run folder (checkpoints.RunFolder: resume, stop_after, checkpoints)."""
+    cfg = swap.PRCGConfig.tiny(**{k: v for k, v in kw.items() if k in ("m", "K", "strategy", "iterations")})
+    seed = kw.get("seed", 0)
+    hooks = None
+    if tmp_path is not None:
+        hooks = checkpoints.RunFolder(tmp_path, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, seed, None),
+                                      resume=kw.get("resume", False), checkpoint_every=kw.get("checkpoint_every", 2),
+                                      stop_after=kw.get("stop_after"), verbose=False)
+    return swap.train(cfg, point_env, seed=seed, rcg_cfg=RCG_T, ppo_cfg=PPO_T, hooks=hooks)
 
 
 def test_pairing_is_a_uniform_perfect_matching():
@@ -45,7 +50,7 @@ def _snapshot(learners):
     return [{"actor": {k: v.clone() for k, v in ln.agent.actor.state_dict().items()},
              "critic": {k: v.clone() for k, v in ln.agent.critic.state_dict().items()},
              "critic_opt_id": id(ln.agent.critic_opt), "actor_opt_id": id(ln.agent.actor_opt),
-             "pool": ln.pool.starts.copy(), "seeds": ln.seeds.copy()} for ln in learners]
+             "pool": ln.pool.starts.copy(), "starts": ln.starts.copy()} for ln in learners]
 
 
 def test_swap_critics_moves_critic_and_optimizer_state_and_nothing_else():
@@ -67,20 +72,20 @@ def test_swap_critics_moves_critic_and_optimizer_state_and_nothing_else():
                {id(p) for p in learners[i].agent.critic.parameters()}
         assert all(torch.equal(after[i]["actor"][k], before[i]["actor"][k]) for k in before[i]["actor"])
         assert after[i]["actor_opt_id"] == before[i]["actor_opt_id"]
-        assert np.array_equal(after[i]["pool"], before[i]["pool"]) and np.array_equal(after[i]["seeds"],
-                                                                                         before[i]["seeds"])
+        assert np.array_equal(after[i]["pool"], before[i]["pool"]) and np.array_equal(after[i]["starts"],
+                                                                                         before[i]["starts"])
 
 
 def test_swap_pools_moves_pools_and_nothing_else():
     learners, _ = swap.make_learners(swap.PRCGConfig.tiny(strategy="pools"), point_env, 0, RCG_T, PPO_T)
     learners[0].pool.add(np.array([[0.3, 0.3]]), 1)
-    learners[0].seeds = np.array([[0.3, 0.3]])
+    learners[0].starts = np.array([[0.3, 0.3]])
     before = _snapshot(learners)
     swap.swap_pools(learners[0], learners[1])
     after = _snapshot(learners)
     for i, j in ((0, 1), (1, 0)):
-        assert np.array_equal(after[i]["pool"], before[j]["pool"]) and np.array_equal(after[i]["seeds"],
-                                                                                         before[j]["seeds"])
+        assert np.array_equal(after[i]["pool"], before[j]["pool"]) and np.array_equal(after[i]["starts"],
+                                                                                         before[j]["starts"])
         for net in ("actor", "critic"):
             assert all(torch.equal(after[i][net][k], before[i][net][k]) for k in before[i][net])
     assert len(learners[1].pool) == len(before[0]["pool"])
@@ -92,10 +97,10 @@ def test_training_swaps_every_K_iterations(tmp_path):
     assert {"pool_0", "good_frac_1", "train_success_0", "approx_kl_1", "steps_per_s", "eta_s"} <= set(hist[0])
 
 
-def test_common_pool_is_shared_and_seeds_are_the_union():
+def test_common_pool_is_shared_and_starts_are_the_union():
     hist, learners = tiny_run(strategy="common-none", m=2, iterations=2)
     assert learners[0].pool is learners[1].pool
-    assert np.array_equal(learners[0].seeds, learners[1].seeds)
+    assert np.array_equal(learners[0].starts, learners[1].starts)
     # each learner logs the shared pool's size after its own additions
     assert all(h["pool_0"] <= h["pool_1"] for h in hist) and hist[-1]["pool_1"] == len(learners[0].pool)
     assert all(h["swaps"] == "" for h in hist)
@@ -156,12 +161,11 @@ def test_bad_prcg_config_raises(kw, match):
 def test_batched_and_plain_updates_train_alike(tmp_path):
     """Parity of the stacked update inside the training loop: with lockstep off both paths draw the same
     numbers, so the learners end equal up to float rounding; a broken update would not."""
-    from prcg_minimal.fast import FastPath
+    from prcg_minimal.fast.path import FastPath
 
     runs = {}
-    for name, fast in (("stacked", FastPath(lockstep=False)), ("plain", None)):
-        runs[name] = swap.train(swap.PRCGConfig.tiny(), point_env, 0, RCG_T, PPO_T, verbose=False,
-                                return_learners=True, fast=fast)[1]
+    for name, fast in (("stacked", FastPath(lockstep_walks=False)), ("plain", None)):
+        runs[name] = swap.train(swap.PRCGConfig.tiny(), point_env, 0, RCG_T, PPO_T, fast=fast)[1]
     for a, b in zip(_weights(runs["stacked"]), _weights(runs["plain"])):
         torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-4)  # same math; only float rounding differs
 
@@ -175,15 +179,14 @@ def test_swap_rcg_ppo_run_alone_in_an_empty_folder(standalone):
         "import torch, gymnasium as gym, ppo, rcg, swap\n"
         "from point_env import PointEnv\n"
         "torch.set_num_threads(1)\n"
-        "h = swap.train(swap.PRCGConfig.tiny(), lambda: gym.wrappers.TimeLimit(PointEnv(), 10), seed=0,\n"
-        "               rcg_cfg=rcg.RCGConfig.tiny(), ppo_cfg=ppo.PPOConfig.tiny(batch_steps=128), verbose=False)\n"
+        "h, _ = swap.train(swap.PRCGConfig.tiny(), lambda: gym.wrappers.TimeLimit(PointEnv(), 10), seed=0,\n"
+        "                  rcg_cfg=rcg.RCGConfig.tiny(), ppo_cfg=ppo.PPOConfig.tiny(batch_steps=128))\n"
         "print('ok', len(h), h[1]['swaps'])\n"))
     assert out.strip().endswith("ok 4 0-1")
 
 
 def test_checkpoint_written_atomically_and_corrupt_file_named(tmp_path):
-    from prcg_minimal import swap as sw
-
+    sw = checkpoints
     path = tmp_path / "checkpoint.pt"
     sw.save_checkpoint({"iteration": 3, "w": torch.arange(5.0)}, path)
     assert not (tmp_path / "checkpoint.pt.tmp").exists()

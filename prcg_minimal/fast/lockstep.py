@@ -1,17 +1,16 @@
 """Lockstep fast path of rcg.py: SampleNearby walks and PPO rollouts for many states at once.
 
-Project dependencies: prcg_minimal.rcg and prcg_minimal.ppo (copy both beside this file; the imports fall back
-to `rcg` / `ppo`).
+Project dependencies: prcg_minimal.rcg, .ppo and .fast.folded (copy the three beside this file; the imports fall
+back to `rcg` / `ppo` / `folded`).
 
 An env that offers `batch_step(starts (N, d), actions (N, a)) -> (next_starts, obs, reward, terminated,
 success)` and `batch_obs(starts) -> obs`, pure functions of the start vectors (the kinematic KUKA tasks and
 the point task), can move many walks and episodes with one numpy call:
     SampleNearby   W = ceil(M / T_B) walkers move at once; a walker that terminates or reaches T_B restarts
                    from a seed drawn anew; the first M visited states count (Procedure 1's M)
-    rollouts       `lanes` episodes side by side, each from a start drawn uniformly, truncated at T_max; they
+    rollouts       LANES episodes side by side, each from a start drawn uniformly, truncated at T_max; they
                    are stored in the order they end and the one that crosses n_steps is cut there
-    the policy     a numpy snapshot of the actor's mean (ppo.Actor.numpy_mean): torch's per-call overhead is
-                   most of a one-observation forward pass
+    the policy     the actor's mean folded into fewer numpy layers, on all lanes at once (folded.py)
 Same distributions as rcg.sample_nearby and ppo.collect, in another order of random draws (tests compare the
 start distributions, the returns per start and the success rates against the plain path). Where the task draws
 its object anew at every reset (the grasp cube), a walk or an episode draws it at its start here
@@ -29,12 +28,16 @@ import torch
 
 try:
     from prcg_minimal import ppo, rcg
-except ImportError:  # copied beside rcg.py and ppo.py
+    from prcg_minimal.fast.folded import folded_mean
+except ImportError:  # copied beside rcg.py, ppo.py and folded.py
     import ppo
     import rcg
+    from folded import folded_mean
+
+LANES = 64  # episodes run side by side by collect_lockstep (a speed setting: any value gives the same distribution)
 
 
-def lockstep(env) -> bool:
+def supports(env) -> bool:
     """True if the (unwrapped) env offers the batched, state-free step of the lockstep fast path."""
     return callable(getattr(env, "batch_step", None)) and bool(getattr(env, "batched", True))
 
@@ -98,12 +101,12 @@ def len_of(item) -> int:
     return len(item[0])
 
 
-def sample_nearby_lockstep(env, seeds: np.ndarray, cfg: rcg.RCGConfig, rng: np.random.Generator) -> np.ndarray:
+def sample_nearby_lockstep(env, starts: np.ndarray, cfg: rcg.RCGConfig, rng: np.random.Generator) -> np.ndarray:
     """Procedure 1 with W = ceil(M / T_B) walkers moving at once; walks are taken in the order they start, and
     the first M states of that sequence count (as in the one-env loop)."""
     space = env.action_space
     W = math.ceil(cfg.n_visited / cfg.horizon)
-    s = _fresh(env, seeds[rng.integers(len(seeds), size=W)], rng)  # (W, start_dim) of the lanes still walking
+    s = _fresh(env, starts[rng.integers(len(starts), size=W)], rng)  # (W, start_dim) of the lanes still walking
     lane = np.arange(W)                                             # which lane each row is
     buf = np.zeros((W, cfg.horizon, s.shape[1]))                    # (W, T_B, d): the walk so far, per lane
     age = np.zeros(W, dtype=np.int64)
@@ -120,7 +123,7 @@ def sample_nearby_lockstep(env, seeds: np.ndarray, cfg: rcg.RCGConfig, rng: np.r
             keep, restart = order.end(rows, lane, len(s), walks)
             age[lane[rows]] = 0
             if restart:  # one draw for all restarting walkers (a per-row draw_objects call costs ~0.1 ms)
-                s[restart] = _fresh(env, seeds[rng.integers(len(seeds), size=len(restart))], rng)
+                s[restart] = _fresh(env, starts[rng.integers(len(starts), size=len(restart))], rng)
             s, lane = s[keep], lane[keep]
     visited = np.concatenate([w[0] for w in order.items()])[:cfg.n_visited]
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
@@ -132,7 +135,7 @@ def collect_lockstep(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generat
     uniformly, truncated at t_max; episodes are stored in the order they start, and the one that crosses
     n_steps is cut there (bootstrapped), so the batch holds exactly n_steps, as the one-env loop's does."""
     space = env.action_space
-    policy, std = agent.actor.numpy_mean(), agent.actor.log_std.detach().exp().numpy()
+    policy, std = folded_mean(agent.actor), agent.actor.log_std.detach().exp().numpy()
     k = rng.integers(len(starts), size=lanes)
     s = _fresh(env, starts[k], rng)
     obs = env.batch_obs(s)
@@ -181,41 +184,52 @@ def _time_limit(env) -> int:
 
 def _episodes_to_batch(agent: ppo.Agent, eps: list, n_steps: int) -> ppo.Batch:
     obs, act, rew, nxt = [], [], [], []
-    b = ppo.Batch(*([None] * 7))
+    ep_t0, ep_len, ep_return, ep_success, ep_start, ep_complete = [], [], [], [], [], []
     t0, last, last_term, last_cut = 0, [], [], []  # each episode's last step: its index, terminated, cut
     for o, a, r, nx, terminated, success, k in eps:
         n = min(len(o), n_steps - t0)
         cut = n < len(o)
-        obs.append(o[:n]), act.append(a[:n]), rew.append(r[:n]), nxt.append(nx[:n])
-        last.append(t0 + n - 1), last_term.append(terminated and not cut), last_cut.append(cut)
-        b.ep_t0.append(t0), b.ep_len.append(n), b.ep_return.append(float(r[:n].sum()))
-        b.ep_success.append(success and not cut), b.ep_start.append(k), b.ep_complete.append(not cut)
+        obs.append(o[:n])
+        act.append(a[:n])
+        rew.append(r[:n])
+        nxt.append(nx[:n])
+        last.append(t0 + n - 1)
+        last_term.append(terminated and not cut)
+        last_cut.append(cut)
+        ep_t0.append(t0)
+        ep_len.append(n)
+        ep_return.append(float(r[:n].sum()))
+        ep_success.append(success and not cut)
+        ep_start.append(k)
+        ep_complete.append(not cut)
         t0 += n
         if t0 >= n_steps:
             break
-    b.obs, b.actions = torch.as_tensor(np.concatenate(obs)), torch.as_tensor(np.concatenate(act))
+    obs_t, act_t = torch.as_tensor(np.concatenate(obs)), torch.as_tensor(np.concatenate(act))
     with torch.no_grad():
-        b.logp = agent.actor.log_prob(b.obs, b.actions)
-    b.rewards = torch.as_tensor(np.concatenate(rew), dtype=torch.float32)
+        logp = agent.actor.log_prob(obs_t, act_t)
     term, ends, cuts = (np.zeros(t0, bool) for _ in range(3))  # (T,) flags, set at episode ends only
     term[last], ends[last], cuts[last] = last_term, True, last_cut
-    b.terminated, b.ends, b.cut = torch.as_tensor(term), torch.as_tensor(ends), torch.as_tensor(cuts)
-    b.next_obs = torch.as_tensor(np.concatenate(nxt))
-    return b
+    return ppo.Batch(obs_t, act_t, logp, torch.as_tensor(np.concatenate(rew), dtype=torch.float32),
+                     torch.as_tensor(term), torch.as_tensor(ends), torch.as_tensor(np.concatenate(nxt)),
+                     torch.as_tensor(cuts), ep_t0=ep_t0, ep_len=ep_len, ep_return=ep_return, ep_success=ep_success,
+                     ep_start=ep_start, ep_complete=ep_complete)
 
 
 class LockstepLearner(rcg.RCGLearner):
     """An RCG learner whose SampleNearby and rollouts run in lockstep where the env allows it."""
 
-    def sample_nearby(self, seeds: np.ndarray) -> np.ndarray:
+    lanes = LANES
+
+    def sample_nearby(self, starts: np.ndarray) -> np.ndarray:
         base = self.env.unwrapped
-        if not lockstep(base):
-            return super().sample_nearby(seeds)
-        return sample_nearby_lockstep(base, seeds, self.cfg, self.rng)
+        if not supports(base):
+            return super().sample_nearby(starts)
+        return sample_nearby_lockstep(base, starts, self.cfg, self.rng)
 
     def rollouts(self, starts: np.ndarray) -> ppo.Batch:
         base = self.env.unwrapped
-        if not lockstep(base):
+        if not supports(base):
             return super().rollouts(starts)
         return collect_lockstep(self.agent, base, self.ppo_cfg.batch_steps, self.rng, starts,
-                                _time_limit(self.env), self.cfg.lanes)
+                                _time_limit(self.env), self.lanes)

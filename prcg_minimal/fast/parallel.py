@@ -59,7 +59,7 @@ def _part(ln, part: str):
     if part == "critic":
         return {"critic": ln.agent.critic.state_dict(), "opt": ln.agent.critic_opt.state_dict()}
     if part == "pool":
-        return {"pool": ln.pool.state_dict(), "seeds": torch.as_tensor(ln.seeds)}
+        return {"pool": ln.pool.state_dict(), "starts": torch.as_tensor(ln.starts)}
     return ln.state_dict()
 
 
@@ -69,7 +69,7 @@ def _set_part(ln, part: str, sd) -> None:
         ln.agent.critic_opt.load_state_dict(sd["opt"])
     elif part == "pool":
         ln.pool.load_state_dict(sd["pool"])
-        ln.seeds = sd["seeds"].numpy().copy()
+        ln.starts = sd["starts"].numpy().copy()
     else:
         ln.load_state_dict(sd)
 
@@ -86,8 +86,7 @@ def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_
                 return
             if cmd == "step":
                 it, frac = args
-                rows, ups, t_up = swap.step([learners[n] for n in owned], it, frac, cfg, rcg_cfg, ppo_cfg, None,
-                                            update)
+                rows, ups, t_up = swap.step([learners[n] for n in owned], it, frac, cfg, rcg_cfg, None, update)
                 out = (rows, ups, t_up)
             elif cmd == "swap":
                 i, j = args

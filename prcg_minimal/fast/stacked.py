@@ -268,9 +268,10 @@ def ppo_update_stacked(agents: list, batches: list, cfg: ppo.PPOConfig, gens: li
     return out
 
 
-def update_learners(learners: list, lr_frac: float, cfg: ppo.PPOConfig) -> list:
-    """swap.update_each for m rcg.RCGLearner at once: ppo_update_stacked on their batches and generators."""
-    ups = ppo_update_stacked([ln.agent for ln in learners], [ln.batch for ln in learners], cfg,
+def update_learners(learners: list, lr_frac: float) -> list:
+    """Alg. 1, l. 13-14 for m rcg.RCGLearner at once (swap.step's `update`): ppo_update_stacked on their batches
+    and generators, in place of each learner's own RCGLearner.update."""
+    ups = ppo_update_stacked([ln.agent for ln in learners], [ln.batch for ln in learners], learners[0].ppo_cfg,
                              [ln.gen for ln in learners], lr_frac)
     for ln in learners:
         ln.batch = None

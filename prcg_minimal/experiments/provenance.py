@@ -99,9 +99,12 @@ def export_record(meta: dict, run_info: dict, root=None) -> dict:
 
 
 def pool_key(prov: dict) -> str:
-    """What two runs of one method must share to be pooled: configs, task settings and fidelity; not the seed."""
+    """What two runs of one method must share to be pooled: configs, task settings and fidelity, and where the
+    settings come from (recorded at training, or only known from the export commit: a run of the second kind
+    need not reproduce at the commit that defines them, so the two kinds are not mixed); not the seed."""
     configs = json.loads(json.dumps(prov["configs"]))
-    return json.dumps({"configs": configs, "task": prov.get("task"), "method": prov.get("method"),
+    return json.dumps({"source": prov.get("source"), "configs": configs, "task": prov.get("task"),
+                       "method": prov.get("method"),
                        "fidelity": prov.get("fidelity"), "tiny": prov.get("tiny"),
                        "eval_episodes": prov.get("eval_episodes"), "env": prov.get("env")}, sort_keys=True)
 

@@ -1,6 +1,6 @@
 """docs/results.md: the prose is written by hand, every table in it is generated from results/ by report.py.
 
-Project dependencies: prcg_minimal.report.
+Project dependencies: prcg_minimal.experiments.report.
 
 A table lives between two markers; `refresh` regenerates what is between them and leaves the rest alone:
 
@@ -10,7 +10,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     ... generated lines ...
     <!-- /report -->
 
-    python -m prcg_minimal.results_doc [docs/results.md] [results]     (after `reproduce`)
+    python -m prcg_minimal.experiments.results_doc [docs/results.md] [results]     (after `reproduce`)
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-from prcg_minimal import report
+from prcg_minimal.experiments import report
 
 _BLOCK = re.compile(r"(<!-- report: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- /report -->)", re.S)
 

@@ -1,9 +1,9 @@
 """`python -m prcg_minimal reproduce FIGURE`: train (or resume) the runs behind one figure, evaluate them, and
 write the figure's small tables and PNGs to results/.
 
-Project dependencies: prcg_minimal.runs, .evaluate, .report (the tables and figures), .swap (checkpoints),
-.provenance (provenance.json of every export), .fast
-(the figure runs take the fast path), .policy_file and .replay (the exported policies); envs (through runs).
+Project dependencies: prcg_minimal.evaluate; prcg_minimal.experiments.registry (figures, run names), .runs,
+.report (the tables and figures), .checkpoints, .csvio, .policy_file (the exported policies), .provenance
+(provenance.json of every export); prcg_minimal.fast (the figure runs take the fast path).
 
     FIGURE               runs, per task and seed                                           notebook
     rcg_bias             RCG (grasp only)                                                  03
@@ -46,65 +46,20 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal import evaluate, provenance, report, runs, swap
-from prcg_minimal.fast import FastPath
+from prcg_minimal import evaluate
+from prcg_minimal.experiments import checkpoints, csvio, policy_file, provenance, registry, report, runs
+from prcg_minimal.experiments.registry import FIGURES, RunSpec
+from prcg_minimal.fast.path import FastPath
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
 POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
 COVER_AT = (50, 100, 200, 300, 400)  # coverage and reach also of the starts found by these iterations
 SUMMARY_VERSION = 3  # summary.json's layout; an older one is recomputed from the checkpoint where there is one
-MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
-FIGURES = {
-    "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
-    # the control RCG best-of-4 (4 RCG pools, no swaps) tells how much of the spread is having 4 pools at all
-    "initial_positions": {"tasks": ("grasp", "door", "key"), "methods": MAIN + [("rcg-best", 4, None)]},
-    "learning_curves": {"tasks": ("grasp", "door", "key"),
-                        "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, 10), ("rcg-best", 4, None)]},
-    "parameter_search": {"tasks": ("grasp", "door", "key"), "iterations": 100,
-                         "methods": [("rcg", 1, None)] + [("prcg", 4, K) for K in (5, 10, 20, 50)]},
-    "training_strategies": {"tasks": ("grasp", "door", "key"),
-                            "methods": [("prcg", 4, 20), ("prcg-i", 4, 20), ("prcg-ci", 4, 20), ("rcg-ci", 4, None)]},
-}
-@dataclass(frozen=True)
-class RunSpec:
-    """One training run: a method on a task with one seed."""
-    task: str
-    method: str
-    m: int
-    K: int | None
-    iterations: int
-    seed: int
-    tiny: bool = False  # tiny networks and curriculum (tests)
-
-    @property
-    def label(self) -> str:
-        """The paper's name: RCG, PRCG(4,20), PRCG(4,20)-i, RCG(4)-ci, Ensemble(2), ARCG(2,10) (runs.METHODS)."""
-        return runs.label(self.method, self.m, self.K)
-
-    @classmethod
-    def parse(cls, name: str) -> RunSpec:
-        """The RunSpec of a run name (TASK_METHOD-mM[-KK]_itI_sS[_tiny]); ValueError naming it otherwise."""
-        import re
-
-        match = re.fullmatch(r"([a-z]+)_([a-z-]+?)-m(\d+)(?:-K(\d+))?_it(\d+)_s(\d+)(_tiny)?", name)
-        if match is None or match[1] not in runs.TASKS or match[2] not in runs.METHODS:
-            raise ValueError(f"not a run name (TASK_METHOD-mM[-KK]_itI_sS): {name!r}")
-        spec = cls(match[1], match[2], int(match[3]), int(match[4]) if match[4] else None, int(match[5]),
-                   int(match[6]), bool(match[7]))
-        if spec.name != name:
-            raise ValueError(f"not a run name (TASK_METHOD-mM[-KK]_itI_sS): {name!r}")
-        return spec
-
-    @property
-    def name(self) -> str:
-        k = f"-K{self.K}" if self.K is not None else ""
-        tiny = "_tiny" if self.tiny else ""
-        return f"{self.task}_{self.method}-m{self.m}{k}_it{self.iterations}_s{self.seed}{tiny}"
 
 
 def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None, tiny: bool = False,
@@ -116,14 +71,14 @@ def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None
         raise ValueError(f"seeds must be >= 1; got {seeds}")
     fig = FIGURES[figure]
     tasks = tuple(tasks) if tasks else fig["tasks"]
-    bad = [t for t in tasks if t not in runs.TASKS]
+    bad = [t for t in tasks if t not in registry.TASKS]
     if bad:
-        raise ValueError(f"tasks must be among {sorted(runs.TASKS)}; got {bad}")
+        raise ValueError(f"tasks must be among {sorted(registry.TASKS)}; got {bad}")
     if not 0 <= first_seed < seeds:
         raise ValueError(f"first_seed must be in [0, seeds); got {first_seed} with seeds={seeds}")
     if iterations is not None and iterations < 1:
         raise ValueError(f"iterations must be >= 1; got {iterations}")
-    return [RunSpec(t, meth, m, K, iterations or fig.get("iterations") or runs.PAPER_ITERATIONS[t], s, tiny)
+    return [RunSpec(t, meth, m, K, iterations or fig.get("iterations") or registry.PAPER_ITERATIONS[t], s, tiny)
             for s in range(first_seed, seeds) for t in tasks for meth, m, K in fig["methods"]]
 
 
@@ -141,7 +96,7 @@ def _finished(run_dir: Path, spec: RunSpec) -> bool:
         return False
     key = (str(ck), ck.stat().st_mtime_ns)
     if key not in _CK_ITERATION:
-        _CK_ITERATION[key] = swap.load_checkpoint(ck)["iteration"]
+        _CK_ITERATION[key] = checkpoints.load_checkpoint(ck)["iteration"]
     return _CK_ITERATION[key] >= spec.iterations
 
 
@@ -199,7 +154,7 @@ _REFERENCE: dict = {}
 def reference_positions(task: str, n_per_level: int = 200) -> np.ndarray:
     """(3 * n_per_level, D) gripper positions of variable test-like starts at near, mid and far (fixed seed)."""
     if task not in _REFERENCE:
-        env = runs.env_fn_for(task)()
+        env = registry.env_fn_for(task)()
         rng = np.random.default_rng(3 * 10**6)  # disjoint from training, test and selection seeds
         starts = [env.unwrapped.eval_start(lv, True, rng) for lv in ("near", "mid", "far") for _ in range(n_per_level)]
         env.close()
@@ -230,7 +185,7 @@ def _pool_metrics(spec: RunSpec, ck: dict, out: Path) -> dict:
         keep = np.sort(keep_rng.permutation(len(pos))[:POOL_ROWS // len(pools)])
         pos_rows += [{"model": n, **{c: round(float(v), 4) for c, v in zip("xyz", pos[i])}, "found": int(found[i])}
                      for i in keep]
-    evaluate.write_rows(out / "pool.csv", pos_rows)
+    csvio.write_rows(out / "pool.csv", pos_rows)
     all_pos, all_found = np.concatenate(all_pos), np.concatenate(all_found)
     dist = np.linalg.norm(all_pos - target, axis=1)
     at = [t for t in COVER_AT if t < ck["iteration"]] + [ck["iteration"]]
@@ -241,16 +196,26 @@ def _pool_metrics(spec: RunSpec, ck: dict, out: Path) -> dict:
             "reach_p90_at": {str(t): float(np.percentile(dist[all_found <= t], 90)) for t in at}}
 
 
+def run_actors(method: str, agents: list, exchange=None) -> tuple[dict, dict]:
+    """The actors and combined policies a method is judged by, as policy_file.save takes them: each model
+    "0".."m-1", the ensemble's "ens" = mean of all its models, ARCG's global model "global"."""
+    actors = {str(n): a.actor for n, a in enumerate(agents)}
+    kind = registry.method(method).reported
+    combined = {registry.REPORTED_NAME[kind]: list(actors)} if kind == "ensemble" else {}
+    if kind == "global":
+        actors[registry.REPORTED_NAME[kind]] = exchange.global_agent(agents[0]).actor
+    return actors, combined
+
+
 def _write_policies(spec: RunSpec, run_dir: Path, out: Path, chosen: str) -> None:
     """out/policies.npz: the run's final actors, folded and small (policy_file.py), so that anyone can re-evaluate,
     render or re-select them without the checkpoint."""
-    from prcg_minimal import policy_file, replay
-
-    info, ck, env, agents, exchange = runs._load(run_dir, None)
-    env.close()
-    actors, combined = replay.run_actors(spec.method, agents, exchange)
+    ld = runs.load_run(run_dir)
+    ld.env.close()
+    actors, combined = run_actors(spec.method, ld.agents, ld.exchange)
     meta = {"task": spec.task, "method": spec.method, "label": spec.label, "m": spec.m, "K": spec.K,
-            "seed": spec.seed, "iteration": ck["iteration"], "reported": chosen, "fidelity": info["fidelity"]}
+            "seed": spec.seed, "iteration": ld.checkpoint["iteration"], "reported": chosen,
+            "fidelity": ld.info["fidelity"]}
     policy_file.save(out / "policies.npz", actors, combined, meta=meta)
 
 
@@ -267,22 +232,22 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
             and (out / provenance.FILE).exists()):
         return old
     t0 = time.time()
-    ck = swap.load_checkpoint(run_dir / "checkpoint.pt")
+    ck = checkpoints.load_checkpoint(run_dir / "checkpoint.pt")
     hist = ck["history"]
     keys = ["iteration", "env_steps", "chosen"] + [f"exp{e}_rep" for e in evaluate.EXPERIMENTS]
     keys += [k for k in hist[-1] if k.startswith("pool_")]
-    evaluate.write_rows(out / "curves.csv", [{k: r.get(k) for k in keys} for r in hist if "exp1_rep" in r])
+    csvio.write_rows(out / "curves.csv", [{k: r.get(k) for k in keys} for r in hist if "exp1_rep" in r])
     pool = _pool_metrics(spec, ck, out)
-    final = report.read_csv(out / "final.csv") if (out / "final.csv").exists() else []
+    final = csvio.read_csv(out / "final.csv") if (out / "final.csv").exists() else []
     if not final or "out1" not in final[0]:
         final = runs.evaluate_run(run_dir, episodes, "kinematic", verbose=verbose, write=False)
         chosen = next(r["policy"] for r in final if r["selected"])
         if spec.task != "point" and physics_episodes > 0:
             scores = {r["policy"]: r["selection_score"] for r in final}
             final += runs.evaluate_run(run_dir, physics_episodes, "physics", verbose=verbose, reported=chosen,
-                                       selection_scores=scores, write=False)
-        evaluate.write_rows(out / "final.csv", final)
-        final = report.read_csv(out / "final.csv")
+                                       selection=scores, write=False)
+        csvio.write_rows(out / "final.csv", final)
+        final = csvio.read_csv(out / "final.csv")
     chosen = next(r["policy"] for r in final if r["selected"] == "True" and r["fidelity"] == "kinematic")
     _write_policies(spec, run_dir, out, chosen)
     summary = {"version": SUMMARY_VERSION, "name": spec.name, "label": spec.label, "task": spec.task,

@@ -42,6 +42,8 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +89,7 @@ def fold(weights: list, biases: list, activations: list) -> tuple[list, list, li
 
 class MeanPolicy:
     """A deterministic policy from a file: obs (obs_dim,) or (N, obs_dim) -> mean action (act_dim,) or
-    (N, act_dim), float32, as ppo.Actor.numpy_mean(). A combined policy averages its members' outputs."""
+    (N, act_dim), float32, as the actor's mean. A combined policy averages its members' outputs."""
 
     def __init__(self, name: str, obs_dim: int, act_dim: int, forward=None, members: tuple = (),
                  log_std: np.ndarray | None = None):
@@ -111,7 +113,7 @@ class MeanPolicy:
 
 
 def _forward_fn(ws, bs, acts, mean, var, clip, enabled, scale):
-    # float32 throughout, as the live actor: (obs - mean) * inv_std is numpy_mean()'s normalization
+    # float32 throughout, as the live actor: (obs - mean) * inv_std is its normalization
     mean32 = mean.astype(np.float32)
     inv_std = (1.0 / np.sqrt(var + 1e-8)).astype(np.float32)
     clip32 = np.float32(clip)
@@ -218,7 +220,7 @@ def save(path: str | Path, actors: dict, combined: dict | None = None, action_sc
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:  # a file object: numpy then keeps the name as given (no added ".npz")
-        np.savez_compressed(f, **arrays)  # a fresh KUKA actor: 27.8 kB, 13% under np.savez
+        np.savez_compressed(f, **arrays)
     os.replace(tmp, path)
     return path
 
@@ -232,14 +234,19 @@ def _read(path: str | Path) -> dict:
     if not path.is_file():
         raise FileNotFoundError(f"no policy file {path}")
     not_ours = f"{path} is not a policy file ({{}}); this code reads format version {FORMAT_VERSION}"
+    # a truncated or damaged file fails inside zipfile or zlib, at the open or only at an array's read
+    damaged = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
     try:
         data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as err:  # not npy/npz at all (np.load refuses it as a pickle)
-        raise ValueError(not_ours.format(f"not an .npz: {err}")) from None
+    except damaged as err:  # not npy/npz at all (np.load refuses it as a pickle), or a broken zip
+        raise ValueError(not_ours.format(f"not a readable .npz: {type(err).__name__}: {err}")) from None
     if not isinstance(data, np.lib.npyio.NpzFile):
         raise ValueError(not_ours.format("a single .npy array"))
-    with data:
-        arrays = {k: data[k] for k in data.files}
+    try:
+        with data:
+            arrays = {k: data[k] for k in data.files}
+    except damaged as err:
+        raise ValueError(not_ours.format(f"damaged: {type(err).__name__}: {err}")) from None
     if "format_version" not in arrays or str(arrays.get("kind", "")) != KIND:
         raise ValueError(not_ours.format("no format_version"))
     version = int(arrays["format_version"])
@@ -252,6 +259,13 @@ def _read(path: str | Path) -> dict:
 def load(path: str | Path) -> dict[str, MeanPolicy]:
     """{name: MeanPolicy} for every actor and combined policy in the file (actors first, file order)."""
     a = _read(path)
+    try:
+        return _policies(a)
+    except (KeyError, IndexError, ValueError) as err:  # a file of our kind with arrays missing or misshapen
+        raise ValueError(f"{path} is not a complete policy file ({type(err).__name__}: {err})") from None
+
+
+def _policies(a: dict) -> dict[str, MeanPolicy]:
     scale = a.get("action_scale")
     out = {}
     for name in a["actors"].tolist():

@@ -1,12 +1,12 @@
 """The tables and figures of one `reproduce` figure, from the runs it exported to results/runs/ (reproduce.py).
 
-Project dependencies: prcg_minimal.evaluate, .plots, .runs (the goal position of each task); .reproduce (the
-figures' methods, imported inside fidelity_agreement_onpolicy: reproduce imports this module).
+Project dependencies: prcg_minimal.evaluate; prcg_minimal.experiments.registry (figures, COMPARE), .stats,
+.plots, .runs (the goal position of each task), .provenance (which runs may be pooled), .csvio.
 
-The run (one seed) is the unit of every interval (plots.py says why):
+The run (one seed) is the unit of every interval (stats.py says why):
     per experiment   each run's reported policy (selected == "True") gives one success rate per fidelity;
                      IQM over runs, 95% bootstrap interval over runs
-    per claim        a - b over experiments E: each run's score is its mean over E, then plots.diff_ci over
+    per claim        a - b over experiments E: each run's score is its mean over E, then stats.diff_ci over
                      the runs of a and the runs of b
     one trial        where an experiment is one deterministic trial per seed (n{e} == 1 in every run of the
                      group: door and key Experiments 1-3), also "k/S": seeds solved out of S
@@ -17,7 +17,7 @@ The run (one seed) is the unit of every interval (plots.py says why):
     results/FIGURE/coverage.csv   the same statistics of coverage and reach (final, and by iteration); for
                                   training_strategies also the curves' drawdown (drawdown(): Q3's stability)
     results/FIGURE/walltime.csv   mean training wall time and env steps per run
-    results/FIGURE/compare.csv    the paper's claims (COMPARE) as differences a - b with 95% intervals
+    results/FIGURE/compare.csv    the paper's claims (registry.COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
     results/fidelity_agreement_onpolicy.csv
                                   the reported policies' test episodes in both fidelities, outcome by outcome
@@ -25,35 +25,20 @@ The run (one seed) is the unit of every interval (plots.py says why):
 markdown(), markdown_compare() and markdown_fidelity() render them for the notebooks and the README.
 
 A run's final.csv (one row per policy and fidelity): task, method, seed, iteration, fidelity, policy, selected,
-selection_score, exp1..exp6 (success rates), n1..n6 (episodes per experiment; older exports: one `episodes`
-column), out1..out6 (outcomes '0'/'1' in test order; physics char i is the same episode as kinematic char i).
+selection_score, episodes, exp1..exp6 (success rates), n1..n6 (episodes per experiment), out1..out6 (outcomes
+'0'/'1' in test order; physics char i is the same episode as kinematic char i).
 """
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal import evaluate, plots, provenance, runs
+from prcg_minimal import evaluate
+from prcg_minimal.experiments import csvio, plots, provenance, registry, runs, stats
 
 # the paper's claims as differences (a - b), each over the experiments it names (PRCG Sec. 5.2)
-COMPARE = {
-    "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
-                          ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6))],  # the control: 4 pools without swaps
-    "learning_curves": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
-                        ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
-                        ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6)),
-                        # the control: does swapping add anything to training 4 models and keeping the best?
-                        ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6)),
-                        # having four models without any swap, against one
-                        ("RCG best-of-4", "RCG", (2, 3, 5, 6))],
-    "parameter_search": [(f"PRCG(4,{K})", "RCG", (4, 5)) for K in (5, 10, 20, 50)],
-    "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
-                            ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],
-}
-
 STABILITY_EXPS = (3, 6)  # Q3 names Experiments 3 and 6
 MIN_RUNS = 2  # a difference needs this many runs on each side: over one run a bootstrap resamples nothing
 
@@ -67,30 +52,25 @@ def drawdown(curve) -> float:
 
 def _run_drawdown(root: Path, spec, exps) -> float:
     """Mean drawdown of a run's reported-policy curves (curves.csv) over the experiments `exps`."""
-    rows = read_csv(root / "runs" / spec.name / "curves.csv")
+    rows = csvio.read_csv(root / "runs" / spec.name / "curves.csv")
     return float(np.mean([drawdown([float(r[f"exp{e}_rep"]) for r in rows]) for e in exps]))
-
-
-def read_csv(path: Path) -> list:
-    with open(path) as f:
-        return list(csv.DictReader(f))
 
 
 def _ci_row(values, **key) -> dict:
     """One table row: the IQM over runs of one number per run and its 95% bootstrap interval over runs."""
     v = np.asarray(values, float)
-    mid, lo, hi = plots.bootstrap_ci(v)
+    mid, lo, hi = stats.bootstrap_ci(v)
     return {**key, "seeds": len(v), "iqm": mid, "ci_low": lo, "ci_high": hi}
 
 
 def _episodes(row: dict, e: int) -> int:
-    """Episodes behind a final.csv row's exp{e}: n{e}, or the single `episodes` column of older exports."""
-    return int(float(row[f"n{e}"] if row.get(f"n{e}") not in (None, "") else row["episodes"]))
+    """Episodes behind a final.csv row's exp{e}."""
+    return int(float(row[f"n{e}"]))
 
 
 def _reported(path: Path, fid: str) -> dict | None:
     """The reported policy's row of one fidelity in a run's final.csv (None where that fidelity was not run)."""
-    rows = [r for r in read_csv(path) if r["fidelity"] == fid and r["selected"] == "True"]
+    rows = [r for r in csvio.read_csv(path) if r["fidelity"] == fid and r["selected"] == "True"]
     if len(rows) > 1:
         raise ValueError(f"{path}: {len(rows)} reported policies in {fid} fidelity; expected one")
     return rows[0] if rows else None
@@ -108,12 +88,12 @@ def _span(n: np.ndarray) -> str:
 
 def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
     """One compare.csv row of a difference a - b (one score per run): the unpaired IQM difference with its 95%
-    bootstrap interval, the paired one over the seeds both methods ran, the verdict word (plots.verdict) and every
-    run's score. No interval is written where the method cannot give one: fewer than plots.MIN_INTERVAL_RUNS runs
+    bootstrap interval, the paired one over the seeds both methods ran, the verdict word (stats.verdict) and every
+    run's score. No interval is written where the method cannot give one: fewer than stats.MIN_INTERVAL_RUNS runs
     on a side (exploratory: the runs are shown instead) or a bootstrap of zero width (every resample equal)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
-    d, lo, hi = plots.diff_ci(a, b)
-    word = plots.verdict(lo, hi, len(a), len(b))
+    d, lo, hi = stats.diff_ci(a, b)
+    word = stats.verdict(lo, hi, len(a), len(b))
     if word != "exploratory" and hi - lo < 1e-12:
         word = "no spread"
     if word in ("exploratory", "no spread"):
@@ -122,9 +102,9 @@ def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
            "ci_high": hi, "verdict": word, "scores_a": " ".join(f"{v:.3f}" for v in a),
            "scores_b": " ".join(f"{v:.3f}" for v in b)}
     common = sorted(set(seeds_a) & set(seeds_b))
-    if len(common) >= plots.MIN_INTERVAL_RUNS:
+    if len(common) >= stats.MIN_INTERVAL_RUNS:
         ia, ib = ({s: i for i, s in enumerate(seeds)} for seeds in (seeds_a, seeds_b))
-        pd, plo, phi = plots.paired_diff_ci(a[[ia[s] for s in common]], b[[ib[s] for s in common]])
+        pd, plo, phi = stats.paired_diff_ci(a[[ia[s] for s in common]], b[[ib[s] for s in common]])
         row.update({"paired_seeds": len(common), "paired_diff": pd, "paired_low": plo, "paired_high": phi})
     return row
 
@@ -165,7 +145,7 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
                           "train_minutes_mean": float(np.mean([s["train_wall_s"] for _, s in members])) / 60,
                           "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
     cmp_rows = []
-    for a, b, exps in COMPARE.get(figure, []):
+    for a, b, exps in registry.COMPARE.get(figure, []):
         for (task, label, fid), (ra, na, sa) in per.items():
             if label != a or (task, b, fid) not in per:
                 continue
@@ -183,10 +163,10 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
                 cmp_rows.append(compare_row(key, name, ra[:, cols].mean(1), rb[:, cols].mean(1), sa, sb))
             for e in trials:
                 ka, kb = int((ra[:, e - 1] >= 0.5).sum()), int((rb[:, e - 1] >= 0.5).sum())
-                d, lo, hi = plots.solved_diff_ci(ka, len(ra), kb, len(rb))
+                d, lo, hi = stats.solved_diff_ci(ka, len(ra), kb, len(rb))
                 cmp_rows.append({**key, "measure": f"seeds solved, exp {e}", "seeds_a": len(ra), "seeds_b": len(rb),
                                  "iqm_diff": d, "ci_low": lo, "ci_high": hi,
-                                 "verdict": plots.verdict(lo, hi, len(ra), len(rb)),
+                                 "verdict": stats.verdict(lo, hi, len(ra), len(rb)),
                                  "solved_a": f"{ka}/{len(ra)}", "solved_b": f"{kb}/{len(rb)}"})
         if figure not in ("initial_positions", "training_strategies"):
             continue
@@ -208,8 +188,8 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
     for name, rows in (("final", final_rows), ("coverage", cov_rows), ("walltime", wall_rows),
                        ("compare", cmp_rows)):
         if rows:
-            evaluate.write_rows(out / f"{name}.csv", rows)
-        else:  # nothing to say (e.g. every difference under MIN_RUNS): no older table may stand in for it
+            csvio.write_rows(out / f"{name}.csv", rows)
+        else:  # nothing to say (e.g. every difference under MIN_RUNS): a table of other runs must not stay
             (out / f"{name}.csv").unlink(missing_ok=True)
     return {"final": final_rows, "coverage": cov_rows, "walltime": wall_rows, "compare": cmp_rows}
 
@@ -230,7 +210,7 @@ def figures(figure: str, done: list, results_root: Path) -> list:
         if figure in ("learning_curves", "parameter_search", "training_strategies"):
             curves = {}
             for lab in labels:
-                rows = [read_csv(root / "runs" / s.name / "curves.csv") for s, _ in members if s.label == lab]
+                rows = [csvio.read_csv(root / "runs" / s.name / "curves.csv") for s, _ in members if s.label == lab]
                 T = min(len(r) for r in rows)
                 its = np.array([int(r["iteration"]) for r in rows[0][:T]])
                 curves[lab] = {e: (its, np.array([[float(r[f"exp{e}_rep"]) for r in rr[:T]] for rr in rows]))
@@ -248,7 +228,7 @@ def figures(figure: str, done: list, results_root: Path) -> list:
             target = runs.target_position(task)
             for ax, (s, _) in zip(axes[0], shown):
                 # early starts drawn last, on top: the core the curriculum grew from stays visible
-                pool = sorted(read_csv(root / "runs" / s.name / "pool.csv"), key=lambda r: -int(r["found"]))
+                pool = sorted(csvio.read_csv(root / "runs" / s.name / "pool.csv"), key=lambda r: -int(r["found"]))
                 pos = np.array([[float(r["x"]), float(r["y"])] for r in pool])
                 sc = plots.plot_initial_positions(ax, pos, np.array([int(r["found"]) for r in pool]),
                                                   f"{s.label} seed {s.seed}", target=target[:2])
@@ -283,9 +263,9 @@ def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -
     root = Path(results_root) / figure
     if not (root / "final.csv").exists():
         return f"(no results for {figure} yet: run `python -m prcg_minimal reproduce {figure}`)"
-    rows = [r for r in read_csv(root / "final.csv") if r["fidelity"] == fidelity]
-    cov = {(r["task"], r["method"], r["metric"]): r for r in read_csv(root / "coverage.csv")}
-    wall = {(r["task"], r["method"]): r for r in read_csv(root / "walltime.csv")}
+    rows = [r for r in csvio.read_csv(root / "final.csv") if r["fidelity"] == fidelity]
+    cov = {(r["task"], r["method"], r["metric"]): r for r in csvio.read_csv(root / "coverage.csv")}
+    wall = {(r["task"], r["method"]): r for r in csvio.read_csv(root / "walltime.csv")}
     cell = lambda r: f"{float(r['iqm']):.2f} [{float(r['ci_low']):.2f}, {float(r['ci_high']):.2f}]"  # noqa: E731
     exp_cell = lambda r: r.get("solved") or cell(r)  # noqa: E731
     head = ("| task | method | seeds | " + " | ".join(f"Exp {e}" for e in evaluate.EXPERIMENTS)
@@ -314,7 +294,7 @@ def _interval(r: dict, key: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_
 
 def markdown_compare(figure: str, results_root="results", measures=None) -> str:
     """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals over
-    runs (a run's score: its mean over the measure's experiments), the verdict word (plots.verdict), the paired
+    runs (a run's score: its mean over the measure's experiments), the verdict word (stats.verdict), the paired
     per-seed difference beside it, and for one-trial experiments the seeds solved with Newcombe's interval.
     measures: keep only these measure names (e.g. the headline "success, exps 5,6"); None keeps all."""
     path = Path(results_root) / figure / "compare.csv"
@@ -322,7 +302,7 @@ def markdown_compare(figure: str, results_root="results", measures=None) -> str:
         return f"(no comparisons for {figure} yet)"
     lines = ["| task | a - b | fidelity | measure | IQM difference [95% CI] | verdict | paired mean [95% CI] | "
              "seeds a / b |", "|---|---|---|---|---|---|---|---|"]
-    for r in read_csv(path):
+    for r in csvio.read_csv(path):
         if measures is not None and r["measure"] not in measures:
             continue
         solved = f" ({r['solved_a']} vs {r['solved_b']})" if r.get("solved_a") else ""
@@ -344,7 +324,7 @@ def _outcomes(row: dict, e: int, path: Path) -> str:
     out = row.get(f"out{e}") or ""
     if set(out) - {"0", "1"}:
         raise ValueError(f"{path}: out{e} must hold only '0' and '1'; got {out[:20]!r}")
-    if row.get(f"n{e}") not in (None, "") and len(out) != _episodes(row, e):
+    if len(out) != _episodes(row, e):
         raise ValueError(f"{path}: out{e} holds {len(out)} outcomes but n{e} = {row[f'n{e}']}")
     return out
 
@@ -352,10 +332,10 @@ def _outcomes(row: dict, e: int, path: Path) -> str:
 def run_agreement(final_csv) -> np.ndarray | None:
     """(4,) counts both_success, kin_only, phys_only, both_fail of one run's reported policy over its test
     episodes in both fidelities (physics episode i is kinematic episode i; physics runs the first n of them).
-    None where the run has no physics rows or no outcome strings (an older export)."""
+    None where the run has no physics rows (the point task, or an export with physics_episodes=0)."""
     path = Path(final_csv)
     kin, phys = _reported(path, "kinematic"), _reported(path, "physics")
-    if kin is None or phys is None or not phys.get("out1"):
+    if kin is None or phys is None:
         return None
     if kin["policy"] != phys["policy"]:
         raise ValueError(f"{path}: the reported policy differs between fidelities ({kin['policy']!r} kinematic, "
@@ -400,19 +380,17 @@ def figure_runs(results_root, figures=("learning_curves",)) -> list:
     """[(method order, summary.json path, summary)] of the exported runs of the figures' methods at the figures'
     iterations, tiny runs left out. A run's label does not name its iterations (a 100-iteration K-search run and a
     500-iteration main-comparison run are both "PRCG(4,20)"): group runs through this, not by label alone."""
-    from prcg_minimal import reproduce  # here, not at the top: reproduce imports this module
-
     wanted: dict = {}
     for fig in figures:
-        if fig not in reproduce.FIGURES:
-            raise ValueError(f"figures must be among {sorted(reproduce.FIGURES)}; got {fig!r}")
-        for meth, m, K in reproduce.FIGURES[fig]["methods"]:
-            wanted.setdefault((meth, m, K), []).append(reproduce.FIGURES[fig].get("iterations"))
+        if fig not in registry.FIGURES:
+            raise ValueError(f"figures must be among {sorted(registry.FIGURES)}; got {fig!r}")
+        for meth, m, K in registry.FIGURES[fig]["methods"]:
+            wanted.setdefault((meth, m, K), []).append(registry.FIGURES[fig].get("iterations"))
     out = []
     for sp in sorted((Path(results_root) / "runs").glob("*/summary.json")):
         s = json.loads(sp.read_text())
         key = (s["method"], s["m"], s.get("K"))
-        its = [it or runs.PAPER_ITERATIONS.get(s["task"]) for it in wanted.get(key, [])]
+        its = [it or registry.PAPER_ITERATIONS.get(s["task"]) for it in wanted.get(key, [])]
         if s["iterations"] in its and not s.get("name", sp.parent.name).endswith("_tiny"):
             out.append((list(wanted).index(key), sp, s))
     return out
@@ -436,7 +414,7 @@ def fidelity_agreement_onpolicy(results_root="results", figures=("learning_curve
             rows.append(_agreement_row(task, lab, np.array([c for _, c in per[(task, lab)]])))
         rows.append(_agreement_row(task, "all", np.array([c for lab in labels for _, c in per[(task, lab)]])))
     if rows:
-        evaluate.write_rows(root / "fidelity_agreement_onpolicy.csv", rows)
+        csvio.write_rows(root / "fidelity_agreement_onpolicy.csv", rows)
     return rows
 
 
@@ -451,7 +429,7 @@ def markdown_fidelity(results_root="results") -> str:
                        if r[k] not in ("", "nan") else "-")
     lines = ["| task | method | runs | episodes | both succeed | kinematic only | physics only | both fail | "
              "agreement [95% CI] | kept [95% CI] |", "|" + "---|" * 10]
-    for r in read_csv(path):
+    for r in csvio.read_csv(path):
         lines.append(f"| {r['task']} | {r['method']} | {r['runs']} | {r['episodes']} | "
                      + " | ".join(r[k] for k in AGREEMENT_KEYS) + f" | {iv(r, 'agreement')} | {iv(r, 'kept')} |")
     return "\n".join(lines)

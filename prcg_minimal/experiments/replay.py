@@ -1,7 +1,8 @@
 """Replaying a run's final policies: the six test experiments, or one rendered episode as a GIF.
 
-Project dependencies: prcg_minimal.policy_file; prcg_minimal.evaluate and prcg_minimal.runs, imported inside
-the functions (they bring torch, gymnasium and the envs); Pillow (installed with matplotlib) for the GIF.
+Project dependencies: prcg_minimal.experiments.policy_file; prcg_minimal.evaluate and prcg_minimal.experiments.runs,
+.registry and .csvio, imported inside the functions (they bring torch, gymnasium and the envs); Pillow (installed
+with matplotlib) for the GIF.
 
 A run folder's policies come from its checkpoint.pt while the machine that trained it still has one, else from
 its policies.npz (policy_file.save; numpy only, small enough to commit):
@@ -12,8 +13,8 @@ its policies.npz (policy_file.save; numpy only, small enough to commit):
                           with evaluate.evaluate_policy; one printed line per policy; a CSV only to `out`
     render_episode(run, model, experiment, fidelity, out)                   CLI `render`
         the first test episode of Experiment E: the start and reset seed of evaluate.run_experiment's
-        episode 0, so its outcome is that episode's; frames from env.render() (render_mode="rgb_array")
-    run_actors(method, agents, exchange) -> (actors, combined)              what policy_file.save takes
+        episode 0, so its outcome is that episode's; frames from env.render() (render_mode="rgb_array");
+        model None: the reported policy (from a checkpoint: chosen on the selection episodes, as the export does)
 """
 from __future__ import annotations
 
@@ -21,24 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal import policy_file
+from prcg_minimal.experiments import policy_file
 
 POLICY_FILE = "policies.npz"
 
 
 def _reported(meta: dict):
-    """The reported policy's name in a file's meta ("reported"; exports also say "reported_policy")."""
-    return meta.get("reported", meta.get("reported_policy"))
-
-
-def run_actors(method: str, agents: list, exchange=None) -> tuple[dict, dict]:
-    """The actors and combined policies a method is judged by, as policy_file.save takes them: each model
-    "0".."m-1", the ensemble's "ens" = mean of "0" and "1", ARCG's global model "global"."""
-    actors = {str(n): a.actor for n, a in enumerate(agents)}
-    combined = {"ens": ["0", "1"]} if method == "ensemble" else {}
-    if method == "arcg":
-        actors["global"] = exchange.global_agent(agents[0]).actor
-    return actors, combined
+    """The reported policy's name in a policy file's or a checkpoint's meta."""
+    return meta.get("reported")
 
 
 def _pick(policies: dict, model: str | None) -> dict:
@@ -49,18 +40,23 @@ def _pick(policies: dict, model: str | None) -> dict:
     return {model: policies[model]}
 
 
-def _policies_of(run: Path, command: str, fidelity: str | None) -> tuple[dict, dict]:
-    """({name: policy}, meta) of a run folder: from checkpoint.pt if present, else from policies.npz."""
-    from prcg_minimal import runs
+def _policies_of(run: Path, command: str, fidelity: str | None, n_select: int = 100) -> tuple[dict, dict]:
+    """({name: policy}, meta) of a run folder: from checkpoint.pt if present, else from policies.npz. From a
+    checkpoint, meta["reported"] is the policy the method is reported by; where that is a best-of-m choice it is
+    made here on n_select selection episodes per level (as the export makes it), and meta["selection"] holds the
+    scores."""
+    from prcg_minimal.experiments import runs
 
     if (run / "checkpoint.pt").exists():
         # runs' own loader, so that a checkpoint's policies are exactly the ones evaluate_run judges
-        info, ck, env, agents, exchange = runs._load(run, fidelity)
-        env.close()
-        pols = runs._policies(info["method"], agents, exchange)
-        meta = {"task": info["task"], "method": info["method"], "fidelity": info["fidelity"],
-                "seed": ck["meta"]["seed"], "iteration": ck["iteration"],
-                "reported": runs.reported_policy(info["method"], list(pols), None)}
+        ld = runs.load_run(run, fidelity)
+        ld.env.close()
+        pols = runs.policies(ld.info["method"], ld.agents, ld.exchange)
+        sel = runs.selection_scores(ld.info["method"], ld.info["task"], ld.info["fidelity"], pols, n_select)
+        meta = {"task": ld.info["task"], "method": ld.info["method"], "fidelity": ld.info["fidelity"],
+                "seed": ld.checkpoint["meta"]["seed"], "iteration": ld.checkpoint["iteration"], "selection": sel,
+                "reported": runs.reported_policy(ld.info["method"], list(pols),
+                                                 [sel[n] for n in pols] if sel else None)}
         return pols, meta
     if (run / POLICY_FILE).exists():
         return policy_file.load(run / POLICY_FILE), policy_file.load_meta(run / POLICY_FILE)
@@ -68,11 +64,11 @@ def _policies_of(run: Path, command: str, fidelity: str | None) -> tuple[dict, d
 
 
 def _task_of(meta: dict, path) -> str:
-    from prcg_minimal import runs
+    from prcg_minimal.experiments import registry
 
     task = meta.get("task")
-    if task not in runs.TASKS:
-        raise ValueError(f"{path}: meta['task'] must be one of {sorted(runs.TASKS)}; got {task!r}")
+    if task not in registry.TASKS:
+        raise ValueError(f"{path}: meta['task'] must be one of {sorted(registry.TASKS)}; got {task!r}")
     return task
 
 
@@ -83,13 +79,14 @@ def evaluate_policies(path: str | Path, n_episodes: int = 100, fidelity: str | N
                       model: str | None = None, out: str | Path | None = None, verbose: bool = True) -> list:
     """Success rates on Experiments 1-6 of every policy in a policy file (or just `model`); returns one row
     per policy. fidelity None: the file's meta['fidelity'] (else kinematic). Writes a CSV only to `out`."""
-    from prcg_minimal import evaluate, runs
+    from prcg_minimal import evaluate
+    from prcg_minimal.experiments import csvio, registry
 
     path = Path(path)
     pols, meta = policy_file.load(path), policy_file.load_meta(path)
     pols = _pick(pols, model)
     fidelity = fidelity or meta.get("fidelity", "kinematic")
-    env = runs.env_fn_for(_task_of(meta, path), fidelity)()
+    env = registry.env_fn_for(_task_of(meta, path), fidelity)()
     rows = []
     try:
         for name, pol in pols.items():
@@ -105,7 +102,7 @@ def evaluate_policies(path: str | Path, n_episodes: int = 100, fidelity: str | N
     finally:
         env.close()
     if out is not None:
-        evaluate.write_rows(out, rows)
+        csvio.write_rows(out, rows)
         if verbose:
             print(f"wrote {out}")
     return rows
@@ -115,7 +112,7 @@ def evaluate_run_folder(run: str | Path, n_episodes: int = 100, fidelity: str | 
                         model: str | None = None, out: str | Path | None = None, verbose: bool = True) -> list:
     """The CLI's `evaluate`: runs.evaluate_run where the folder has a checkpoint (model -> its `only`), else
     evaluate_policies on its policies.npz."""
-    from prcg_minimal import runs
+    from prcg_minimal.experiments import runs
 
     run = Path(run)
     if not run.is_dir():  # the message keeps naming the checkpoint, as evaluate always did
@@ -161,7 +158,8 @@ def render_episode(run: str | Path, model: str | None = None, experiment: int = 
     {path, policy, experiment, fidelity, steps, frames, success}."""
     import gymnasium as gym
 
-    from prcg_minimal import evaluate, runs
+    from prcg_minimal import evaluate
+    from prcg_minimal.experiments import registry
 
     if experiment not in evaluate.EXPERIMENTS:
         raise ValueError(f"experiment must be in 1..6; got {experiment!r}")
@@ -171,15 +169,18 @@ def render_episode(run: str | Path, model: str | None = None, experiment: int = 
     pols, meta = _policies_of(run, "render", fidelity)
     task = _task_of(meta, run)
     if model is None:
-        model = _reported(meta) if _reported(meta) in pols else next(iter(pols))
+        model = _reported(meta) if _reported(meta) in pols else (next(iter(pols)) if len(pols) == 1 else None)
+        if model is None:
+            raise ValueError(f"render: {run} does not name its reported policy; pass --model (one of {list(pols)})")
     pol = _pick(pols, model)[model]
     fidelity = fidelity or meta.get("fidelity", "kinematic")
     out = Path(out) if out is not None else Path(f"{run.resolve().name}_{model}_exp{experiment}.gif")
     if out.suffix != ".gif":
         raise ValueError(f"out must end with .gif; got {str(out)!r}")
-    runs.env_fn_for(task, fidelity)  # validates task and fidelity with runs' messages
+    registry.env_fn_for(task, fidelity)  # validates task and fidelity with the registry's messages
     # gym.make's render_mode is the only way in; env_fn_for does not pass it, so its kwargs are rebuilt here
-    env = gym.make(runs.TASKS[task], render_mode="rgb_array", **({} if task == "point" else {"fidelity": fidelity}))
+    env = gym.make(registry.TASKS[task], render_mode="rgb_array",
+                   **({} if task == "point" else {"fidelity": fidelity}))
     try:
         # Trap: the start and the reset seed must be evaluate.run_experiment's for episode 0, or the GIF shows
         # an episode that the reported success rates never contained.
@@ -199,10 +200,12 @@ def render_episode(run: str | Path, model: str | None = None, experiment: int = 
         env.close()
     out.parent.mkdir(parents=True, exist_ok=True)
     _gif(frames, out, fps, success)
-    res = {"path": str(out), "policy": model, "experiment": experiment, "fidelity": fidelity, "steps": steps,
-           "frames": len(frames), "success": success}
+    res = {"path": str(out), "policy": model, "reported": model == _reported(meta), "experiment": experiment,
+           "fidelity": fidelity, "steps": steps, "frames": len(frames), "success": success}
     if verbose:
-        print(f"wrote {out}: policy {model}, Experiment {experiment}, {task} ({fidelity}), {steps} steps, "
+        which = "the reported policy" + (" (best on the selection episodes)" if meta.get("selection") else "")
+        print(f"wrote {out}: policy {model}{' = ' + which if res['reported'] else ''}, Experiment {experiment}, "
+              f"{task} ({fidelity}), {steps} steps, "
               f"{'success' if success else 'failure'}")
     return res
 

@@ -1,6 +1,6 @@
 """`reproduce FIGURE --backend ray`: the runs of a figure as Ray tasks, on one machine or a cluster.
 
-Project dependencies: prcg_minimal.reproduce (train, export and the aggregation); ray, imported inside the
+Project dependencies: prcg_minimal.experiments.reproduce (train, export and the aggregation); ray, imported inside the
 functions (requirements-cluster.txt), so that no other module needs it and this file imports without it.
 
 The unit of work is the run (one method, task and seed); the m learners inside a run stay in one process.
@@ -27,7 +27,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from prcg_minimal import reproduce
+from prcg_minimal.experiments import registry, reproduce
 
 
 def run_task(fields: dict, runs_root: str, episodes: int, physics_episodes: int, eval_episodes: int,
@@ -37,7 +37,7 @@ def run_task(fields: dict, runs_root: str, episodes: int, physics_episodes: int,
     import torch
 
     torch.set_num_threads(threads)
-    spec = reproduce.RunSpec(**fields)
+    spec = registry.RunSpec(**fields)
     t0 = time.time()
     while not reproduce.train(spec, Path(runs_root), eval_episodes, verbose=False, checkpoint_every=checkpoint_every):
         time.sleep(2.0)  # a live process holds the run's lock (a driver's serial call, say): wait for it

@@ -1,7 +1,7 @@
 """Sample efficiency of DDPG, DDPG-AI, P-DDPG-AI(4, 20) and the 4-model no-swap control (PRCG Sec. 5.2, Q4).
 
-Project dependencies: prcg_minimal.ddpg_ai (training, sweep; load_curves here reads its CSVs), prcg_minimal.plots
-(iqm, bootstrap_ci, diff_ci: run-level IQM and 95% percentile bootstrap over runs).
+Project dependencies: prcg_minimal.ddpg_ai (training, sweep; load_curves here reads its CSVs),
+prcg_minimal.experiments.stats (iqm, bootstrap_ci, diff_ci: run-level IQM and 95% percentile bootstrap over runs).
 
 At a budget of 50k env steps per model every method ends at the task's ceiling, so final returns cannot
 separate them. What differs is how soon they get there. Two numbers per run (one training seed), computed
@@ -14,9 +14,9 @@ a multi-model method reports the model picked on selection seeds, never on the e
     normalized_auc:     mean over the eval points <= budget of return / max_return (1 = at the ceiling from
                         the first evaluation; it rewards getting there early *and* staying there)
 
-    per method and task: IQM over runs of each score, 95% bootstrap over runs (plots.bootstrap_ci)
+    per method and task: IQM over runs of each score, 95% bootstrap over runs (stats.bootstrap_ci)
     differences:         P-DDPG-AI - DDPG-AI and P-DDPG-AI - control, each method's runs resampled on their
-                         own (plots.diff_ci)
+                         own (stats.diff_ci)
 
 max_return: InvertedPendulum-v5 pays 1 per step for 1000 steps, so 1000. InvertedDoublePendulum-v5 pays
 10 - 0.01 x^2 - (y - 2)^2 - velocity penalty per step, where y is the tip's height: at most 1.2 (two 0.6
@@ -26,8 +26,8 @@ poles upright), so at most 10 - 0.64 = 9.36 per step and 9360 over 1000 steps (o
 Env steps are counted per model (the paper's x-axis). P-DDPG-AI and the control train 4 models, so they
 spend 4x as many env steps in total; the tables give that total too (m * steps per model).
 
-    python -m prcg_minimal.ddpg_eval                 # tables from the committed curves -> results CSV
-    nice -n 19 python -m prcg_minimal.ddpg_eval --run --seeds 5-9 --env InvertedPendulum-v5   # more seeds
+    python -m prcg_minimal.experiments.ddpg_eval                 # tables from the committed curves -> results CSV
+    nice -n 19 python -m prcg_minimal.experiments.ddpg_eval --run --seeds 5-9 --env InvertedPendulum-v5   # more seeds
 """
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from prcg_minimal.ddpg_ai import METHODS, NO_SWAP, DDPGConfig, sweep
-from prcg_minimal.plots import bootstrap_ci, diff_ci
+from prcg_minimal.experiments.stats import bootstrap_ci, diff_ci
 
 ENVS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5")
 MAX_RETURN = {"InvertedPendulum-v5": 1000.0, "InvertedDoublePendulum-v5": 9360.0}

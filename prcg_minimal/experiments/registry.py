@@ -1,0 +1,169 @@
+"""The one registry of the harness: tasks, methods (and how each is reported), figures, their comparisons, and the
+name of a run. Everything that lists tasks, methods, labels or a figure's runs reads it from here.
+
+Project dependencies: prcg_minimal.swap (PRCGConfig); envs (registration of the prcg/ tasks).
+
+    task     env id                fidelity
+    point    prcg/Point-v0         -
+    grasp    prcg/KukaGrasp-v0     kinematic (training default) | physics
+    door     prcg/KukaDoor-v0      kinematic | physics
+    key      prcg/KukaKey-v0       kinematic | physics
+
+    method     models            exchange every K iterations           reported by     label (the paper's name)
+    rcg        1                 none (RCG, Florensa et al. 2017)       the one model   RCG
+    prcg       m (even)          swap critics                           best of m       PRCG(m,K)
+    prcg-i     m (even)          swap start pools                       best of m       PRCG(m,K)-i
+    prcg-ci    m (even)          swap critics, one pool                 best of m       PRCG(m,K)-ci
+    rcg-ci     m                 none, one pool                         best of m       RCG(m)-ci
+    rcg-best   m (default 4)     none (a control: PRCG's best-of-m      best of m       RCG best-of-m
+                                 without any swap)
+    ensemble   2                 none                                   the mean of     Ensemble(2)
+                                                                        the two actors
+    arcg       m (default 2)     A3C-style sync through a global        the global      ARCG(m,K)
+                                 model, K default 10                    model
+
+"Best of m" is the model with the highest success on the selection episodes (PRCG Sec. 4.2; evaluate.py keeps
+them apart from the test episodes).
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import gymnasium as gym
+
+import envs  # noqa: F401  (registers the prcg/ tasks)
+from prcg_minimal import swap
+
+TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
+         "key": "prcg/KukaKey-v0"}
+PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200}
+
+
+@dataclass(frozen=True)
+class Method:
+    """One entry of the registry: how a method name maps onto swap.PRCGConfig, how it is reported, its label."""
+
+    strategy: str
+    """swap.STRATEGIES entry."""
+    m: int | None
+    """The fixed or default number of models (None: 4)."""
+    K: int | None
+    """The default exchange period (None: 20; unused by methods that never exchange)."""
+    label: str
+    """Format of the paper's name, with {m} and {K}."""
+    reported: str = "best"
+    """The policy the method is judged by: "best" (of its m on the selection episodes; the one model where m is 1),
+    "ensemble" (the mean of its actors' mean actions, named "ens") or "global" (ARCG's global model)."""
+    fixed_m: bool = False
+    """True where m cannot be changed (RCG: 1; the ensemble: 2)."""
+
+
+METHODS = {"rcg": Method("none", 1, None, "RCG", fixed_m=True),
+           "prcg": Method("critics", 4, 20, "PRCG({m},{K})"),
+           "prcg-i": Method("pools", 4, 20, "PRCG({m},{K})-i"),
+           "prcg-ci": Method("common-critics", 4, 20, "PRCG({m},{K})-ci"),
+           "rcg-ci": Method("common-none", 4, None, "RCG({m})-ci"),
+           "rcg-best": Method("none", 4, None, "RCG best-of-{m}"),
+           "ensemble": Method("none", 2, None, "Ensemble(2)", reported="ensemble", fixed_m=True),
+           "arcg": Method("none", 2, 10, "ARCG({m},{K})", reported="global")}
+REPORTED_NAME = {"ensemble": "ens", "global": "global"}  # the policy name a combined policy is stored under
+
+
+def method(name: str) -> Method:
+    if name not in METHODS:
+        raise ValueError(f"method must be one of {sorted(METHODS)}; got {name!r}")
+    return METHODS[name]
+
+
+def label(name: str, m: int | None = None, K: int | None = None) -> str:
+    """The paper's name of a method with m models and exchange period K: RCG, PRCG(4,20), RCG(4)-ci, ..."""
+    spec = method(name)
+    return spec.label.format(m=m if m is not None else spec.m, K=K if K is not None else (spec.K or 20))
+
+
+def env_fn_for(task: str, fidelity: str = "kinematic"):
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
+    if fidelity not in ("kinematic", "physics"):
+        raise ValueError(f"fidelity must be 'kinematic' or 'physics'; got {fidelity!r}")
+    kw = {} if task == "point" else {"fidelity": fidelity}
+    return lambda: gym.make(TASKS[task], **kw)
+
+
+def method_config(name: str, m: int | None, K: int | None, iterations: int) -> swap.PRCGConfig:
+    """The PRCGConfig a method name stands for; m and K None take the method's defaults."""
+    spec = method(name)
+    if spec.fixed_m and m not in (None, spec.m):
+        raise ValueError(f"--m must be {spec.m} for method {name!r} (got {m}); "
+                         "for RCG with several models and one pool use rcg-ci")
+    m = spec.m if spec.fixed_m or m is None else m
+    K = K if K is not None else (spec.K or 20)
+    return swap.PRCGConfig(m=m, K=K, strategy=spec.strategy, iterations=iterations)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Figures: their runs and the paper's claims as differences a - b over the experiments each names
+# ---------------------------------------------------------------------------------------------------
+MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
+FIGURES = {
+    "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
+    # the control RCG best-of-4 (4 RCG pools, no swaps) tells how much of the spread is having 4 pools at all
+    "initial_positions": {"tasks": ("grasp", "door", "key"), "methods": MAIN + [("rcg-best", 4, None)]},
+    "learning_curves": {"tasks": ("grasp", "door", "key"),
+                        "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, 10), ("rcg-best", 4, None)]},
+    "parameter_search": {"tasks": ("grasp", "door", "key"), "iterations": 100,
+                         "methods": [("rcg", 1, None)] + [("prcg", 4, K) for K in (5, 10, 20, 50)]},
+    "training_strategies": {"tasks": ("grasp", "door", "key"),
+                            "methods": [("prcg", 4, 20), ("prcg-i", 4, 20), ("prcg-ci", 4, 20), ("rcg-ci", 4, None)]},
+}
+COMPARE = {
+    "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
+                          ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6))],  # the control: 4 pools without swaps
+    "learning_curves": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
+                        ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
+                        ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6)),
+                        # the control: does swapping add anything to training 4 models and keeping the best?
+                        ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6)),
+                        # having four models without any swap, against one
+                        ("RCG best-of-4", "RCG", (2, 3, 5, 6))],
+    "parameter_search": [(f"PRCG(4,{K})", "RCG", (4, 5)) for K in (5, 10, 20, 50)],
+    "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
+                            ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],
+}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: a method on a task with one seed. Its name is the folder it lives in."""
+
+    task: str
+    method: str
+    m: int
+    K: int | None
+    iterations: int
+    seed: int
+    tiny: bool = False  # tiny networks and curriculum (tests)
+
+    @property
+    def label(self) -> str:
+        """The paper's name: RCG, PRCG(4,20), PRCG(4,20)-i, RCG(4)-ci, Ensemble(2), ARCG(2,10)."""
+        return label(self.method, self.m, self.K)
+
+    @property
+    def name(self) -> str:
+        k = f"-K{self.K}" if self.K is not None else ""
+        tiny = "_tiny" if self.tiny else ""
+        return f"{self.task}_{self.method}-m{self.m}{k}_it{self.iterations}_s{self.seed}{tiny}"
+
+    @classmethod
+    def parse(cls, name: str) -> RunSpec:
+        """The RunSpec of a run name (TASK_METHOD-mM[-KK]_itI_sS[_tiny]); ValueError naming it otherwise."""
+        match = re.fullmatch(r"([a-z]+)_([a-z-]+?)-m(\d+)(?:-K(\d+))?_it(\d+)_s(\d+)(_tiny)?", name)
+        spec = None
+        if match is not None and match[1] in TASKS and match[2] in METHODS:
+            spec = cls(match[1], match[2], int(match[3]), int(match[4]) if match[4] else None, int(match[5]),
+                       int(match[6]), bool(match[7]))
+        if spec is None or spec.name != name:
+            raise ValueError(f"not a run name (TASK_METHOD-mM[-KK]_itI_sS): {name!r}")
+        return spec

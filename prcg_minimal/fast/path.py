@@ -1,0 +1,56 @@
+"""FastPath: which fast paths a run uses, and the plug points swap.train takes them through.
+
+Project dependencies: prcg_minimal.swap, .fast.lockstep, .fast.stacked (and .fast.parallel for workers > 1).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from prcg_minimal import swap
+from prcg_minimal.fast import lockstep, stacked
+
+
+@dataclass(frozen=True)
+class FastPath:
+    """Which fast paths a run uses (all on by default: the figure runs' setting)."""
+
+    lockstep_walks: bool = True
+    """SampleNearby walks and rollouts in lockstep where the env offers batch_step (lockstep.py)."""
+    stacked_update: bool = True
+    """The m PPO updates in one batched pass (stacked.py)."""
+    workers: int = 1
+    """Worker processes holding the m learners (parallel.py); 1: all in this process."""
+
+    def __post_init__(self):
+        if self.workers < 1:
+            raise ValueError(f"FastPath.workers must be >= 1; got {self.workers}")
+
+    @property
+    def name(self) -> str:
+        """What a checkpoint records: e.g. 'lockstep+stacked', 'plain+2 workers'."""
+        on = (("lockstep", self.lockstep_walks), ("stacked", self.stacked_update))
+        parts = [p for p, used in on if used] or ["plain"]
+        return "+".join(parts) + (f"+{self.workers} workers" if self.workers > 1 else "")
+
+    @property
+    def learner_cls(self):
+        return lockstep.LockstepLearner if self.lockstep_walks else swap.rcg.RCGLearner
+
+    @property
+    def update(self):
+        return stacked.update_learners if self.stacked_update else None
+
+    def make_team(self, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange=None):
+        """swap.Team in this process, or parallel.ProcessTeam over `workers` processes."""
+        if self.workers == 1:
+            return swap.Team(cfg, learners, rcg_cfg, team_rng, self.update)
+        if cfg.m % self.workers or self.workers > cfg.m:
+            raise ValueError(f"workers must be a divisor of m = {cfg.m}; got {self.workers}")
+        if cfg.strategy.startswith("common"):
+            raise ValueError(f"workers must be 1 for the common-pool strategy {cfg.strategy!r}; got {self.workers}")
+        if exchange is not None:
+            raise ValueError(f"workers must be 1 with an exchange hook (ARCG); got {self.workers}")
+        from prcg_minimal.fast import parallel
+
+        return parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, self.workers, self.learner_cls,
+                                    self.update)
