@@ -368,7 +368,6 @@ class Agent:
         with torch.no_grad():
             for dst, src in [(self.actor, sd["actor"]), (self.critic, sd["critic"]),
                              (self.actor_t, sd["actor_t"]), (self.critic_t, sd["critic_t"])]:
-                src = _named(dst, src)
                 for k, p in dst.items():
                     p.copy_(src[k])
         self.actor_opt.load_state_dict(sd["actor_opt"])
@@ -376,11 +375,6 @@ class Agent:
         self.noise_std = list(sd["noise_std"])
         self.n, self.s1, self.s2 = (t.numpy().copy() for t in sd["norm"])
         self.refresh_normalizer()
-
-
-def _named(like: Params, saved) -> Params:
-    """A saved parameter set; a list is a checkpoint from before the names, in the same (key) order."""
-    return saved if isinstance(saved, dict) else dict(zip(like, saved, strict=True))
 
 
 # ==== (b) DDPG-AI: DDPG whose actor and critic also see z, drawn once per episode ==========================
@@ -480,8 +474,6 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
     if ckpt and os.path.exists(ckpt):  # resume: everything that the next step depends on
         with open(os.path.join(run_dir, "config.json")) as f:
             saved = json.load(f)
-        # A field added after the run was saved counts as its default, so older runs still resume.
-        saved = {**{f.name: f.default for f in dataclasses.fields(cfg) if f.name not in saved}, **saved}
         saved.pop("epochs")
         if saved != {k: v for k, v in dataclasses.asdict(cfg).items() if k != "epochs"}:
             raise ValueError(f"run_dir {run_dir} holds a run with another config; only epochs may change")
@@ -494,7 +486,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
         for e, s in zip(envs, c["envs"]):
             _set_env_state(e, s)
         obs, z = c["obs"].numpy(), c["z"].numpy()
-        noisy = _named(agent.actor, c["noisy"]) if cfg.param_noise_std > 0 else agent.perturbed(g, agent.noise_std)
+        noisy = c["noisy"] if cfg.param_noise_std > 0 else agent.perturbed(g, agent.noise_std)
         ep_ret, ep_done, history = c["ep_ret"].numpy(), c["ep_done"], c["history"]
         epoch0, cycle_count = c["epoch"], c["cycle_count"]
         rng.bit_generator.state = c["rng"]

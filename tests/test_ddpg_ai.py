@@ -223,20 +223,6 @@ def test_resume_equals_uninterrupted(tmp_path):
     assert (tmp_path / "b" / "progress.csv").read_text().count("\n") == 4  # header + 3 epochs
 
 
-def test_a_checkpoint_with_unnamed_parameter_lists_still_resumes(tmp_path):
-    # Checkpoints written before the parameters had names hold lists in the names' order; they must load.
-    cfg = DDPGConfig.tiny(method="p-ddpg-ai", epochs=2)
-    full = train(cfg, run_dir=str(tmp_path / "a"))
-    train(DDPGConfig.tiny(method="p-ddpg-ai", epochs=1), run_dir=str(tmp_path / "b"))
-    path = tmp_path / "b" / "checkpoint.pt"
-    c = torch.load(path, weights_only=True)
-    for net in ("actor", "critic", "actor_t", "critic_t"):
-        c["agent"][net] = list(c["agent"][net].values())
-    c["noisy"] = list(c["noisy"].values())
-    torch.save(c, path)
-    assert _strip(train(cfg, run_dir=str(tmp_path / "b"))) == _strip(full)
-
-
 def test_module_runs_alone_in_an_empty_folder(standalone):
     out = standalone(["prcg_minimal/ddpg_ai.py"], "import ddpg_ai\n"
                      "h = ddpg_ai.train(ddpg_ai.DDPGConfig.tiny(method='p-ddpg-ai', epochs=1))\n"
@@ -297,17 +283,6 @@ def test_hidden2_sets_the_second_layer_and_zero_keeps_it_equal_to_the_first():
     assert tuple(a.actor["ln_g2"].shape) == (4, 1, 7) and tuple(a.critic["b3"].shape) == (4, 1, 1)
     same = Agent(DDPGConfig.tiny(hidden=12), 4, 1, g)
     assert tuple(same.actor["W2"].shape) == (1, 12, 12)
-
-
-def test_a_run_saved_before_a_field_existed_still_resumes(tmp_path):
-    import json
-    train(DDPGConfig.tiny(epochs=1), run_dir=str(tmp_path))
-    saved = json.loads((tmp_path / "config.json").read_text())
-    del saved["hidden2"]  # as written before hidden2 was added; its default must stand in for it
-    (tmp_path / "config.json").write_text(json.dumps(saved))
-    assert len(train(DDPGConfig.tiny(epochs=2), run_dir=str(tmp_path))) == 2
-    with pytest.raises(ValueError, match="another config"):  # a non-default value is still a change
-        train(DDPGConfig.tiny(epochs=3, hidden2=8), run_dir=str(tmp_path))
 
 
 def test_resume_with_another_config_is_refused(tmp_path):
