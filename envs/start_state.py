@@ -1,0 +1,161 @@
+"""The start-state API of RCG for any Gymnasium MuJoCo env: reset to a given state, read it back, sparse reward.
+
+Project dependencies: none (gymnasium and numpy; copy this file alone into another project).
+
+RCG (rcg.py) and the six experiments (evaluate.py) need from an env: reset(options={"start": s}), get_start(),
+goal_starts(), is_feasible(s), info["is_success"], and for the experiments eval_start(level, variable, rng). A
+MuJoCo env's state is its qpos and qvel, and set_state(qpos, qvel) puts the simulator anywhere, so one class gives
+them to every such env:
+
+    import gymnasium as gym, numpy as np
+    from start_state import StartStateEnv
+
+    base = gym.make("InvertedPendulum-v5").unwrapped
+    upright = np.zeros(base.model.nq + base.model.nv)                  # a start: qpos, then qvel
+    env = gym.wrappers.TimeLimit(StartStateEnv(
+        base, goal_states=[upright],
+        is_success=lambda env: abs(env.state()[1]) < 0.05,             # the pole upright
+        perturb_scale=0.05), max_episode_steps=50)
+    obs, info = env.reset(seed=0, options={"start": upright})
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert info["is_success"] == bool(reward)                          # the sparse 0/1 reward
+    # rcg.RCGLearner(lambda: env, ppo_cfg, rcg_cfg, seed_seq) now grows a curriculum from `upright`
+
+The class is the outermost env itself (not a gym.Wrapper), because rcg.py and evaluate.py reach the start-state API
+through env.unwrapped. Decisions, each a parameter a user can change:
+- A start is the vector [qpos, qvel] plus `extra_dim` numbers that get_extra / set_extra read and write (e.g. a
+  goal-conditioned task's goal position). reset(options={"start": s}) resets the inner env (seeding it), then
+  puts the simulator at s through set_state; without a start it draws one of goal_states.
+- The reward is the sparse indicator of is_success(self), and a success ends the episode (terminated) when
+  terminate_on_success: RCG's R(pi, s0) is then the discounted probability of reaching the goal. The inner env's
+  own termination (a fallen hopper) also ends it, with reward 0.
+- Goal regions and SampleNearby: rcg.sample_nearby stops a walk where the env terminates, so with
+  terminate_on_success a walk that starts inside the success region stops at its first step and never leaves
+  it (the pool stays at the goal starts; a task whose success region is larger than one step shows this). The
+  episode's termination on success is skipped for the first grace_steps steps after every reset (default 0:
+  none): set it to the number of steps a walk needs to leave the success region. The reward still marks the
+  success at every step, so an episode that starts at the goal still scores it.
+- A goal-conditioned env's dict observation is flattened into one Box: observation, then desired goal.
+- is_feasible defaults to: finite, the right length, and qpos inside the model's joint ranges where they are
+  limited. eval_start(level, variable, rng) needs eval_starts={"near": s, "mid": s, "far": s}: the fixed
+  experiments start there, the variable ones add a uniform perturbation of +-perturb_scale to qpos.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class StartStateEnv(gym.Env):
+    """A MuJoCo env with the start-state API (see the module docstring for every parameter's meaning)."""
+
+    def __init__(self, env, goal_states, is_success: Callable, is_feasible: Callable | None = None,
+                 perturb_scale: float = 0.05, eval_starts: dict | None = None, terminate_on_success: bool = True,
+                 grace_steps: int = 0, extra_dim: int = 0, get_extra: Callable | None = None,
+                 set_extra: Callable | None = None):
+        base = env.unwrapped
+        if not callable(getattr(base, "set_state", None)) or not hasattr(base, "data"):
+            raise ValueError(f"StartStateEnv needs a MuJoCo env with set_state(qpos, qvel); "
+                             f"{type(base).__name__} has none")
+        if not (np.isfinite(perturb_scale) and perturb_scale >= 0):
+            raise ValueError(f"perturb_scale must be a finite number >= 0; got {perturb_scale!r}")
+        if grace_steps < 0:
+            raise ValueError(f"grace_steps must be >= 0; got {grace_steps!r}")
+        if extra_dim and (get_extra is None or set_extra is None):
+            raise ValueError("extra_dim > 0 needs both get_extra(env) and set_extra(env, values)")
+        self.inner, self.base = env, base
+        self.nq, self.nv, self.extra_dim = base.model.nq, base.model.nv, int(extra_dim)
+        self.start_dim = self.nq + self.nv + self.extra_dim
+        self.start_layout = f"qpos ({self.nq}), qvel ({self.nv})" + (f", extra ({extra_dim})" if extra_dim else "")
+        self.goal = np.stack([self._check_start(s, "goal_states") for s in np.atleast_2d(goal_states)])
+        self._is_success, self._is_feasible = is_success, is_feasible
+        self.perturb_scale, self.eval_starts = float(perturb_scale), eval_starts
+        self.terminate_on_success, self.grace_steps = terminate_on_success, grace_steps
+        self._get_extra, self._set_extra = get_extra, set_extra
+        self.action_space = env.action_space
+        obs_space = env.observation_space
+        if isinstance(obs_space, spaces.Dict):  # observation, then desired goal
+            dim = obs_space["observation"].shape[0] + obs_space["desired_goal"].shape[0]
+            obs_space = spaces.Box(-np.inf, np.inf, (dim,), np.float64)
+        self.observation_space = obs_space
+        self.metadata = getattr(env, "metadata", {})
+        self._t = 0
+
+    # --- the start vector ---------------------------------------------------------------------------------
+    def state(self) -> np.ndarray:
+        """The current [qpos, qvel, extra] (what get_start returns)."""
+        parts = [self.base.data.qpos, self.base.data.qvel]
+        if self.extra_dim:
+            parts.append(np.asarray(self._get_extra(self), dtype=np.float64).reshape(-1))
+        return np.concatenate(parts).astype(np.float64)
+
+    def get_start(self) -> np.ndarray:
+        return self.state()
+
+    def goal_starts(self) -> np.ndarray:
+        return self.goal.copy()
+
+    def _check_start(self, s, name: str = "start") -> np.ndarray:
+        s = np.asarray(s, dtype=np.float64).reshape(-1)
+        if len(s) != self.start_dim:
+            raise ValueError(f"{name} must have {self.start_dim} numbers ({self.start_layout}); got {len(s)}")
+        if not np.isfinite(s).all():
+            raise ValueError(f"{name} must be finite; got {np.round(s, 4).tolist()}")
+        return s
+
+    def is_feasible(self, s) -> bool:
+        s = np.asarray(s, dtype=np.float64).reshape(-1)
+        if len(s) != self.start_dim or not np.isfinite(s).all():
+            return False
+        if self._is_feasible is not None:
+            return bool(self._is_feasible(s))
+        limited = self.base.model.jnt_limited.astype(bool)
+        adr, rng = self.base.model.jnt_qposadr[limited], self.base.model.jnt_range[limited]
+        q = s[adr]
+        return bool(np.all((q >= rng[:, 0]) & (q <= rng[:, 1])))
+
+    def eval_start(self, level: str, variable: bool, rng: np.random.Generator) -> np.ndarray:
+        if not self.eval_starts or level not in self.eval_starts:
+            raise ValueError(f"eval_start needs eval_starts={{'near': s, 'mid': s, 'far': s}}; got {self.eval_starts}")
+        s = self._check_start(self.eval_starts[level], f"eval_starts[{level!r}]").copy()
+        if variable:
+            s[:self.nq] += rng.uniform(-self.perturb_scale, self.perturb_scale, self.nq)
+        return s
+
+    # --- the Gymnasium API --------------------------------------------------------------------------------
+    def _obs(self, obs) -> np.ndarray:
+        if isinstance(obs, dict):
+            return np.concatenate([obs["observation"], obs["desired_goal"]]).astype(np.float64)
+        return obs
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        obs, info = self.inner.reset(seed=seed)
+        start = options.get("start")
+        if start is None:
+            start = self.goal[self.np_random.integers(len(self.goal))]
+        s = self._check_start(start)
+        self.base.set_state(s[:self.nq], s[self.nq:self.nq + self.nv])
+        if self.extra_dim:
+            self._set_extra(self, s[self.nq + self.nv:])
+        self._t = 0
+        obs = self._obs(self.base._get_obs()) if hasattr(self.base, "_get_obs") else self._obs(obs)
+        return obs, {**info, "is_success": bool(self._is_success(self))}
+
+    def step(self, action):
+        obs, _, terminated, truncated, info = self.inner.step(action)
+        self._t += 1
+        success = bool(self._is_success(self))
+        if success and self.terminate_on_success and self._t > self.grace_steps:
+            terminated = True
+        return self._obs(obs), float(success), bool(terminated), bool(truncated), {**info, "is_success": success}
+
+    def render(self):
+        return self.inner.render()
+
+    def close(self):
+        self.inner.close()

@@ -1,0 +1,156 @@
+"""envs/start_state.py: the start-state API on Gymnasium MuJoCo envs (round trips on two envs, the sparse reward,
+the flattened goal-conditioned observation, bad input), alone in an empty folder, and under rcg.py as it is."""
+from __future__ import annotations
+
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from envs.start_state import StartStateEnv
+from prcg_minimal import ppo, rcg
+
+
+def _pendulum(**kw):
+    base = gym.make("InvertedPendulum-v5").unwrapped
+    upright = np.zeros(base.model.nq + base.model.nv)
+    return StartStateEnv(base, goal_states=[upright], is_success=lambda env: abs(env.state()[1]) < 0.05, **kw)
+
+
+def _double(**kw):
+    base = gym.make("InvertedDoublePendulum-v5").unwrapped
+    upright = np.zeros(base.model.nq + base.model.nv)
+    return StartStateEnv(base, goal_states=[upright], is_success=lambda env: abs(env.state()[1:3]).max() < 0.05,
+                         **kw)
+
+
+@pytest.mark.parametrize("make", [_pendulum, _double])
+def test_start_reset_get_start_round_trips(make):
+    env = make()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        s = env.goal_starts()[0] + rng.uniform(-0.1, 0.1, env.start_dim)
+        assert env.is_feasible(s)
+        obs, info = env.reset(seed=1, options={"start": s})
+        np.testing.assert_array_equal(env.get_start(), s)
+        assert obs.shape == env.observation_space.shape and isinstance(info["is_success"], bool)
+    env.close()
+
+
+def test_the_reward_is_the_success_indicator_and_a_success_ends_the_episode():
+    env = _pendulum()
+    obs, info = env.reset(seed=0, options={"start": env.goal_starts()[0]})
+    assert info["is_success"]
+    obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+    assert info["is_success"] and r == 1.0 and term
+    far = env.goal_starts()[0].copy()
+    far[1] = 0.15  # the pole tilted well past the success band
+    env.reset(seed=0, options={"start": far})
+    obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+    assert not info["is_success"] and r == 0.0 and not term
+    graced = _pendulum(grace_steps=3)
+    graced.reset(seed=0, options={"start": graced.goal_starts()[0]})
+    ends = [graced.step(np.zeros(1, np.float32))[2] for _ in range(4)]
+    assert ends == [False, False, False, True]  # no termination on success inside the grace steps
+
+
+def test_eval_start_and_feasibility():
+    s0 = np.zeros(4)
+    env = _pendulum(eval_starts={"near": s0, "mid": s0 + 0.05, "far": s0 + 0.1}, perturb_scale=0.02)
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(env.eval_start("mid", False, rng), s0 + 0.05)
+    v = env.eval_start("far", True, rng)
+    assert np.all(np.abs(v[:2] - 0.1) <= 0.02) and np.array_equal(v[2:], s0[2:] + 0.1)
+    slider_limit = env.base.model.jnt_range[0, 1]
+    assert not env.is_feasible([slider_limit + 0.1, 0, 0, 0]) and not env.is_feasible([0, 0, 0])
+    with pytest.raises(ValueError, match=re.escape("eval_start needs eval_starts={'near': s, 'mid': s, 'far': s}")):
+        _pendulum().eval_start("near", False, rng)
+
+
+class _GoalEnv(gym.Env):
+    """A stand-in for a goal-conditioned MuJoCo env: set_state, data.qpos / qvel, a dict observation."""
+
+    def __init__(self):
+        class _M:
+            nq, nv = 2, 2
+            jnt_limited = np.zeros(1, bool)
+            jnt_qposadr = np.zeros(1, int)
+            jnt_range = np.zeros((1, 2))
+
+        class _D:
+            qpos, qvel = np.zeros(2), np.zeros(2)
+
+        self.model, self.data, self.goal = _M(), _D(), np.array([0.5, -0.5])
+        self.action_space = spaces.Box(-1, 1, (2,), np.float32)
+        box = spaces.Box(-np.inf, np.inf, (4,), np.float64)
+        self.observation_space = spaces.Dict({"observation": box, "achieved_goal": spaces.Box(-9, 9, (2,)),
+                                              "desired_goal": spaces.Box(-9, 9, (2,))})
+
+    def set_state(self, qpos, qvel):
+        self.data.qpos, self.data.qvel = np.array(qpos), np.array(qvel)
+
+    def _get_obs(self):
+        return {"observation": np.concatenate([self.data.qpos, self.data.qvel]), "achieved_goal": self.data.qpos,
+                "desired_goal": self.goal}
+
+    def reset(self, *, seed=None, options=None):
+        return self._get_obs(), {}
+
+    def step(self, action):
+        self.data.qpos = self.data.qpos + 0.1 * np.asarray(action)
+        return self._get_obs(), 0.0, False, False, {}
+
+
+def test_a_goal_conditioned_observation_is_flattened_observation_then_goal():
+    g = _GoalEnv()
+    env = StartStateEnv(g, goal_states=[np.r_[g.goal, 0, 0, g.goal]], extra_dim=2,
+                        is_success=lambda e: np.linalg.norm(e.base.data.qpos - e.base.goal) < 0.1,
+                        get_extra=lambda e: e.base.goal, set_extra=lambda e, v: setattr(e.base, "goal", np.array(v)))
+    assert env.observation_space.shape == (6,) and env.start_dim == 6
+    obs, info = env.reset(options={"start": [0, 0, 0, 0, 0.3, 0.3]})
+    np.testing.assert_array_equal(obs, [0, 0, 0, 0, 0.3, 0.3])  # observation, then the desired goal
+    np.testing.assert_array_equal(env.get_start(), [0, 0, 0, 0, 0.3, 0.3])
+    assert not info["is_success"]
+    env.step(np.array([1.0, -1.0], np.float32))
+    np.testing.assert_allclose(env.get_start()[:2], [0.1, -0.1], atol=1e-6)  # the step moved the state it reads
+
+
+@pytest.mark.parametrize("start, message", [
+    (np.zeros(3), "start must have 4 numbers (qpos (2), qvel (2)); got 3"),
+    (np.array([0.0, np.nan, 0.0, 0.0]), "start must be finite; got [0.0, nan, 0.0, 0.0]"),
+])
+def test_a_bad_start_gets_one_line_naming_the_problem(start, message):
+    env = _pendulum()
+    with pytest.raises(ValueError, match=re.escape(message)):
+        env.reset(options={"start": start})
+
+
+def test_an_env_without_set_state_is_refused():
+    with pytest.raises(ValueError, match=re.escape("StartStateEnv needs a MuJoCo env with set_state(qpos, qvel); "
+                                                   "CartPoleEnv has none")):
+        StartStateEnv(gym.make("CartPole-v1"), goal_states=[np.zeros(4)], is_success=lambda e: False)
+
+
+def test_rcg_grows_a_curriculum_on_a_wrapped_env_unchanged():
+    env_fn = lambda: gym.wrappers.TimeLimit(_pendulum(), max_episode_steps=20)  # noqa: E731
+    ln = rcg.RCGLearner(env_fn, ppo.PPOConfig.tiny(), rcg.RCGConfig.tiny(), np.random.SeedSequence(0))
+    row = ln.collect(1)
+    ln.update(1.0)
+    assert row["steps"] == 256 and row["pool"] >= 1 and row["episodes"] > 1
+
+
+def test_start_state_runs_alone_in_an_empty_folder(standalone):
+    out = standalone(["envs/start_state.py"], (
+        "import gymnasium as gym, numpy as np\n"
+        "from start_state import StartStateEnv\n"
+        "base = gym.make('InvertedPendulum-v5').unwrapped\n"
+        "upright = np.zeros(base.model.nq + base.model.nv)\n"
+        "env = gym.wrappers.TimeLimit(StartStateEnv(base, goal_states=[upright],\n"
+        "    is_success=lambda env: abs(env.state()[1]) < 0.05, perturb_scale=0.05), max_episode_steps=50)\n"
+        "obs, info = env.reset(seed=0, options={'start': upright})\n"
+        "obs, reward, terminated, truncated, info = env.step(env.action_space.sample())\n"
+        "assert info['is_success'] == bool(reward)\n"
+        "print('ok', env.unwrapped.get_start().shape)\n"))
+    assert out.strip().endswith("ok (4,)")
