@@ -47,13 +47,13 @@ Decisions (the paper leaves them open; stated here once):
   weights is m independent Adams. DDPG and DDPG-AI are the case m = 1.
 
 Reading order: (a) DDPG: replay, networks, TD target, soft update, one train step; (b) DDPG-AI: z, a small
-step on (a); (c) P-DDPG-AI: the critic swap, a small step on (b); then the loop (1)-(5) and the sweep.
+step on (a); (c) P-DDPG-AI: the critic swap, a small step on (b); then the loop (1)-(5). The full-scale
+sweep and the sample-efficiency tables are experiments/ddpg_eval.py's.
 """
 from __future__ import annotations
 
 import csv
 import dataclasses
-import functools
 import json
 import math
 import os
@@ -574,46 +574,3 @@ def _write_csv(path: str, rows: list[dict]):
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-
-
-# ---- full-scale runs: seed-major so that whatever finishes covers every method; resumable ----
-def sweep(out_dir: str, results_csv: str, env_ids, methods, seeds, epochs: int, make=DDPGConfig):
-    """Run (or resume, or skip if finished) every run; after each, rewrite results_csv with the curves of
-    the finished runs: one row per (env_id, method, seed, epoch), read by ddpg_eval.load_curves. make:
-    DDPGConfig or DDPGConfig.tiny."""
-    for seed in seeds:
-        for env_id in env_ids:
-            for method in methods:
-                run = os.path.join(out_dir, f"{env_id}_{method}_s{seed}")
-                train(make(env_id=env_id, method=method, seed=seed, epochs=epochs), run, verbose=True)
-                rows = []
-                for name in sorted(os.listdir(out_dir)):
-                    with open(os.path.join(out_dir, name, "config.json")) as f:
-                        c = json.load(f)
-                    with open(os.path.join(out_dir, name, "progress.csv")) as f:
-                        hist = list(csv.DictReader(f))
-                    if len(hist) >= epochs:  # finished runs only, cut to the common budget
-                        label = c["method"] + ("-noswap" if c["swap_every"] >= NO_SWAP else "")
-                        rows += [{"env_id": c["env_id"], "method": label, "seed": c["seed"], **h}
-                                 for h in hist[:epochs]]
-                os.makedirs(os.path.dirname(results_csv) or ".", exist_ok=True)
-                _write_csv(results_csv, rows)
-
-
-if __name__ == "__main__":
-    import argparse
-    ap = argparse.ArgumentParser(description="tiny demo run, or the full-scale sweep with --sweep")
-    ap.add_argument("--sweep", action="store_true")
-    ap.add_argument("--epochs", type=int, default=15)
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--out", default="runs/ddpg_ai")
-    ap.add_argument("--results", default="results/ddpg_ai/curves.csv")
-    ap.add_argument("--no-swap", action="store_true", help="control: p-ddpg-ai's m models, best-of-m, no swap")
-    a = ap.parse_args()
-    if a.sweep:
-        sweep(a.out, a.results, ["InvertedPendulum-v5", "InvertedDoublePendulum-v5"],
-              ["p-ddpg-ai"] if a.no_swap else METHODS, range(a.seeds), a.epochs,
-              functools.partial(DDPGConfig, swap_every=NO_SWAP) if a.no_swap else DDPGConfig)
-    else:
-        for h in train(DDPGConfig.tiny(method="p-ddpg-ai")):
-            print(h)

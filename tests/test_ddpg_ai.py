@@ -260,7 +260,7 @@ def test_defaults_are_baselines_2018():
 
 
 def test_sweep_writes_finished_curves_and_skips_them_on_rerun(tmp_path, capsys):
-    from prcg_minimal.ddpg_ai import sweep
+    from prcg_minimal.experiments.ddpg_eval import sweep
     out, res = str(tmp_path / "runs"), str(tmp_path / "res" / "curves.csv")
     sweep(out, res, ["InvertedPendulum-v5"], ["ddpg", "p-ddpg-ai"], range(2), epochs=1, make=DDPGConfig.tiny)
     first = Path(res).read_text()
@@ -295,10 +295,11 @@ def test_no_swap_control_is_labelled_and_never_swaps(tmp_path, monkeypatch):
     import functools
 
     import prcg_minimal.ddpg_ai as mod
+    from prcg_minimal.experiments import ddpg_eval
     swaps = []
     monkeypatch.setattr(mod, "swap_critics", lambda agent, perm: swaps.append(perm))
     res = str(tmp_path / "c.csv")
-    mod.sweep(str(tmp_path / "r"), res, ["InvertedPendulum-v5"], ["p-ddpg-ai"], [0], epochs=1,
+    ddpg_eval.sweep(str(tmp_path / "r"), res, ["InvertedPendulum-v5"], ["p-ddpg-ai"], [0], epochs=1,
               make=functools.partial(DDPGConfig.tiny, swap_every=mod.NO_SWAP))
     assert swaps == [] and set(load_curves(res)) == {("InvertedPendulum-v5", "p-ddpg-ai-noswap")}
     train(DDPGConfig.tiny(method="p-ddpg-ai", epochs=1))  # swap_every=1 in tiny: 2 cycles, 2 swaps

@@ -1,6 +1,6 @@
 """Sample efficiency of DDPG, DDPG-AI, P-DDPG-AI(4, 20) and the 4-model no-swap control (PRCG Sec. 5.2, Q4).
 
-Project dependencies: prcg_minimal.ddpg_ai (training, sweep; load_curves here reads its CSVs),
+Project dependencies: prcg_minimal.ddpg_ai (training; sweep and load_curves here write and read its curves),
 prcg_minimal.experiments.stats (iqm, bootstrap_ci, diff_ci: run-level IQM and 95% percentile bootstrap over runs).
 
 At a budget of 50k env steps per model every method ends at the task's ceiling, so final returns cannot
@@ -34,12 +34,14 @@ from __future__ import annotations
 import argparse
 import csv
 import functools
+import json
 import os
 from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal.ddpg_ai import METHODS, NO_SWAP, DDPGConfig, sweep
+from prcg_minimal import ddpg_ai
+from prcg_minimal.ddpg_ai import METHODS, NO_SWAP, DDPGConfig
 from prcg_minimal.experiments.stats import bootstrap_ci, diff_ci
 
 ENVS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5")
@@ -87,7 +89,7 @@ def run_scores(steps, curves, env_id: str, budget: int) -> dict:
 
 
 def load_curves(results_csv: str) -> dict:
-    """{(env_id, method): (env_steps (T,), eval returns (seeds, T))} from a ddpg_ai.sweep results_csv."""
+    """{(env_id, method): (env_steps (T,), eval returns (seeds, T))} from a sweep results_csv."""
     with open(results_csv) as f:
         rows = list(csv.DictReader(f))
     out = {}
@@ -179,9 +181,33 @@ def write_csv(path: Path, rows: list[dict]):
         w.writerows(rows)
 
 
+# ---- full-scale runs: seed-major so that whatever finishes covers every method; resumable ----
+def sweep(out_dir: str, results_csv: str, env_ids, methods, seeds, epochs: int, make=DDPGConfig):
+    """Run (or resume, or skip if finished) every run; after each, rewrite results_csv with the curves of
+    the finished runs: one row per (env_id, method, seed, epoch), read by load_curves. make: DDPGConfig or
+    DDPGConfig.tiny."""
+    for seed in seeds:
+        for env_id in env_ids:
+            for method in methods:
+                run = os.path.join(out_dir, f"{env_id}_{method}_s{seed}")
+                ddpg_ai.train(make(env_id=env_id, method=method, seed=seed, epochs=epochs), run, verbose=True)
+                rows = []
+                for name in sorted(os.listdir(out_dir)):
+                    with open(os.path.join(out_dir, name, "config.json")) as f:
+                        c = json.load(f)
+                    with open(os.path.join(out_dir, name, "progress.csv")) as f:
+                        hist = list(csv.DictReader(f))
+                    if len(hist) >= epochs:  # finished runs only, cut to the common budget
+                        label = c["method"] + ("-noswap" if c["swap_every"] >= NO_SWAP else "")
+                        rows += [{"env_id": c["env_id"], "method": label, "seed": c["seed"], **h}
+                                 for h in hist[:epochs]]
+                os.makedirs(os.path.dirname(results_csv) or ".", exist_ok=True)
+                write_csv(Path(results_csv), rows)
+
+
 def run_extra(env_id: str, seeds, out_dir: str = "runs/ddpg_se", root: Path = ROOT):
     """More seeds of all four methods on one task, at the Baselines defaults, up to the task's budget.
-    Seed-major, so whatever finishes covers every method; resumable (ddpg_ai.sweep)."""
+    Seed-major, so whatever finishes covers every method; resumable (sweep)."""
     epochs = BUDGETS[env_id] // (DDPGConfig().cycles * DDPGConfig().rollout_steps)  # 2000 steps per epoch
     short = env_id.split("-")[0]
     res = root / "results" / "ddpg_ai"
@@ -194,12 +220,22 @@ def run_extra(env_id: str, seeds, out_dir: str = "runs/ddpg_se", root: Path = RO
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--run", action="store_true", help="train more seeds (--env, --seeds) before the tables")
+    ap.add_argument("--sweep", action="store_true",
+                    help="the full-scale curves instead: every method on both tasks, --epochs, seeds --seeds")
+    ap.add_argument("--no-swap", action="store_true", help="with --sweep: p-ddpg-ai's m models, best-of-m, no swap")
+    ap.add_argument("--epochs", type=int, default=15, help="with --sweep: epochs per run (2000 steps each)")
+    ap.add_argument("--runs", default="runs/ddpg_ai", help="with --sweep: where the run folders go")
+    ap.add_argument("--results", default="results/ddpg_ai/curves.csv", help="with --sweep: the curves CSV")
     ap.add_argument("--env", choices=ENVS, default=ENVS[0])
     ap.add_argument("--seeds", default="5-9", help="first-last, inclusive")
     ap.add_argument("--out", default=str(ROOT / "results" / "ddpg_ai" / "sample_efficiency.csv"))
     a = ap.parse_args()
+    lo, hi = (int(v) for v in a.seeds.split("-"))
+    if a.sweep:
+        sweep(a.runs, a.results, ENVS, ["p-ddpg-ai"] if a.no_swap else METHODS, range(lo, hi + 1), a.epochs,
+              functools.partial(DDPGConfig, swap_every=NO_SWAP) if a.no_swap else DDPGConfig)
+        return
     if a.run:
-        lo, hi = (int(v) for v in a.seeds.split("-"))
         run_extra(a.env, range(lo, hi + 1))
     rows, diffs = tables(load_all())
     print(format_tables(rows, diffs))
