@@ -207,10 +207,11 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     env_fn() -> an env with the start-state API (one per learner). hooks: see Hooks (None: none). exchange:
     replaces the swap (baselines.AsyncExchange, ARCG): exchange.start(learners) before a new run, then
     exchange(it, learners) -> event text every iteration. fast: None (the plain path) or a
-    prcg_minimal.fast.FastPath, which supplies the learner class and the team (lockstep, stacked, workers).
+    prcg_minimal.fast.path.FastPath, which supplies the learner class and the team (lockstep, stacked, workers).
     """
     rcg_cfg, ppo_cfg, hooks = rcg_cfg or rcg.RCGConfig(), ppo_cfg or ppo.PPOConfig(), hooks or Hooks()
-    learners, team_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg, fast.learner_cls if fast else None)
+    learners, team_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg,
+                                       fast.learner_cls if fast else None)                       # l. 1-3
     history = hooks.begin(learners, team_rng, exchange)
     if not history and exchange is not None:
         exchange.start(learners)

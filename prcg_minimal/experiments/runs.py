@@ -9,7 +9,7 @@ numpy policies every evaluation uses); prcg_minimal.experiments.registry, .check
     reported_policy(method, names, selection)    the one policy a method is judged by (registry.Method.reported)
     evaluate_run(run, n_episodes, fidelity)      every final policy on Experiments 1-6, outcome by outcome
 
-train_run is the plain path unless fast is given: the CLI's train and reproduce pass prcg_minimal.fast.FastPath()
+train_run is the plain path unless fast is given: the CLI's train and reproduce pass prcg_minimal.fast.path.FastPath()
 (lockstep walks and rollouts, the batched update; --workers) so that the figure runs are quick.
 """
 from __future__ import annotations
@@ -93,7 +93,7 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
     bootstrap_truncation=False (default) makes T_max the task's horizon, as PRCG defines R (Sec. 5.1) and as
     Baselines ppo1 treated time limits; with True the critic bootstraps V(s_T) at the time limit, and on the
     kinematic grasp its lambda-returns then stood far above the actual success (docs/design.md, section 3).
-    fast: None (the plain path: ppo.py, rcg.py, swap.py as they read) or a prcg_minimal.fast.FastPath.
+    fast: None (the plain path: ppo.py, rcg.py, swap.py as they read) or a prcg_minimal.fast.path.FastPath.
     The folder gets run.json (task, method, fidelity and provenance.py's record), config.json, progress.csv and
     checkpoint.pt (checkpoints.RunFolder).
     """
