@@ -18,12 +18,41 @@ def quotes(text: str) -> set:
 
 
 def table_rows(root: Path) -> set:
-    out = set()
+    return set(table_verdicts(root))
+
+
+def table_verdicts(root: Path) -> dict:
+    """{"+0.32 [+0.02, +0.51]": the verdict words of the rows that print so} over every compare.csv (rows without
+    an interval, the exploratory ones, print none; a table from before the verdict column gives no word)."""
+    out: dict = {}
     for f in root.glob("results/*/compare.csv"):
         with open(f) as fh:
             for r in csv.DictReader(fh):
-                out.add(f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}]")
+                if r.get("ci_low") in (None, ""):
+                    continue
+                key = f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}]"
+                out.setdefault(key, set()).update({r["verdict"]} if r.get("verdict") else set())
     return out
+
+
+WORDS = ("no difference detected", "exploratory", "ahead", "behind", "level")
+BOLD = re.compile(r"\*\*(.+?)\*\*(.*?)(?=\n- |\n\n|$)", re.S)
+
+
+def wrong_words(text: str, verdicts: dict) -> list:
+    """The bold verdicts whose rule word disagrees with the table: for each bold phrase that uses a word of the
+    rule (stats.verdict), the first interval quoted after it must be a row whose verdict is among the words used."""
+    bad = []
+    for m in BOLD.finditer(text):
+        bold, rest = " ".join(m.group(1).split()), " ".join(m.group(2).split())
+        used = {w for w in WORDS if re.search(rf"\b{w}\b", bold.lower())}
+        quoted = QUOTE.search(rest)
+        if not used or not quoted:
+            continue
+        words = verdicts.get(f"{quoted.group(1)} [{quoted.group(2)}, {quoted.group(3)}]", set())
+        if words and not words & used:
+            bad.append(f"{bold!r} says {sorted(used)}, its first interval's row says {sorted(words)}")
+    return bad
 
 
 def section(md: str, title: str) -> str:
@@ -74,3 +103,29 @@ def test_verdicts_quote_the_current_tables(where):
         assert len(texts) == 5, sorted(texts)
     stale = stale_quotes(texts, rows)
     assert not stale, f"quoted intervals that no compare.csv holds (re-generate the prose): {stale}"
+
+
+def test_a_verdict_word_that_its_interval_does_not_allow_is_caught(tmp_path):
+    (tmp_path / "results" / "fig").mkdir(parents=True)
+    (tmp_path / "results" / "fig" / "compare.csv").write_text(
+        "task,a,b,iqm_diff,ci_low,ci_high,verdict\nkey,A,B,0.05,-0.10,0.20,no difference detected\n"
+        "key,A,C,0.30,0.10,0.50,ahead\nkey,A,D,0.30,,,exploratory\n")
+    verdicts = table_verdicts(tmp_path)
+    assert verdicts == {"+0.05 [-0.10, +0.20]": {"no difference detected"}, "+0.30 [+0.10, +0.50]": {"ahead"}}
+    good = ("- **A is ahead of C** on key: +0.30 [+0.10, +0.50].\n"
+            "- **No difference detected** against B: +0.05 [-0.10, +0.20].")
+    assert wrong_words(good, verdicts) == []
+    bad = "- **A is ahead of B** on key: +0.05 [-0.10,\n  +0.20] kinematic."
+    assert wrong_words(bad, verdicts) == ["'A is ahead of B' says ['ahead'], its first interval's row says "
+                                          "['no difference detected']"]
+
+
+@pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
+def test_bold_verdicts_use_the_word_their_interval_allows(where):
+    verdicts = table_verdicts(ROOT)
+    if where == "docs/results.md":
+        texts = {"What this says": section((ROOT / where).read_text(), "### What this says")}
+    else:
+        texts = verdict_cells(ROOT)
+    bad = {name: wrong_words(t, verdicts) for name, t in texts.items() if wrong_words(t, verdicts)}
+    assert not bad, bad
