@@ -93,14 +93,18 @@ def test_a_stale_quote_is_caught(tmp_path):
     assert stale_quotes(prose, rows) == {"old": ["+0.30 [-0.09, +0.57]"]}
 
 
+def prose(where: str) -> dict:
+    """The verdict texts the checks read: docs/results.md's "What this says", or notebooks 03-07's verdict cells."""
+    if where == "docs/results.md":
+        return {"What this says": section((ROOT / where).read_text(), "### What this says")}
+    texts = verdict_cells(ROOT)
+    assert len(texts) == 5, sorted(texts)
+    return texts
+
+
 @pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
 def test_verdicts_quote_the_current_tables(where):
-    rows = table_rows(ROOT)
-    if where == "docs/results.md":
-        texts = {"What this says": section((ROOT / where).read_text(), "### What this says")}
-    else:
-        texts = verdict_cells(ROOT)
-        assert len(texts) == 5, sorted(texts)
+    rows, texts = table_rows(ROOT), prose(where)
     stale = stale_quotes(texts, rows)
     assert not stale, f"quoted intervals that no compare.csv holds (re-generate the prose): {stale}"
 
@@ -122,10 +126,6 @@ def test_a_verdict_word_that_its_interval_does_not_allow_is_caught(tmp_path):
 
 @pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
 def test_bold_verdicts_use_the_word_their_interval_allows(where):
-    verdicts = table_verdicts(ROOT)
-    if where == "docs/results.md":
-        texts = {"What this says": section((ROOT / where).read_text(), "### What this says")}
-    else:
-        texts = verdict_cells(ROOT)
+    verdicts, texts = table_verdicts(ROOT), prose(where)
     bad = {name: wrong_words(t, verdicts) for name, t in texts.items() if wrong_words(t, verdicts)}
     assert not bad, bad
