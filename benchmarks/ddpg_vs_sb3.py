@@ -2,7 +2,7 @@
 
 Speed (default; writes results/ddpg_vs_sb3.csv). InvertedPendulum-v5, one torch thread, training only.
 Both sides get the same network sizes (--sizes, default 64-64 and SB3's default 400-300; ours via
-DDPGConfig(hidden, hidden2)) and the same work per env step: ours runs DDPGConfig.sb3() (SB3's batch 256,
+DDPGConfig(hidden, hidden2)) and the same work per env step: ours runs SB3_HP below (SB3's batch 256,
 one gradient step per env step, 100 random warm-up steps, no observation normalization), so the step count
 and the update count match. What still differs is the architecture detail: our nets have layer norm and
 our critic takes the action at its second layer (Baselines 2018); SB3's has neither.
@@ -18,12 +18,12 @@ Every (size, m) pair runs interleaved, ours then SB3, --reps times, so both side
 ratios (ours / SB3) are of the mean rates over the reps, each printed with both sizes. The 64-64 vs
 400-300 figure (ours at Baselines' size against SB3 at its default size) is printed only as such.
 
-Returns (--returns; writes results/ddpg_ai/vs_sb3_returns.csv): the earlier comparison of final returns at
+Returns (--returns; writes results/ddpg_ai/vs_sb3_returns.csv): final returns at
 20k env steps, 3 seeds, evaluated every 2000 steps on ddpg_ai's evaluation seeds:
     ours        DDPGConfig() defaults: OpenAI Baselines 2018 (what the paper used), 0.5 updates per env step
     sb3         stable_baselines3.DDPG("MlpPolicy") defaults: 400-300 nets, 1 update per env step, no noise,
                 learning_starts=100 uniform-random steps
-    ours_sb3hp  DDPGConfig.sb3() on our 64-64 nets; ablations: ours_sb3hp_nowarm, ours_sb3hp_obsnorm,
+    ours_sb3hp  SB3_HP on our 64-64 nets; ablations: ours_sb3hp_nowarm, ours_sb3hp_obsnorm,
                 ours_sb3hp_chunk100 (one change back each)
 Its steps_per_s column compares unequal networks and update ratios: it is not a speed comparison.
 
@@ -51,16 +51,27 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT_SPEED = ROOT / "results" / "ddpg_vs_sb3.csv"
 OUT_RETURNS = ROOT / "results" / "ddpg_ai" / "vs_sb3_returns.csv"
 M = 4  # P-DDPG-AI's models (PRCG Sec. 5.2)
+# Stable-Baselines3 2.x DDPG defaults on our nets (sb3 ddpg/ddpg.py, td3/td3.py): both lr 1e-3, batch 256, tau
+# 0.005, one update per env step, no exploration noise, no critic L2, no observation normalization,
+# learning_starts=100 uniform-random steps. SB3 updates after every env step; this does 10 steps then 10 updates
+# (100 + 100 dipped more often after learning: the chunk100 ablation).
+SB3_HP = {"actor_lr": 1e-3, "critic_lr": 1e-3, "batch_size": 256, "tau": 0.005, "param_noise_std": 0.0,
+          "critic_l2": 0.0, "normalize_obs": False, "warmup_steps": 100, "cycles": 200, "rollout_steps": 10,
+          "train_steps": 10}
+
+
+def sb3_like(**kw) -> DDPGConfig:
+    """DDPGConfig at SB3_HP, then kw."""
+    return DDPGConfig(**{**SB3_HP, **kw})
 
 
 # ---- speed, like for like ----
 def ours_speed(size: tuple[int, int], m: int, steps: int) -> tuple[int, float, float]:
     """(total env steps, training CPU seconds, training wall seconds) of our DDPG (m = 1) or P-DDPG-AI
     (m models) at SB3's work per env step. The end-of-epoch evaluation is timed apart and left out."""
-    base = DDPGConfig.sb3()
     method = "ddpg" if m == 1 else "p-ddpg-ai"
-    cfg = DDPGConfig.sb3(env_id=ENV, method=method, n_models=m, hidden=size[0], hidden2=size[1], epochs=1,
-                         cycles=steps // base.rollout_steps, n_eval_episodes=1, n_select_episodes=1)
+    cfg = sb3_like(env_id=ENV, method=method, n_models=m, hidden=size[0], hidden2=size[1], epochs=1,
+                   cycles=steps // SB3_HP["rollout_steps"], n_eval_episodes=1, n_select_episodes=1)
     spent, real = [0.0, 0.0], ddpg_ai.evaluate
 
     def timed_evaluate(agent, c):
@@ -149,7 +160,7 @@ def _write(path: Path, rows: list[dict]):
         w.writerows(rows)
 
 
-# ---- returns (the earlier comparison) ----
+# ---- returns ----
 def ours(seed: int, steps: int, make=DDPGConfig) -> tuple[list[float], float]:
     cfg = make(env_id=ENV, method="ddpg", seed=seed, epochs=steps // EVERY)  # 1 epoch = 2000 steps
     h = train(cfg)
@@ -189,7 +200,7 @@ def sb3(seed: int, steps: int) -> tuple[list[float], float]:
 
 
 def returns_main(args):
-    sb3hp = lambda **kw: (lambda s, n: ours(s, n, functools.partial(DDPGConfig.sb3, **kw)))
+    sb3hp = lambda **kw: (lambda s, n: ours(s, n, functools.partial(sb3_like, **kw)))
     fns = {"ours": ours, "sb3": sb3, "ours_sb3hp": sb3hp(), "ours_sb3hp_nowarm": sb3hp(warmup_steps=0),
            "ours_sb3hp_obsnorm": sb3hp(normalize_obs=True),
            "ours_sb3hp_chunk100": sb3hp(cycles=20, rollout_steps=100, train_steps=100)}

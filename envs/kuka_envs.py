@@ -170,11 +170,6 @@ class KukaConfig:
         if len(self.render_size) != 2 or min(self.render_size) < 16:
             raise ValueError(f"render_size must be (height >= 16, width >= 16), got {self.render_size}")
 
-    @classmethod
-    def tiny(cls, **kw) -> KukaConfig:
-        """A small render size, for tests that draw frames."""
-        return cls(**{"render_size": (48, 64), **kw})
-
 
 class KukaEnv(gym.Env):
     """Base of the three tasks: arm model, both fidelities, the start-state API. Subclasses set the task.
@@ -208,7 +203,6 @@ class KukaEnv(gym.Env):
         self.q = self.HOME_Q.copy()
         self.obj = self._default_obj()
         self._g = self._geom(self.q[None])
-        self._starts: np.ndarray | None = None
         self._cid: int | None = None  # PyBullet client: built at once in physics mode, lazily for render
         if self.cfg.fidelity == "physics":
             self._build_world()
@@ -326,17 +320,6 @@ class KukaEnv(gym.Env):
     def get_start(self) -> np.ndarray:
         return np.concatenate([self.q, self.obj]).astype(np.float64)
 
-    def set_start_distribution(self, starts) -> None:
-        if starts is None:
-            self._starts = None
-            return
-        s = np.asarray(starts, dtype=np.float64)
-        if s.ndim != 2 or s.shape[1] != self.start_dim or s.shape[0] < 1:
-            raise ValueError(f"starts must have shape (N >= 1, {self.start_dim}), got shape {s.shape}")
-        for row in s:
-            self._check_start(row)
-        self._starts = s.copy()
-
     def goal_starts(self) -> np.ndarray:
         qs = [self.GOAL_Q.copy()]
         for j in self.GOAL_JOINTS:
@@ -375,8 +358,6 @@ class KukaEnv(gym.Env):
         options = options or {}
         if options.get("start") is not None:
             s = self._check_start(options["start"])
-        elif self._starts is not None:
-            s = self._starts[self.np_random.integers(len(self._starts))]
         else:
             s = self._default_start()
         if self.random_object and not options.get("keep_object", False):

@@ -36,9 +36,8 @@ Decisions (the paper leaves them open; stated here once):
   it is the model's (shared by actor, target actor and critic, as in Baselines), it describes that
   model's replay data, which the critic trains on after the swap, and moving it would change the inputs
   the staying actor sees. All m models see the same task, so their normalizers differ little.
-- warmup_steps, normalize_obs=False, action_noise_std: off at the Baselines defaults, which stay the
-  paper's. DDPGConfig.sb3() (SB3's defaults) uses the first two: with no exploration noise, SB3's 100
-  random warmup steps are all the exploration there is, and without them most seeds stall.
+- warmup_steps (uniform random actions first, as Spinning Up's start_steps and SB3's learning_starts) and
+  normalize_obs=False are off at the Baselines defaults, which stay the paper's.
 - Terminated vs truncated: the TD target bootstraps on time-limit truncation (Baselines 2018 did not).
 - The normalizer's statistics are refreshed once per cycle from the new transitions (Baselines updated
   them per transition); rebuilding tensors every step costs more than the 100-step lag matters.
@@ -46,9 +45,8 @@ Decisions (the paper leaves them open; stated here once):
   leading model axis (m, ...), so one bmm serves all m. Adam is elementwise, so one Adam over the stacked
   weights is m independent Adams. DDPG and DDPG-AI are the case m = 1.
 
-Reading order: (a) DDPG: replay, networks, TD target, soft update, one train step; (b) DDPG-AI: z, a small
-step on (a); (c) P-DDPG-AI: the critic swap, a small step on (b); then the loop (1)-(5). The full-scale
-sweep and the sample-efficiency tables are experiments/ddpg_eval.py's.
+Reading order: (a) DDPG: replay, networks, TD target, soft update, one train step; (b) DDPG-AI: z; (c)
+P-DDPG-AI: the critic swap; then the loop (1)-(5). The sweep and its tables are experiments/ddpg_eval.py's.
 """
 from __future__ import annotations
 
@@ -61,6 +59,7 @@ import time
 from dataclasses import dataclass
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -68,6 +67,7 @@ import torch.nn.functional as F
 METHODS = ("ddpg", "ddpg-ai", "p-ddpg-ai")
 EVAL_SEED0, SELECT_SEED0 = 1_000_000, 2_000_000  # disjoint from training seeds seed*1000 + j
 NO_SWAP = 10**9  # swap_every for the no-swap control (m models, best-of-m): the swap never comes
+MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 @dataclass(frozen=True)
@@ -119,8 +119,6 @@ class DDPGConfig:
     """Initial and desired action std of parameter noise; 0 disables (Baselines adaptive-param_0.2)."""
     param_noise_adapt: float = 1.01
     """Multiplicative adaption of the noise std (Baselines AdaptiveParamNoiseSpec adoption_coefficient)."""
-    action_noise_std: float = 0.0
-    """Std of Gaussian noise on the actor's [-1, 1] action, then clipped; 0 disables (Baselines normal_x)."""
     warmup_steps: int = 0
     """First env steps per model with uniform random actions, no updates before (Baselines 0; SB3 100)."""
     n_eval_episodes: int = 10
@@ -145,9 +143,8 @@ class DDPGConfig:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
         if self.hidden2 < 0:
             raise ValueError(f"hidden2 must be >= 0 (0: same as hidden); got {self.hidden2}")
-        for name in ("warmup_steps", "action_noise_std"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0; got {getattr(self, name)}")
+        if self.warmup_steps < 0:
+            raise ValueError(f"warmup_steps must be >= 0; got {self.warmup_steps}")
         for name in ("actor_lr", "critic_lr", "z_std", "obs_clip"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0; got {getattr(self, name)}")
@@ -166,17 +163,6 @@ class DDPGConfig:
         """A seconds-long run for tests."""
         base = {"epochs": 2, "cycles": 2, "rollout_steps": 20, "train_steps": 5, "batch_size": 16,
                 "hidden": 16, "swap_every": 1, "n_eval_episodes": 2, "n_select_episodes": 2}
-        return cls(**{**base, **kw})
-
-    @classmethod
-    def sb3(cls, **kw) -> DDPGConfig:
-        """Stable-Baselines3 2.x DDPG defaults on our Baselines nets (sb3 ddpg/ddpg.py, td3/td3.py): both lr
-        1e-3, batch 256, tau 0.005, one update per env step, no exploration noise, no critic L2, no observation
-        normalization, learning_starts=100 uniform-random steps. SB3 updates after every env step; we do 10
-        steps then 10 updates (100 + 100 dipped more often after learning; benchmarks/ddpg_vs_sb3.py)."""
-        base = {"actor_lr": 1e-3, "critic_lr": 1e-3, "batch_size": 256, "tau": 0.005, "param_noise_std": 0.0,
-                "critic_l2": 0.0, "normalize_obs": False, "warmup_steps": 100, "cycles": 200, "rollout_steps": 10,
-                "train_steps": 10}
         return cls(**{**base, **kw})
 
     @property
@@ -442,18 +428,15 @@ def evaluate(agent: Agent, cfg: DDPGConfig) -> tuple[float, int]:
 
 
 def _env_state(e) -> dict:
-    u = e.unwrapped
-    return {"qpos": u.data.qpos.tolist(), "qvel": u.data.qvel.tolist(), "time": float(u.data.time),
-            "warm": u.data.qacc_warmstart.tolist(), "elapsed": e._elapsed_steps,
-            "rng": u.np_random.bit_generator.state}
+    """All a raw MuJoCo env's next step depends on (time, qpos, qvel, solver warm start) and its generator."""
+    st = np.empty(mujoco.mj_stateSize(e.model, MJ_STATE))
+    mujoco.mj_getState(e.model, e.data, st, MJ_STATE)
+    return {"mj": torch.from_numpy(st), "rng": e.np_random.bit_generator.state}
 
 
-def _set_env_state(e, s: dict):
-    u = e.unwrapped
-    u.set_state(np.array(s["qpos"]), np.array(s["qvel"]))
-    u.data.time, u.data.qacc_warmstart[:] = s["time"], s["warm"]
-    e._elapsed_steps = s["elapsed"]
-    u.np_random.bit_generator.state = s["rng"]
+def _set_env_state(e, st: dict):
+    mujoco.mj_setState(e.model, e.data, st["mj"].numpy(), MJ_STATE)
+    e.np_random.bit_generator.state = st["rng"]
 
 
 def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) -> list[dict]:
@@ -461,7 +444,9 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
     torch.set_num_threads(1)  # one thread is the fast layout for 64-wide nets here
     m = cfg.n_models
     rng, g = np.random.default_rng(cfg.seed), torch.Generator().manual_seed(cfg.seed)
-    envs = [gym.make(cfg.env_id, disable_env_checker=True) for _ in range(m)]
+    # Raw envs, the time limit counted here (ep_len), so that a checkpoint holds the whole env state in the open.
+    envs = [gym.make(cfg.env_id, disable_env_checker=True).unwrapped for _ in range(m)]
+    limit = gym.spec(cfg.env_id).max_episode_steps
     obs = np.stack([e.reset(seed=cfg.seed * 1000 + j)[0] for j, e in enumerate(envs)]).astype(np.float32)
     obs_dim, act_dim = obs.shape[1], envs[0].action_space.shape[0]
     scale = envs[0].action_space.high
@@ -469,7 +454,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
     buf = Replay(m, cfg.buffer_size, {"obs": obs_dim, "z": cfg.z_width, "act": act_dim, "rew": 1,
                                       "obs2": obs_dim, "term": 1})
     z, noisy = draw_z(rng, cfg, m), agent.perturbed(g, agent.noise_std)  # z (m, z_width); noisy: mu~ above
-    ep_ret, ep_done, history, epoch0, cycle_count = np.zeros(m), [], [], 0, 0
+    ep_ret, ep_len, ep_done, history, epoch0, cycle_count = np.zeros(m), np.zeros(m, int), [], [], 0, 0
     ckpt = os.path.join(run_dir, "checkpoint.pt") if run_dir else None
     if ckpt and os.path.exists(ckpt):  # resume: everything that the next step depends on
         with open(os.path.join(run_dir, "config.json")) as f:
@@ -487,7 +472,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
             _set_env_state(e, s)
         obs, z = c["obs"].numpy(), c["z"].numpy()
         noisy = c["noisy"] if cfg.param_noise_std > 0 else agent.perturbed(g, agent.noise_std)
-        ep_ret, ep_done, history = c["ep_ret"].numpy(), c["ep_done"], c["history"]
+        ep_ret, ep_len, ep_done, history = c["ep_ret"].numpy(), c["ep_len"].numpy(), c["ep_done"], c["history"]
         epoch0, cycle_count = c["epoch"], c["cycle_count"]
         rng.bit_generator.state = c["rng"]
         g.set_state(c["torch_rng"])
@@ -502,19 +487,17 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
             # (1) rollout: one batched no-grad actor pass for all m models per step
             seen, zt = [], torch.from_numpy(z)[:, None]
             for i in range(cfg.rollout_steps):
-                if cycle_count * cfg.rollout_steps + i < cfg.warmup_steps:  # SB3 learning_starts
+                if cycle_count * cfg.rollout_steps + i < cfg.warmup_steps:  # warm-up: uniform random actions
                     a = rng.uniform(-1.0, 1.0, (m, act_dim)).astype(np.float32)
                 else:
                     with torch.no_grad():
                         a = actor_forward(noisy, agent.inputs(torch.from_numpy(obs)[:, None], zt))[:, 0].numpy()
-                        if cfg.action_noise_std > 0:  # Gaussian action noise (Baselines noise_type normal_x)
-                            noise = cfg.action_noise_std * rng.standard_normal(a.shape)
-                            a = np.clip(a + noise, -1, 1).astype(np.float32)
                 nxt, rew, term, fin = np.empty_like(obs), np.empty(m), np.empty(m), []
+                ep_len += 1
                 for j, e in enumerate(envs):
-                    o, rew[j], te, tr, _ = e.step(a[j] * scale)
+                    o, rew[j], te, _, _ = e.step(a[j] * scale)
                     nxt[j], term[j] = o, te
-                    if te or tr:
+                    if te or ep_len[j] >= limit:  # truncation still bootstraps (term stays 0)
                         fin.append(j)
                 buf.add(obs=obs, z=z, act=a, rew=rew[:, None], obs2=nxt, term=term[:, None])
                 seen.append(obs)
@@ -524,7 +507,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
                     for j in fin:
                         obs[j] = envs[j].reset()[0]
                         ep_done = ep_done[-9:] + [float(ep_ret[j])]  # the last 10 episodes
-                        ep_ret[j] = 0.0
+                        ep_ret[j], ep_len[j] = 0.0, 0
                     z[fin] = draw_z(rng, cfg, len(fin))  # (b) DDPG-AI: a fresh z per episode
                     zt = torch.from_numpy(z)[:, None]
                     if cfg.param_noise_std > 0:  # re-perturb only the models whose episode ended
@@ -562,6 +545,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
                      "buf": {k: torch.from_numpy(v[:, :buf.size].copy()) for k, v in buf.data.items()},
                      "envs": [_env_state(e) for e in envs], "obs": torch.from_numpy(obs.copy()),
                      "z": torch.from_numpy(z.copy()), "noisy": noisy, "ep_ret": torch.from_numpy(ep_ret),
+                     "ep_len": torch.from_numpy(ep_len),
                      "ep_done": ep_done, "history": history, "epoch": epoch + 1,
                      "cycle_count": cycle_count, "rng": rng.bit_generator.state, "torch_rng": g.get_state()}
             torch.save(state, ckpt + ".tmp")

@@ -84,17 +84,17 @@ def test_td_target_on_hand_batch_terminated_vs_truncated():
 
 def test_training_stores_truncation_as_not_terminated(monkeypatch):
     # InvertedPendulum's time limit truncates at 1000 steps; force a tiny limit and check the buffer.
-    import gymnasium as gym
+    import types
 
     import prcg_minimal.ddpg_ai as mod
-    real_make = gym.make
     seen = []
-    monkeypatch.setattr(mod.gym, "make", lambda eid, **kw: real_make(eid, max_episode_steps=3, **kw))
+    monkeypatch.setattr(mod.gym, "spec", lambda eid: types.SimpleNamespace(max_episode_steps=3))
     orig_add = mod.Replay.add
     monkeypatch.setattr(mod.Replay, "add", lambda self, **tr: (seen.append(tr["term"].copy()),
                                                               orig_add(self, **tr)))
-    train(DDPGConfig.tiny(epochs=1, cycles=1, param_noise_std=0.0))
+    h = train(DDPGConfig.tiny(epochs=1, cycles=1, param_noise_std=0.0))
     assert len(seen) == 20 and not np.any(np.concatenate(seen))  # every episode ended by truncation
+    assert math.isfinite(h[0]["train_return"])  # episodes did end (at step 3) within the 20 steps
 
 
 # ---- batched models equal separate models ----
@@ -243,7 +243,6 @@ def test_module_runs_alone_in_an_empty_folder(standalone):
     ({"param_noise_adapt": 0.9}, "param_noise_adapt must be >= 1"),
     ({"seed": 1000}, r"seed must be in \[0, 999\]"),
     ({"warmup_steps": -1}, "warmup_steps must be >= 0"),
-    ({"action_noise_std": -0.1}, "action_noise_std must be >= 0"),
     ({"hidden2": -1}, r"hidden2 must be >= 0 \(0: same as hidden\)"),
 ])
 def test_bad_configs_raise(kw, msg):
@@ -362,11 +361,15 @@ def test_warmup_takes_uniform_actions_and_delays_updates(monkeypatch):
     assert updates == [40] * 5  # cycle 1 ends at step 20 < 30: no update; cycle 2 trains
 
 
-def test_sb3_preset_matches_sb3_ddpg_defaults():
+def test_the_benchmarks_sb3_settings_match_sb3_ddpg_defaults():
+    import importlib.util
     import inspect
     sb3 = pytest.importorskip("stable_baselines3")
     d = {k: v.default for k, v in inspect.signature(sb3.DDPG.__init__).parameters.items()}
-    c = DDPGConfig.sb3()
+    spec = importlib.util.spec_from_file_location("bench", Path(__file__).parents[1] / "benchmarks/ddpg_vs_sb3.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    c = DDPGConfig(**bench.SB3_HP)
     assert (c.actor_lr, c.critic_lr) == (d["learning_rate"],) * 2
     assert (c.batch_size, c.tau, c.gamma, c.warmup_steps) == (d["batch_size"], d["tau"], d["gamma"],
                                                                d["learning_starts"])
@@ -386,13 +389,3 @@ def test_normalizer_off_keeps_unit_scale_and_on_tracks_the_data():
     torch.testing.assert_close(on.mean[0, 0], torch.as_tensor(obs[0].mean(0), dtype=torch.float32), atol=1e-3,
                                rtol=0)
     torch.testing.assert_close(on.std[0, 0], torch.as_tensor(obs[0].std(0), dtype=torch.float32), atol=1e-2, rtol=0)
-
-
-def test_action_noise_perturbs_and_clips_the_stored_actions(monkeypatch):
-    import prcg_minimal.ddpg_ai as mod
-    acts = []
-    orig_add = mod.Replay.add
-    monkeypatch.setattr(mod.Replay, "add", lambda self, **tr: (acts.append(tr["act"].copy()), orig_add(self, **tr)))
-    train(DDPGConfig.tiny(epochs=1, cycles=1, param_noise_std=0.0, action_noise_std=2.0))
-    a = np.concatenate(acts)[:, 0]
-    assert np.abs(a).max() <= 1.0 and np.mean(np.abs(a) == 1.0) > 0.3  # std 2 noise: many clipped

@@ -91,7 +91,7 @@ def test_batch_step_matches_step_loop(cls):
 
 def test_render_rgb_array_both_fidelities():
     for fid in ("kinematic", "physics"):
-        env = KukaDoorEnv(render_mode="rgb_array", cfg=KukaConfig.tiny(fidelity=fid))
+        env = KukaDoorEnv(render_mode="rgb_array", cfg=KukaConfig(fidelity=fid, render_size=(48, 64)))
         env.reset(seed=0)
         img = env.render()
         assert img.shape == (48, 64, 3) and img.dtype == np.uint8 and img.std() > 1.0
@@ -233,34 +233,6 @@ def test_two_envs_are_independent():
     assert np.abs(a.get_start()[:7] - a.HOME_Q).max() > 0.3
     a.close()
     b.close()
-
-
-def test_set_start_distribution_plain_and_vector_autoreset():
-    env = KukaDoorEnv()
-    starts = np.stack([env.eval_start("near", False), env.eval_start("mid", False)])
-    env.set_start_distribution(starts)
-    env.reset(seed=0)
-    seen = {tuple(env.reset()[0][:7].round(4)) for _ in range(30)}
-    assert seen == {tuple(np.float32(s).round(4)) for s in starts}
-
-    def make():
-        e = gym.make("prcg/KukaDoor-v0")
-        e.unwrapped.set_start_distribution(starts)
-        return e
-
-    venv = gym.vector.SyncVectorEnv([make, make])
-    obs, _ = venv.reset(seed=0)
-    firsts = [obs]
-    for t in range(33):  # zero actions from near/mid never trigger: episodes end by truncation
-        obs = venv.step(np.zeros((2, 7), np.float32))[0]
-        if t % 11 == 10:
-            firsts.append(obs)
-    for o in firsts:
-        for row in o:
-            assert any(np.allclose(row[:7], s, atol=1e-6) for s in starts)
-    venv.close()
-    with pytest.raises(ValueError, match=r"starts must have shape \(N >= 1, 7\)"):
-        env.set_start_distribution(np.zeros((2, 10)))
 
 
 @pytest.mark.parametrize("cls", TASKS, ids=IDS)
