@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from prcg_minimal import ppo, swap
+from prcg_minimal.experiments import provenance
 
 
 def save_checkpoint(state: dict, path) -> None:
@@ -63,10 +64,12 @@ def progress_line(row: dict, cfg) -> str:
 class RunFolder(swap.Hooks):
     """swap.Hooks for a run folder. evaluate_fn(learners) -> extra columns, every eval_every iterations and at the
     last (0: never); checkpoint_every 0 writes only at the end. out_dir None keeps everything in memory (the
-    evaluation, timings and progress lines without any file; no resume)."""
+    evaluation, timings and progress lines without any file; no resume). run_info: the task's record for run.json,
+    which begin() writes with the provenance of this start or resume (provenance.training_record)."""
 
     def __init__(self, out_dir, cfg, meta: dict, resume: bool = False, evaluate_fn=None, eval_every: int = 0,
-                 checkpoint_every: int = 25, stop_after: int | None = None, verbose: bool = True):
+                 checkpoint_every: int = 25, stop_after: int | None = None, verbose: bool = True,
+                 run_info: dict | None = None):
         for name, value in (("eval_every", eval_every), ("checkpoint_every", checkpoint_every)):
             if value < 0:
                 raise ValueError(f"{name} must be >= 0; got {value}")
@@ -76,7 +79,7 @@ class RunFolder(swap.Hooks):
         self.cfg, self.meta, self.resume = cfg, meta, resume
         self.evaluate_fn, self.eval_every, self.checkpoint_every = evaluate_fn, eval_every, checkpoint_every
         self.last = min(cfg.iterations, stop_after) if stop_after else cfg.iterations
-        self.verbose, self.times = verbose, []
+        self.verbose, self.times, self.run_info = verbose, [], run_info
 
     def begin(self, learners, team_rng, exchange) -> list:
         history = []
@@ -90,6 +93,11 @@ class RunFolder(swap.Hooks):
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / "config.json").write_text(json.dumps(self.meta, indent=1))
+            if self.run_info is not None:  # the commit and versions of every start or resume
+                rj = self.out / "run.json"
+                previous = json.loads(rj.read_text()) if self.resume and rj.exists() else None
+                rj.write_text(json.dumps({**self.run_info, **provenance.training_record(previous, len(history))},
+                                         indent=1))
         self.t_run = self.t_last = time.time()
         self.first = len(history) + 1
         return history

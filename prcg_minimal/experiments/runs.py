@@ -105,20 +105,14 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
     exchange = baselines.AsyncExchange(cfg.K) if registry.method(method).reported == "global" else None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    # provenance: the task's settings, and the commit and versions of every start or resume
-    previous = json.loads((out / "run.json").read_text()) if resume and (out / "run.json").exists() else None
     probe = env_fn()
-    env_rec = provenance.env_record(probe)
+    info = {"task": task, "method": method, "fidelity": fidelity, "tiny": tiny, "eval_episodes": eval_episodes,
+            "env": provenance.env_record(probe)}
     probe.close()
-    resumed = resume and (out / "checkpoint.pt").exists()
-    first = checkpoints.load_checkpoint(out / "checkpoint.pt")["iteration"] if resumed else 0
-    (out / "run.json").write_text(json.dumps({"task": task, "method": method, "fidelity": fidelity, "tiny": tiny,
-                                              "eval_episodes": eval_episodes, "env": env_rec,
-                                              **provenance.training_record(previous, first)}, indent=1))
     hooks = checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, rcg_cfg, ppo_cfg, seed, fast), resume=resume,
                                   evaluate_fn=make_evaluate_fn(method, env_fn, eval_episodes, exchange),
                                   eval_every=eval_every, checkpoint_every=checkpoint_every, stop_after=stop_after,
-                                  verbose=verbose)
+                                  verbose=verbose, run_info=info)
     hist, learners = swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, hooks=hooks, exchange=exchange, fast=fast)
     return hist, learners, exchange
 
