@@ -1,40 +1,36 @@
 """Our DDPG (prcg_minimal.ddpg_ai) against Stable-Baselines3 DDPG: speed like for like, and returns.
 
 Speed (default; writes results/ddpg_vs_sb3.csv). InvertedPendulum-v5, one torch thread, training only.
-Both sides get the same network sizes (--sizes, default 64-64 and SB3's default 400-300; ours via
-DDPGConfig(hidden, hidden2)) and the same work per env step: ours runs SB3_HP below (SB3's batch 256,
-one gradient step per env step, 100 random warm-up steps, no observation normalization), so the step count
-and the update count match. What still differs is the architecture detail: our nets have layer norm and
-our critic takes the action at its second layer (Baselines 2018); SB3's has neither.
+Both sides get the same network (--sizes: hidden widths, H-H on both sides; SB3 via net_arch) and the same
+work per env step: ours runs SB3_WORK below (SB3's batch 256, learning rates and tau, one gradient step per
+env step), SB3 runs with learning_starts=0 as ours has no warm-up, so the step and update counts match. What
+still differs is the architecture detail: our nets have layer norm and our critic takes the action at its
+second layer (Baselines 2018); SB3's has neither, and ours normalizes observations.
 
     m = 1   ours DDPG (one model)                     vs  one SB3 DDPG model
     m = 4   ours P-DDPG-AI(4, 20): 4 models in one    vs  4 SB3 DDPG models trained one after another
             process, one batched network pass               (seeds 0..3), the same sizes
     score   total env steps per CPU-second = m * steps per model / training CPU time (process time, one
-            thread; evaluation excluded). CPU time, because this machine is shared and the wall clock
-            measures the other jobs as much as ours; the wall-second rate is reported beside it.
+            thread; evaluation excluded). CPU time, because a shared machine's wall clock measures the
+            other jobs as much as ours; the wall-second rate is reported beside it.
 
 Every (size, m) pair runs interleaved, ours then SB3, --reps times, so both sides see the same load;
-ratios (ours / SB3) are of the mean rates over the reps, each printed with both sizes. The 64-64 vs
-400-300 figure (ours at Baselines' size against SB3 at its default size) is printed only as such.
+ratios (ours / SB3) are of the mean rates over the reps.
 
-Returns (--returns; writes results/ddpg_ai/vs_sb3_returns.csv): final returns at
-20k env steps, 3 seeds, evaluated every 2000 steps on ddpg_ai's evaluation seeds:
-    ours        DDPGConfig() defaults: OpenAI Baselines 2018 (what the paper used), 0.5 updates per env step
-    sb3         stable_baselines3.DDPG("MlpPolicy") defaults: 400-300 nets, 1 update per env step, no noise,
+Returns (--returns; writes results/ddpg_ai/vs_sb3_returns.csv): final returns at 20k env steps, 3 seeds,
+evaluated every 2000 steps on ddpg_ai's evaluation seeds, each side at its own defaults:
+    ours        DDPGConfig(): OpenAI Baselines 2018 (what the paper used), 64-64, 0.5 updates per env step
+    sb3         stable_baselines3.DDPG("MlpPolicy"): 400-300 nets, 1 update per env step, no noise,
                 learning_starts=100 uniform-random steps
-    ours_sb3hp  SB3_HP on our 64-64 nets; ablations: ours_sb3hp_nowarm, ours_sb3hp_obsnorm,
-                ours_sb3hp_chunk100 (one change back each)
 Its steps_per_s column compares unequal networks and update ratios: it is not a speed comparison.
 
-    nice -n 19 .venv/bin/python benchmarks/ddpg_vs_sb3.py [--steps 400] [--reps 2] [--sizes 64x64,400x300]
-    nice -n 19 .venv/bin/python benchmarks/ddpg_vs_sb3.py --returns [--steps 20000] [--seeds 3] [--impls ...]
+    nice -n 19 .venv/bin/python benchmarks/ddpg_vs_sb3.py [--steps 400] [--reps 2] [--sizes 64,256]
+    nice -n 19 .venv/bin/python benchmarks/ddpg_vs_sb3.py --returns [--steps 20000] [--seeds 3]
 """
 from __future__ import annotations
 
 import argparse
 import csv
-import functools
 import time
 from pathlib import Path
 
@@ -51,27 +47,19 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT_SPEED = ROOT / "results" / "ddpg_vs_sb3.csv"
 OUT_RETURNS = ROOT / "results" / "ddpg_ai" / "vs_sb3_returns.csv"
 M = 4  # P-DDPG-AI's models (PRCG Sec. 5.2)
-# Stable-Baselines3 2.x DDPG defaults on our nets (sb3 ddpg/ddpg.py, td3/td3.py): both lr 1e-3, batch 256, tau
-# 0.005, one update per env step, no exploration noise, no critic L2, no observation normalization,
-# learning_starts=100 uniform-random steps. SB3 updates after every env step; this does 10 steps then 10 updates
-# (100 + 100 dipped more often after learning: the chunk100 ablation).
-SB3_HP = {"actor_lr": 1e-3, "critic_lr": 1e-3, "batch_size": 256, "tau": 0.005, "param_noise_std": 0.0,
-          "critic_l2": 0.0, "normalize_obs": False, "warmup_steps": 100, "cycles": 200, "rollout_steps": 10,
-          "train_steps": 10}
-
-
-def sb3_like(**kw) -> DDPGConfig:
-    """DDPGConfig at SB3_HP, then kw."""
-    return DDPGConfig(**{**SB3_HP, **kw})
+# Stable-Baselines3 2.x DDPG's work per env step (sb3 ddpg/ddpg.py, td3/td3.py): both lr 1e-3, batch 256, tau
+# 0.005, one update per env step (here 10 steps then 10 updates), no exploration noise, no critic L2.
+SB3_WORK = {"actor_lr": 1e-3, "critic_lr": 1e-3, "batch_size": 256, "tau": 0.005, "param_noise_std": 0.0,
+            "critic_l2": 0.0, "cycles": 200, "rollout_steps": 10, "train_steps": 10}
 
 
 # ---- speed, like for like ----
-def ours_speed(size: tuple[int, int], m: int, steps: int) -> tuple[int, float, float]:
+def ours_speed(size: int, m: int, steps: int) -> tuple[int, float, float]:
     """(total env steps, training CPU seconds, training wall seconds) of our DDPG (m = 1) or P-DDPG-AI
     (m models) at SB3's work per env step. The end-of-epoch evaluation is timed apart and left out."""
     method = "ddpg" if m == 1 else "p-ddpg-ai"
-    cfg = sb3_like(env_id=ENV, method=method, n_models=m, hidden=size[0], hidden2=size[1], epochs=1,
-                   cycles=steps // SB3_HP["rollout_steps"], n_eval_episodes=1, n_select_episodes=1)
+    cfg = DDPGConfig(**{**SB3_WORK, "cycles": steps // SB3_WORK["rollout_steps"]}, env_id=ENV, method=method,
+                     n_models=m, hidden=size, epochs=1, n_eval_episodes=1, n_select_episodes=1)
     spent, real = [0.0, 0.0], ddpg_ai.evaluate
 
     def timed_evaluate(agent, c):
@@ -90,14 +78,15 @@ def ours_speed(size: tuple[int, int], m: int, steps: int) -> tuple[int, float, f
     return cfg.cycles * cfg.rollout_steps * m, cpu, wall
 
 
-def sb3_speed(size: tuple[int, int], m: int, steps: int) -> tuple[int, float, float]:
-    """(total env steps, CPU seconds, wall seconds) of m SB3 DDPG models (defaults but net_arch) in turn."""
+def sb3_speed(size: int, m: int, steps: int) -> tuple[int, float, float]:
+    """(total env steps, CPU seconds, wall seconds) of m SB3 DDPG models (defaults but net_arch and
+    learning_starts) in turn."""
     from stable_baselines3 import DDPG
 
     cpu = wall = 0.0
     for seed in range(m):
-        model = DDPG("MlpPolicy", gym.make(ENV), seed=seed, device="cpu", verbose=0,
-                     policy_kwargs={"net_arch": list(size)})
+        model = DDPG("MlpPolicy", gym.make(ENV), seed=seed, device="cpu", verbose=0, learning_starts=0,
+                     policy_kwargs={"net_arch": [size, size]})
         c0, t0 = time.process_time(), time.perf_counter()
         model.learn(total_timesteps=steps)
         cpu, wall = cpu + time.process_time() - c0, wall + time.perf_counter() - t0
@@ -105,7 +94,7 @@ def sb3_speed(size: tuple[int, int], m: int, steps: int) -> tuple[int, float, fl
 
 
 def speed_main(args):
-    sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes.split(",")]
+    sizes = [int(v) for v in args.sizes.split(",")]
     for fn in (ours_speed, sb3_speed):  # untimed warm-up: first calls pay for lazy imports and allocator growth
         fn(sizes[0], M, 120)
     rows = []
@@ -114,7 +103,7 @@ def speed_main(args):
             for m in (1, M):
                 for impl, fn in (("ours", ours_speed), ("sb3", sb3_speed)):
                     n, cpu, wall = fn(size, m, args.steps)
-                    row = {"kind": "run", "impl": impl, "size": f"{size[0]}-{size[1]}", "models": m, "rep": rep,
+                    row = {"kind": "run", "impl": impl, "size": f"{size}-{size}", "models": m, "rep": rep,
                            "env_steps": n, "cpu_s": cpu, "wall_s": wall, "steps_per_cpu_s": n / cpu,
                            "steps_per_wall_s": n / wall, "vs": "", "ratio_cpu": "", "ratio_wall": ""}
                     rows.append(row)
@@ -130,21 +119,17 @@ def speed_main(args):
                      "wall_s": float(np.mean([r["wall_s"] for r in sel])), "steps_per_cpu_s": mean[key],
                      "steps_per_wall_s": mean_wall[key], "vs": "", "ratio_cpu": "", "ratio_wall": ""})
     lines = []
-    pairs = [(s, s) for s in (f"{a}-{b}" for a, b in sizes)]
-    if ("ours", "64-64", 1) in mean and ("sb3", "400-300", 1) in mean:
-        pairs.append(("64-64", "400-300"))  # the unequal figure, labelled as such
-    for ours_size, sb3_size in pairs:
+    for size in (f"{h}-{h}" for h in sizes):
         for m in (1, M):
-            k_ours, k_sb3 = ("ours", ours_size, m), ("sb3", sb3_size, m)
+            k_ours, k_sb3 = ("ours", size, m), ("sb3", size, m)
             r, r_wall = mean[k_ours] / mean[k_sb3], mean_wall[k_ours] / mean_wall[k_sb3]
             who = "P-DDPG-AI, 4 models in one process" if m > 1 else "DDPG, 1 model"
             theirs = f"{m} SB3 DDPG models one after another" if m > 1 else "1 SB3 DDPG model"
-            note = "" if ours_size == sb3_size else "  (UNEQUAL network sizes)"
-            lines.append(f"ours {ours_size} ({who}) / SB3 {sb3_size} ({theirs}): {r:.2f}x total env steps per "
-                         f"CPU-second ({mean[k_ours]:.1f} vs {mean[k_sb3]:.1f}); {r_wall:.2f}x per wall second{note}")
-            rows.append({"kind": "ratio", "impl": "ours/sb3", "size": ours_size, "models": m, "rep": "",
+            lines.append(f"{size}: ours ({who}) / SB3 ({theirs}): {r:.2f}x total env steps per "
+                         f"CPU-second ({mean[k_ours]:.1f} vs {mean[k_sb3]:.1f}); {r_wall:.2f}x per wall second")
+            rows.append({"kind": "ratio", "impl": "ours/sb3", "size": size, "models": m, "rep": "",
                          "env_steps": "", "cpu_s": "", "wall_s": "", "steps_per_cpu_s": "", "steps_per_wall_s": "",
-                         "vs": f"sb3 {sb3_size}", "ratio_cpu": r, "ratio_wall": r_wall})
+                         "vs": f"sb3 {size}", "ratio_cpu": r, "ratio_wall": r_wall})
     _write(OUT_SPEED, rows)
     print(f"InvertedPendulum-v5, {args.steps} env steps per model, one torch thread, {args.reps} interleaved reps. "
           "The machine was shared with other jobs: the CPU-second rate (process time, one thread) is the score; "
@@ -161,8 +146,8 @@ def _write(path: Path, rows: list[dict]):
 
 
 # ---- returns ----
-def ours(seed: int, steps: int, make=DDPGConfig) -> tuple[list[float], float]:
-    cfg = make(env_id=ENV, method="ddpg", seed=seed, epochs=steps // EVERY)  # 1 epoch = 2000 steps
+def ours(seed: int, steps: int) -> tuple[list[float], float]:
+    cfg = DDPGConfig(env_id=ENV, method="ddpg", seed=seed, epochs=steps // EVERY)  # 1 epoch = 2000 steps
     h = train(cfg)
     train_s = sum(EVERY / r["steps_per_s"] for r in h)
     return [r["eval_return"] for r in h], train_s
@@ -200,10 +185,7 @@ def sb3(seed: int, steps: int) -> tuple[list[float], float]:
 
 
 def returns_main(args):
-    sb3hp = lambda **kw: (lambda s, n: ours(s, n, functools.partial(sb3_like, **kw)))
-    fns = {"ours": ours, "sb3": sb3, "ours_sb3hp": sb3hp(), "ours_sb3hp_nowarm": sb3hp(warmup_steps=0),
-           "ours_sb3hp_obsnorm": sb3hp(normalize_obs=True),
-           "ours_sb3hp_chunk100": sb3hp(cycles=20, rollout_steps=100, train_steps=100)}
+    fns = {"ours": ours, "sb3": sb3}
     run = args.impls.split(",")
     rows = []
     if args.reuse and OUT_RETURNS.exists():
@@ -233,9 +215,9 @@ def main():
     ap.add_argument("--returns", action="store_true", help="the return comparison instead of the speed one")
     ap.add_argument("--steps", type=int, default=None, help="env steps per model (speed 400, returns 20000)")
     ap.add_argument("--reps", type=int, default=2, help="speed: interleaved repetitions")
-    ap.add_argument("--sizes", default="64x64,400x300", help="speed: hidden sizes, the same on both sides")
+    ap.add_argument("--sizes", default="64,256", help="speed: hidden widths H (H-H nets), the same on both sides")
     ap.add_argument("--seeds", type=int, default=3, help="returns: seeds")
-    ap.add_argument("--impls", default="ours,sb3,ours_sb3hp", help="returns: implementations")
+    ap.add_argument("--impls", default="ours,sb3", help="returns: implementations")
     ap.add_argument("--reuse", action="store_true", help="returns: keep the CSV's rows of impls not run now")
     args = ap.parse_args()
     torch.set_num_threads(1)

@@ -2,11 +2,10 @@
 
 Project dependencies: none (numpy, torch, gymnasium with mujoco). Copy this file alone and it runs.
 
-DDPG (Lillicrap et al. 2015) with the OpenAI Baselines (2018) defaults the paper says it used. DDPG-AI
-appends a noise vector z, drawn once per episode, to the observation the actor and the critic see (an
-"adapted initial state distribution": the start of every episode is (s0, z) with a fresh z). P-DDPG-AI
-trains m DDPG-AI models side by side and swaps critics along a random perfect matching every K
-iterations, as PRCG does (Algorithm 1).
+DDPG (Lillicrap et al. 2015) at the OpenAI Baselines (2018) defaults the paper used. DDPG-AI appends a noise
+vector z, drawn once per episode, to what actor and critic see (an "adapted initial state distribution": each
+episode starts at (s0, z), z fresh). P-DDPG-AI trains m DDPG-AI models side by side and swaps critics along a
+random perfect matching every K iterations, as PRCG does (Algorithm 1).
 
     for each model j:  actor mu_j, critic Q_j, targets mu'_j, Q'_j, replay D_j, normalizer N_j, env_j
     for epoch = 1..E:
@@ -26,27 +25,21 @@ iterations, as PRCG does (Algorithm 1).
                   (z = 0, no parameter noise) averaged over 10 evaluation-seed episodes.   # (5)
 
 Decisions (the paper leaves them open; stated here once):
-- z: z_dim = 4 values, N(0, 1) each, fresh per episode, not normalized (it is already unit scale, like
-  the normalized observation). Evaluation uses z = 0, the mode of z's distribution. DDPG-AI keeps
-  Baselines' parameter noise ("no noise on the actor output": Baselines' default adds none either), so
-  DDPG-AI differs from DDPG by z alone. Set param_noise_std=0 to make z the only exploration.
-- Iteration = one cycle (100 rollout steps + 50 train steps per model); K = 20 cycles = one epoch.
-  With an epoch as the unit, a budget that fits here would hold a single swap.
-- A swap moves the critic, its target and its Adam moments. The observation normalizer does not move:
-  it is the model's (shared by actor, target actor and critic, as in Baselines), it describes that
-  model's replay data, which the critic trains on after the swap, and moving it would change the inputs
-  the staying actor sees. All m models see the same task, so their normalizers differ little.
-- warmup_steps (uniform random actions first, as Spinning Up's start_steps and SB3's learning_starts) and
-  normalize_obs=False are off at the Baselines defaults, which stay the paper's.
+- z: z_dim = 4 values, N(0, 1) each, fresh per episode, not normalized (already unit scale). Evaluation
+  uses z = 0, its mode. DDPG-AI keeps Baselines' parameter noise (and, like it, no action noise), so it
+  differs from DDPG by z alone; param_noise_std=0 makes z the only exploration.
+- Iteration = one cycle (100 rollout + 50 train steps per model); K = 20 cycles = one epoch (with an
+  epoch as the unit, a budget that fits here would hold a single swap).
+- A swap moves the critic, its target and its Adam moments, not the observation normalizer: that is the
+  model's (actor, target actor and critic share it, as in Baselines), it describes the replay data the
+  critic trains on after the swap, and moving it would change the staying actor's inputs.
 - Terminated vs truncated: the TD target bootstraps on time-limit truncation (Baselines 2018 did not).
-- The normalizer's statistics are refreshed once per cycle from the new transitions (Baselines updated
-  them per transition); rebuilding tensors every step costs more than the 100-step lag matters.
+- The normalizer's statistics are refreshed once per cycle from its new transitions (Baselines: per step).
 - The m models are one batched network: every parameter is a named tensor (W1, b1, ln_g1, ...) with a
   leading model axis (m, ...), so one bmm serves all m. Adam is elementwise, so one Adam over the stacked
   weights is m independent Adams. DDPG and DDPG-AI are the case m = 1.
 
-Reading order: (a) DDPG: replay, networks, TD target, soft update, one train step; (b) DDPG-AI: z; (c)
-P-DDPG-AI: the critic swap; then the loop (1)-(5). The sweep and its tables are experiments/ddpg_eval.py's.
+The sweep and its tables are experiments/ddpg_eval.py's.
 """
 from __future__ import annotations
 
@@ -59,7 +52,6 @@ import time
 from dataclasses import dataclass
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -67,7 +59,6 @@ import torch.nn.functional as F
 METHODS = ("ddpg", "ddpg-ai", "p-ddpg-ai")
 EVAL_SEED0, SELECT_SEED0 = 1_000_000, 2_000_000  # disjoint from training seeds seed*1000 + j
 NO_SWAP = 10**9  # swap_every for the no-swap control (m models, best-of-m): the swap never comes
-MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 @dataclass(frozen=True)
@@ -108,19 +99,13 @@ class DDPGConfig:
     gamma: float = 0.99
     """Discount (Baselines gamma=0.99)."""
     hidden: int = 64
-    """Width of the first hidden layer, layer norm + ReLU (Baselines models.py, layer_norm=True)."""
-    hidden2: int = 0
-    """Width of the second hidden layer; 0 -> hidden (Baselines 64-64; SB3's default is 400-300)."""
-    normalize_obs: bool = True
-    """Running mean/std obs normalization; off: raw obs, still clipped (Baselines True; SB3 has none)."""
+    """Width of both hidden layers, layer norm + ReLU (Baselines models.py: 64-64, layer_norm=True)."""
     obs_clip: float = 5.0
     """Normalized observations are clipped to +-obs_clip (Baselines observation_range=(-5, 5))."""
     param_noise_std: float = 0.2
     """Initial and desired action std of parameter noise; 0 disables (Baselines adaptive-param_0.2)."""
     param_noise_adapt: float = 1.01
     """Multiplicative adaption of the noise std (Baselines AdaptiveParamNoiseSpec adoption_coefficient)."""
-    warmup_steps: int = 0
-    """First env steps per model with uniform random actions, no updates before (Baselines 0; SB3 100)."""
     n_eval_episodes: int = 10
     """Deterministic evaluation episodes per epoch, on evaluation seeds (disjoint from selection seeds)."""
     n_select_episodes: int = 5
@@ -137,26 +122,15 @@ class DDPGConfig:
             raise ValueError(f"n_models must be even and >= 2 for p-ddpg-ai; got {self.n_models}")
         if self.method != "p-ddpg-ai" and self.n_models != 1:
             raise ValueError(f"n_models must be 1 for {self.method}; got {self.n_models}")
-        for name in ("swap_every", "z_dim", "epochs", "cycles", "rollout_steps", "train_steps",
-                     "batch_size", "buffer_size", "hidden", "n_eval_episodes", "n_select_episodes"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
-        if self.hidden2 < 0:
-            raise ValueError(f"hidden2 must be >= 0 (0: same as hidden); got {self.hidden2}")
-        if self.warmup_steps < 0:
-            raise ValueError(f"warmup_steps must be >= 0; got {self.warmup_steps}")
-        for name in ("actor_lr", "critic_lr", "z_std", "obs_clip"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0; got {getattr(self, name)}")
-        for name in ("tau", "gamma"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ValueError(f"{name} must be in (0, 1]; got {getattr(self, name)}")
-        if self.critic_l2 < 0 or self.param_noise_std < 0:
-            raise ValueError("critic_l2 and param_noise_std must be >= 0")
-        if self.param_noise_adapt < 1:
-            raise ValueError(f"param_noise_adapt must be >= 1; got {self.param_noise_adapt}")
-        if not 0 <= self.seed <= 999:
-            raise ValueError(f"seed must be in [0, 999]; got {self.seed}")
+        checks = [(n, lambda v: v >= 1, ">= 1") for n in ("swap_every", "z_dim", "epochs", "cycles", "rollout_steps",
+                  "train_steps", "batch_size", "buffer_size", "hidden", "n_eval_episodes", "n_select_episodes")]
+        checks += [(n, lambda v: v > 0, "> 0") for n in ("actor_lr", "critic_lr", "z_std", "obs_clip")]
+        checks += [(n, lambda v: 0 < v <= 1, "in (0, 1]") for n in ("tau", "gamma")]
+        checks += [(n, lambda v: v >= 0, ">= 0") for n in ("critic_l2", "param_noise_std")]
+        checks += [("param_noise_adapt", lambda v: v >= 1, ">= 1"), ("seed", lambda v: 0 <= v <= 999, "in [0, 999]")]
+        for name, ok, allowed in checks:
+            if not ok(getattr(self, name)):
+                raise ValueError(f"{name} must be {allowed}; got {getattr(self, name)}")
 
     @classmethod
     def tiny(cls, **kw) -> DDPGConfig:
@@ -177,7 +151,7 @@ class Replay:
     """Per model ring buffers of raw transitions (Baselines memory.py): fields (m, capacity, dim) float32."""
 
     def __init__(self, m: int, capacity: int, dims: dict):
-        self.capacity, self.size, self.pos = capacity, 0, 0
+        self.m, self.capacity, self.size, self.pos = m, capacity, 0, 0
         self.data = {k: np.zeros((m, capacity, d), np.float32) for k, d in dims.items()}
 
     def add(self, **tr):
@@ -189,9 +163,8 @@ class Replay:
 
     def sample(self, rng: np.random.Generator, batch: int) -> dict:
         """Uniform with replacement, independently per model -> {k: (m, batch, dim)}."""
-        m = next(iter(self.data.values())).shape[0]
-        idx = rng.integers(0, self.size, size=(m, batch))
-        return {k: v[np.arange(m)[:, None], idx] for k, v in self.data.items()}
+        idx = rng.integers(0, self.size, size=(self.m, batch))
+        return {k: v[np.arange(self.m)[:, None], idx] for k, v in self.data.items()}
 
 
 # ---- networks (Baselines models.py, 2018): dense -> layer norm -> ReLU, twice, then dense ----
@@ -232,11 +205,6 @@ def critic_forward(p: Params, x, a):
     return torch.baddbmm(p["b3"], h, p["W3"])
 
 
-def models(p: Params, idx) -> Params:
-    """Models idx (a list or index tensor) of every tensor: models(p, [j]) is model j alone, m = 1."""
-    return {k: v[idx] for k, v in p.items()}
-
-
 def detached(p: Params) -> Params:
     return {k: v.detach() for k, v in p.items()}
 
@@ -256,11 +224,11 @@ class Agent:
     """DDPG for m models at once: actor mu, critic Q, targets mu', Q', an Adam each, normalizer N (model j: index j)."""
 
     def __init__(self, cfg: DDPGConfig, obs_dim: int, act_dim: int, g: torch.Generator):
-        m, H, H2 = cfg.n_models, cfg.hidden, cfg.hidden2 or cfg.hidden
+        m, H = cfg.n_models, cfg.hidden
         x_dim = obs_dim + cfg.z_width  # the networks see [N(s), z]; z is empty for DDPG, see (b)
         self.cfg, self.m, self.obs_dim = cfg, m, obs_dim
-        self.actor = init_mlp([(x_dim, H), (H, H2), (H2, act_dim)], m, g)
-        self.critic = init_mlp([(x_dim, H), (H + act_dim, H2), (H2, 1)], m, g)  # layer 2 takes [h1, a]
+        self.actor = init_mlp([(x_dim, H), (H, H), (H, act_dim)], m, g)
+        self.critic = init_mlp([(x_dim, H), (H + act_dim, H), (H, 1)], m, g)  # layer 2 takes [h1, a]
         self.actor_t = {k: v.detach().clone() for k, v in self.actor.items()}
         self.critic_t = {k: v.detach().clone() for k, v in self.critic.items()}
         self.actor_opt = torch.optim.Adam(list(self.actor.values()), lr=cfg.actor_lr)
@@ -281,9 +249,7 @@ class Agent:
         self.std = torch.as_tensor(std, dtype=torch.float32)[:, None]
 
     def update_normalizer(self, obs: np.ndarray):
-        """obs: (m, n, obs_dim) new raw observations per model. Off: mean 0 and std 1 for ever."""
-        if not self.cfg.normalize_obs:
-            return
+        """obs: (m, n, obs_dim) new raw observations per model."""
         self.n += obs.shape[1]
         self.s1 += obs.sum(1)
         self.s2 += (obs.astype(np.float64) ** 2).sum(1)
@@ -335,32 +301,12 @@ class Agent:
         actor_loss = -critic_forward(frozen, x, actor_forward(self.actor, x)).mean(dim=(1, 2)).sum()
         self.critic_opt.zero_grad(set_to_none=True)
         self.actor_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        actor_loss.backward()
+        (critic_loss + actor_loss).backward()  # disjoint graphs: each network gets its own loss's gradient
         self.critic_opt.step()
         self.actor_opt.step()
         soft_update(self.actor_t, detached(self.actor), self.cfg.tau)
         soft_update(self.critic_t, frozen, self.cfg.tau)
         return critic_loss.item() / self.m, actor_loss.item() / self.m
-
-    def state_dict(self) -> dict:
-        """Tensors and plain Python values only: torch.load(..., weights_only=True) reads it back."""
-        return {"actor": detached(self.actor), "critic": detached(self.critic), "actor_t": self.actor_t,
-                "critic_t": self.critic_t, "noise_std": self.noise_std,
-                "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                "norm": [torch.tensor(self.n), torch.tensor(self.s1), torch.tensor(self.s2)]}
-
-    def load_state_dict(self, sd: dict):
-        with torch.no_grad():
-            for dst, src in [(self.actor, sd["actor"]), (self.critic, sd["critic"]),
-                             (self.actor_t, sd["actor_t"]), (self.critic_t, sd["critic_t"])]:
-                for k, p in dst.items():
-                    p.copy_(src[k])
-        self.actor_opt.load_state_dict(sd["actor_opt"])
-        self.critic_opt.load_state_dict(sd["critic_opt"])
-        self.noise_std = list(sd["noise_std"])
-        self.n, self.s1, self.s2 = (t.numpy().copy() for t in sd["norm"])
-        self.refresh_normalizer()
 
 
 # ==== (b) DDPG-AI: DDPG whose actor and critic also see z, drawn once per episode ==========================
@@ -393,15 +339,10 @@ def swap_critics(agent: Agent, perm: np.ndarray):
 
 
 # ==== the loop. Evaluation (5): deterministic policy, z = 0, episodes stepped in lockstep, one batched pass ====
-_EVAL_ENVS: dict[str, list] = {}
-
-
 def run_episodes(agent: Agent, env_id: str, seeds: list[int]) -> np.ndarray:
     """Every model plays every seed; returns (m, len(seeds)) undiscounted returns."""
     m, n = agent.m, len(seeds)
-    pool = _EVAL_ENVS.setdefault(env_id, [])  # reused across epochs: making a MuJoCo env costs ~10 ms
-    pool += [gym.make(env_id, disable_env_checker=True) for _ in range(m * n - len(pool))]
-    envs = [pool[j * n:(j + 1) * n] for j in range(m)]  # reset(seed=...) below erases any history
+    envs = [[gym.make(env_id, disable_env_checker=True) for _ in range(n)] for _ in range(m)]
     obs = np.stack([[e.reset(seed=s)[0] for e, s in zip(row, seeds)] for row in envs]).astype(np.float32)
     ret, alive = np.zeros((m, n)), np.ones((m, n), bool)
     z = torch.zeros(m, n, agent.cfg.z_width)  # DDPG-AI evaluates at z = 0, the mode of z's distribution
@@ -427,26 +368,13 @@ def evaluate(agent: Agent, cfg: DDPGConfig) -> tuple[float, int]:
     return float(ev[best].mean()), best
 
 
-def _env_state(e) -> dict:
-    """All a raw MuJoCo env's next step depends on (time, qpos, qvel, solver warm start) and its generator."""
-    st = np.empty(mujoco.mj_stateSize(e.model, MJ_STATE))
-    mujoco.mj_getState(e.model, e.data, st, MJ_STATE)
-    return {"mj": torch.from_numpy(st), "rng": e.np_random.bit_generator.state}
-
-
-def _set_env_state(e, st: dict):
-    mujoco.mj_setState(e.model, e.data, st["mj"].numpy(), MJ_STATE)
-    e.np_random.bit_generator.state = st["rng"]
-
-
 def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) -> list[dict]:
-    """Train for cfg.epochs; resumes from run_dir/checkpoint.pt if present. Returns one row per epoch."""
+    """Train for cfg.epochs. Returns one row per epoch; run_dir gets config.json and progress.csv (rewritten
+    every epoch). A run is minutes long, so there is no resume: a killed run starts again."""
     torch.set_num_threads(1)  # one thread is the fast layout for 64-wide nets here
     m = cfg.n_models
     rng, g = np.random.default_rng(cfg.seed), torch.Generator().manual_seed(cfg.seed)
-    # Raw envs, the time limit counted here (ep_len), so that a checkpoint holds the whole env state in the open.
-    envs = [gym.make(cfg.env_id, disable_env_checker=True).unwrapped for _ in range(m)]
-    limit = gym.spec(cfg.env_id).max_episode_steps
+    envs = [gym.make(cfg.env_id, disable_env_checker=True) for _ in range(m)]
     obs = np.stack([e.reset(seed=cfg.seed * 1000 + j)[0] for j, e in enumerate(envs)]).astype(np.float32)
     obs_dim, act_dim = obs.shape[1], envs[0].action_space.shape[0]
     scale = envs[0].action_space.high
@@ -454,50 +382,25 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
     buf = Replay(m, cfg.buffer_size, {"obs": obs_dim, "z": cfg.z_width, "act": act_dim, "rew": 1,
                                       "obs2": obs_dim, "term": 1})
     z, noisy = draw_z(rng, cfg, m), agent.perturbed(g, agent.noise_std)  # z (m, z_width); noisy: mu~ above
-    ep_ret, ep_len, ep_done, history, epoch0, cycle_count = np.zeros(m), np.zeros(m, int), [], [], 0, 0
-    ckpt = os.path.join(run_dir, "checkpoint.pt") if run_dir else None
-    if ckpt and os.path.exists(ckpt):  # resume: everything that the next step depends on
-        with open(os.path.join(run_dir, "config.json")) as f:
-            saved = json.load(f)
-        saved.pop("epochs")
-        if saved != {k: v for k, v in dataclasses.asdict(cfg).items() if k != "epochs"}:
-            raise ValueError(f"run_dir {run_dir} holds a run with another config; only epochs may change")
-        c = torch.load(ckpt, weights_only=True)
-        agent.load_state_dict(c["agent"])
-        n = c["buf_size"]
-        for k, v in c["buf"].items():
-            buf.data[k][:, :n] = v.numpy()
-        buf.size, buf.pos = n, c["buf_pos"]
-        for e, s in zip(envs, c["envs"]):
-            _set_env_state(e, s)
-        obs, z = c["obs"].numpy(), c["z"].numpy()
-        noisy = c["noisy"] if cfg.param_noise_std > 0 else agent.perturbed(g, agent.noise_std)
-        ep_ret, ep_len, ep_done, history = c["ep_ret"].numpy(), c["ep_len"].numpy(), c["ep_done"], c["history"]
-        epoch0, cycle_count = c["epoch"], c["cycle_count"]
-        rng.bit_generator.state = c["rng"]
-        g.set_state(c["torch_rng"])
-    elif run_dir:
+    ep_ret, ep_done, history, cycle_count = np.zeros(m), [], [], 0
+    if run_dir:
         os.makedirs(run_dir, exist_ok=True)
         with open(os.path.join(run_dir, "config.json"), "w") as f:
             json.dump(dataclasses.asdict(cfg), f, indent=1)
     t_start, closs, aloss = time.perf_counter(), float("nan"), float("nan")
-    for epoch in range(epoch0, cfg.epochs):
+    for epoch in range(cfg.epochs):
         t0 = time.perf_counter()
         for _ in range(cfg.cycles):
             # (1) rollout: one batched no-grad actor pass for all m models per step
             seen, zt = [], torch.from_numpy(z)[:, None]
-            for i in range(cfg.rollout_steps):
-                if cycle_count * cfg.rollout_steps + i < cfg.warmup_steps:  # warm-up: uniform random actions
-                    a = rng.uniform(-1.0, 1.0, (m, act_dim)).astype(np.float32)
-                else:
-                    with torch.no_grad():
-                        a = actor_forward(noisy, agent.inputs(torch.from_numpy(obs)[:, None], zt))[:, 0].numpy()
+            for _ in range(cfg.rollout_steps):
+                with torch.no_grad():
+                    a = actor_forward(noisy, agent.inputs(torch.from_numpy(obs)[:, None], zt))[:, 0].numpy()
                 nxt, rew, term, fin = np.empty_like(obs), np.empty(m), np.empty(m), []
-                ep_len += 1
                 for j, e in enumerate(envs):
-                    o, rew[j], te, _, _ = e.step(a[j] * scale)
-                    nxt[j], term[j] = o, te
-                    if te or ep_len[j] >= limit:  # truncation still bootstraps (term stays 0)
+                    o, rew[j], te, tr, _ = e.step(a[j] * scale)
+                    nxt[j], term[j] = o, te  # truncation (tr) still bootstraps: term stays 0
+                    if te or tr:
                         fin.append(j)
                 buf.add(obs=obs, z=z, act=a, rew=rew[:, None], obs2=nxt, term=term[:, None])
                 seen.append(obs)
@@ -507,7 +410,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
                     for j in fin:
                         obs[j] = envs[j].reset()[0]
                         ep_done = ep_done[-9:] + [float(ep_ret[j])]  # the last 10 episodes
-                        ep_ret[j], ep_len[j] = 0.0, 0
+                        ep_ret[j] = 0.0
                     z[fin] = draw_z(rng, cfg, len(fin))  # (b) DDPG-AI: a fresh z per episode
                     zt = torch.from_numpy(z)[:, None]
                     if cfg.param_noise_std > 0:  # re-perturb only the models whose episode ended
@@ -517,8 +420,7 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
                                 v[fin] = fresh[k][fin]
             agent.update_normalizer(np.stack(seen, 1))  # (m, rollout_steps, obs)
             # (2) adapt the parameter noise on one batch, (3) train
-            warm = (cycle_count + 1) * cfg.rollout_steps >= cfg.warmup_steps  # no update before warmup ends
-            for t in range(cfg.train_steps if warm else 0):
+            for t in range(cfg.train_steps):
                 b = {k: torch.from_numpy(v) for k, v in buf.sample(rng, cfg.batch_size).items()}
                 if t == 0:
                     agent.adapt_noise(agent.inputs(b["obs"], b["z"]), g)
@@ -540,21 +442,8 @@ def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) ->
         if verbose:
             print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
         if run_dir:
-            _write_csv(os.path.join(run_dir, "progress.csv"), history)
-            state = {"agent": agent.state_dict(), "buf_size": buf.size, "buf_pos": buf.pos,
-                     "buf": {k: torch.from_numpy(v[:, :buf.size].copy()) for k, v in buf.data.items()},
-                     "envs": [_env_state(e) for e in envs], "obs": torch.from_numpy(obs.copy()),
-                     "z": torch.from_numpy(z.copy()), "noisy": noisy, "ep_ret": torch.from_numpy(ep_ret),
-                     "ep_len": torch.from_numpy(ep_len),
-                     "ep_done": ep_done, "history": history, "epoch": epoch + 1,
-                     "cycle_count": cycle_count, "rng": rng.bit_generator.state, "torch_rng": g.get_state()}
-            torch.save(state, ckpt + ".tmp")
-            os.replace(ckpt + ".tmp", ckpt)  # atomic: a kill mid-save leaves the last good checkpoint
+            with open(os.path.join(run_dir, "progress.csv"), "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(row))
+                w.writeheader()
+                w.writerows(history)
     return history
-
-
-def _write_csv(path: str, rows: list[dict]):
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)

@@ -17,7 +17,6 @@ from prcg_minimal.ddpg_ai import (
     Replay,
     actor_forward,
     critic_forward,
-    models,
     random_matching,
     soft_update,
     swap_critics,
@@ -25,6 +24,11 @@ from prcg_minimal.ddpg_ai import (
     train,
 )
 from prcg_minimal.experiments.ddpg_eval import load_curves
+
+
+def models(p, idx):
+    """Models idx of every tensor of a network: models(p, [j]) is model j alone, m = 1."""
+    return {k: v[idx] for k, v in p.items()}
 
 
 def _batch(m, B, obs_dim=4, zd=4, act_dim=1, seed=0):
@@ -84,11 +88,12 @@ def test_td_target_on_hand_batch_terminated_vs_truncated():
 
 def test_training_stores_truncation_as_not_terminated(monkeypatch):
     # InvertedPendulum's time limit truncates at 1000 steps; force a tiny limit and check the buffer.
-    import types
+    import gymnasium as gym
 
     import prcg_minimal.ddpg_ai as mod
+    real_make = gym.make
     seen = []
-    monkeypatch.setattr(mod.gym, "spec", lambda eid: types.SimpleNamespace(max_episode_steps=3))
+    monkeypatch.setattr(mod.gym, "make", lambda eid, **kw: real_make(eid, max_episode_steps=3, **kw))
     orig_add = mod.Replay.add
     monkeypatch.setattr(mod.Replay, "add", lambda self, **tr: (seen.append(tr["term"].copy()),
                                                               orig_add(self, **tr)))
@@ -197,7 +202,7 @@ def test_swap_moves_critic_target_and_adam_state_and_nothing_else():
     torch.testing.assert_close(agent.critic["W1"].detach(), before["critic"]["W1"])
 
 
-# ---- smoke, determinism, resume, standalone ----
+# ---- smoke, determinism, run folder, standalone ----
 def _strip(h):
     return [{k: v for k, v in r.items() if k not in ("steps_per_s", "wall_s")} for r in h]
 
@@ -211,16 +216,14 @@ def test_tiny_runs_are_deterministic_per_seed():
     assert all(math.isfinite(r["critic_loss"]) and r["eval_return"] > 0 for r in h1)
 
 
-def test_resume_equals_uninterrupted(tmp_path):
+def test_run_folder_holds_config_and_progress(tmp_path):
+    import csv
+    import json
     cfg = DDPGConfig.tiny(method="ddpg-ai", epochs=3)
-    full = train(cfg, run_dir=str(tmp_path / "a"))
-    train(DDPGConfig.tiny(method="ddpg-ai", epochs=1), run_dir=str(tmp_path / "b"))
-    c = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=True)
-    assert c["epoch"] == 1 and not any(isinstance(v, np.ndarray) for v in c.values())
-    resumed = train(cfg, run_dir=str(tmp_path / "b"))
-    assert _strip(resumed) == _strip(full)
-    assert (tmp_path / "b" / "config.json").exists()
-    assert (tmp_path / "b" / "progress.csv").read_text().count("\n") == 4  # header + 3 epochs
+    h = train(cfg, run_dir=str(tmp_path / "a"))
+    assert json.loads((tmp_path / "a" / "config.json").read_text())["method"] == "ddpg-ai"
+    rows = list(csv.DictReader(open(tmp_path / "a" / "progress.csv")))
+    assert [float(r["eval_return"]) for r in rows] == [r["eval_return"] for r in h] and len(rows) == 3
 
 
 def test_module_runs_alone_in_an_empty_folder(standalone):
@@ -239,11 +242,10 @@ def test_module_runs_alone_in_an_empty_folder(standalone):
     ({"tau": 1.5}, r"tau must be in \(0, 1\]"),
     ({"gamma": 0.0}, r"gamma must be in \(0, 1\]"),
     ({"actor_lr": -1e-3}, "actor_lr must be > 0"),
-    ({"critic_l2": -1.0}, "critic_l2 and param_noise_std must be >= 0"),
+    ({"critic_l2": -1.0}, "critic_l2 must be >= 0"),
+    ({"param_noise_std": -0.1}, "param_noise_std must be >= 0"),
     ({"param_noise_adapt": 0.9}, "param_noise_adapt must be >= 1"),
     ({"seed": 1000}, r"seed must be in \[0, 999\]"),
-    ({"warmup_steps": -1}, "warmup_steps must be >= 0"),
-    ({"hidden2": -1}, r"hidden2 must be >= 0 \(0: same as hidden\)"),
 ])
 def test_bad_configs_raise(kw, msg):
     with pytest.raises(ValueError, match=msg):
@@ -272,22 +274,13 @@ def test_sweep_writes_finished_curves_and_skips_them_on_rerun(tmp_path, capsys):
     assert capsys.readouterr().out == "" and Path(res).read_text() == first  # finished runs are not redone
 
 
-def test_hidden2_sets_the_second_layer_and_zero_keeps_it_equal_to_the_first():
-    g = torch.Generator().manual_seed(0)
-    a = Agent(DDPGConfig.tiny(method="p-ddpg-ai", hidden=12, hidden2=7), 4, 1, g)
-    # actor: W1 (m, 8, 12), W2 (m, 12, 7), W3 (m, 7, 1); critic layer 2 takes [h1, a]: (m, 13, 7)
-    assert [tuple(a.actor[k].shape) for k in ("W1", "W2", "W3")] == [(4, 8, 12), (4, 12, 7), (4, 7, 1)]
-    assert [tuple(a.critic[k].shape) for k in ("W1", "W2", "W3")] == [(4, 8, 12), (4, 13, 7), (4, 7, 1)]
+def test_network_shapes_and_parameter_order():
+    a = Agent(DDPGConfig.tiny(method="p-ddpg-ai", hidden=12), 4, 1, torch.Generator().manual_seed(0))
+    # actor: W1 (m, 8, 12), W2 (m, 12, 12), W3 (m, 12, 1); critic layer 2 takes [h1, a]: (m, 13, 12)
+    assert [tuple(a.actor[k].shape) for k in ("W1", "W2", "W3")] == [(4, 8, 12), (4, 12, 12), (4, 12, 1)]
+    assert [tuple(a.critic[k].shape) for k in ("W1", "W2", "W3")] == [(4, 8, 12), (4, 13, 12), (4, 12, 1)]
     assert list(a.actor) == ["W1", "b1", "ln_g1", "ln_b1", "W2", "b2", "ln_g2", "ln_b2", "W3", "b3"]
-    assert tuple(a.actor["ln_g2"].shape) == (4, 1, 7) and tuple(a.critic["b3"].shape) == (4, 1, 1)
-    same = Agent(DDPGConfig.tiny(hidden=12), 4, 1, g)
-    assert tuple(same.actor["W2"].shape) == (1, 12, 12)
-
-
-def test_resume_with_another_config_is_refused(tmp_path):
-    train(DDPGConfig.tiny(epochs=1), run_dir=str(tmp_path))
-    with pytest.raises(ValueError, match="holds a run with another config; only epochs may change"):
-        train(DDPGConfig.tiny(epochs=2, tau=0.5), run_dir=str(tmp_path))
+    assert tuple(a.actor["ln_g2"].shape) == (4, 1, 12) and tuple(a.critic["b3"].shape) == (4, 1, 1)
 
 
 def test_no_swap_control_is_labelled_and_never_swaps(tmp_path, monkeypatch):
@@ -349,18 +342,6 @@ def test_critic_l2_reaches_hidden_weights_only():
     assert L2_DECAYED == ("W1", "W2") and set(decay.values()) == {0.5, 0.0}
 
 
-def test_warmup_takes_uniform_actions_and_delays_updates(monkeypatch):
-    import prcg_minimal.ddpg_ai as mod
-    acts, updates = [], []
-    orig_add, orig_step = mod.Replay.add, mod.Agent.train_step
-    monkeypatch.setattr(mod.Replay, "add", lambda self, **tr: (acts.append(tr["act"].copy()), orig_add(self, **tr)))
-    monkeypatch.setattr(mod.Agent, "train_step", lambda self, b: (updates.append(len(acts)), orig_step(self, b))[1])
-    train(DDPGConfig.tiny(epochs=1, warmup_steps=30, param_noise_std=0.0))  # 2 cycles x 20 steps, 5 updates
-    a = np.concatenate(acts)[:, 0]
-    assert np.abs(a[:30]).max() > 0.5 and np.abs(a[30:]).max() < 0.1  # the initial actor acts near 0
-    assert updates == [40] * 5  # cycle 1 ends at step 20 < 30: no update; cycle 2 trains
-
-
 def test_the_benchmarks_sb3_settings_match_sb3_ddpg_defaults():
     import importlib.util
     import inspect
@@ -369,23 +350,19 @@ def test_the_benchmarks_sb3_settings_match_sb3_ddpg_defaults():
     spec = importlib.util.spec_from_file_location("bench", Path(__file__).parents[1] / "benchmarks/ddpg_vs_sb3.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    c = DDPGConfig(**bench.SB3_HP)
+    c = DDPGConfig(**bench.SB3_WORK)
     assert (c.actor_lr, c.critic_lr) == (d["learning_rate"],) * 2
-    assert (c.batch_size, c.tau, c.gamma, c.warmup_steps) == (d["batch_size"], d["tau"], d["gamma"],
-                                                               d["learning_starts"])
+    assert (c.batch_size, c.tau, c.gamma) == (d["batch_size"], d["tau"], d["gamma"])
     assert c.train_steps / c.rollout_steps == d["gradient_steps"] / d["train_freq"]
-    assert d["action_noise"] is None and c.param_noise_std == 0 and c.critic_l2 == 0 and not c.normalize_obs
+    assert d["action_noise"] is None and c.param_noise_std == 0 and c.critic_l2 == 0
     assert c.cycles * c.rollout_steps == DDPGConfig().cycles * DDPGConfig().rollout_steps  # 2000-step epochs
-    assert DDPGConfig().warmup_steps == 0  # the Baselines (paper) defaults keep no warmup
 
 
-def test_normalizer_off_keeps_unit_scale_and_on_tracks_the_data():
+def test_normalizer_tracks_the_data():
     obs = np.random.default_rng(0).normal(3.0, 2.0, (1, 500, 4))
-    off = Agent(DDPGConfig.tiny(normalize_obs=False), 4, 1, torch.Generator().manual_seed(0))
     on = Agent(DDPGConfig.tiny(), 4, 1, torch.Generator().manual_seed(0))
-    off.update_normalizer(obs)
+    assert torch.equal(on.mean, torch.zeros(1, 1, 4)) and torch.equal(on.std, torch.ones(1, 1, 4))
     on.update_normalizer(obs)
-    assert torch.equal(off.mean, torch.zeros(1, 1, 4)) and torch.equal(off.std, torch.ones(1, 1, 4))
     torch.testing.assert_close(on.mean[0, 0], torch.as_tensor(obs[0].mean(0), dtype=torch.float32), atol=1e-3,
                                rtol=0)
     torch.testing.assert_close(on.std[0, 0], torch.as_tensor(obs[0].std(0), dtype=torch.float32), atol=1e-2, rtol=0)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import functools
 import json
 import os
@@ -181,16 +182,30 @@ def write_csv(path: Path, rows: list[dict]):
         w.writerows(rows)
 
 
-# ---- full-scale runs: seed-major so that whatever finishes covers every method; resumable ----
+# ---- full-scale runs: seed-major so that whatever finishes covers every method ----
+def finished(run: str, cfg: DDPGConfig) -> bool:
+    """run holds a run of cfg (epochs aside) with at least cfg.epochs epochs in its progress.csv."""
+    try:
+        with open(os.path.join(run, "config.json")) as f:
+            same = {**json.load(f), "epochs": cfg.epochs} == dataclasses.asdict(cfg)
+        with open(os.path.join(run, "progress.csv")) as f:
+            return same and len(list(csv.DictReader(f))) >= cfg.epochs
+    except FileNotFoundError:
+        return False
+
+
 def sweep(out_dir: str, results_csv: str, env_ids, methods, seeds, epochs: int, make=DDPGConfig):
-    """Run (or resume, or skip if finished) every run; after each, rewrite results_csv with the curves of
-    the finished runs: one row per (env_id, method, seed, epoch), read by load_curves. make: DDPGConfig or
-    DDPGConfig.tiny."""
+    """Run every run not yet finished (an unfinished one starts again: DDPG runs are minutes long); after each,
+    rewrite results_csv with the curves of the finished runs: one row per (env_id, method, seed, epoch), read
+    by load_curves. make: DDPGConfig or DDPGConfig.tiny."""
     for seed in seeds:
         for env_id in env_ids:
             for method in methods:
                 run = os.path.join(out_dir, f"{env_id}_{method}_s{seed}")
-                ddpg_ai.train(make(env_id=env_id, method=method, seed=seed, epochs=epochs), run, verbose=True)
+                cfg = make(env_id=env_id, method=method, seed=seed, epochs=epochs)
+                if finished(run, cfg):
+                    continue
+                ddpg_ai.train(cfg, run, verbose=True)
                 rows = []
                 for name in sorted(os.listdir(out_dir)):
                     with open(os.path.join(out_dir, name, "config.json")) as f:
@@ -207,7 +222,7 @@ def sweep(out_dir: str, results_csv: str, env_ids, methods, seeds, epochs: int, 
 
 def run_extra(env_id: str, seeds, out_dir: str = "runs/ddpg_se", root: Path = ROOT):
     """More seeds of all four methods on one task, at the Baselines defaults, up to the task's budget.
-    Seed-major, so whatever finishes covers every method; resumable (sweep)."""
+    Seed-major, so whatever finishes covers every method; finished runs are kept (sweep)."""
     epochs = BUDGETS[env_id] // (DDPGConfig().cycles * DDPGConfig().rollout_steps)  # 2000 steps per epoch
     short = env_id.split("-")[0]
     res = root / "results" / "ddpg_ai"
