@@ -24,7 +24,7 @@ a run is identified by its task, method, m, K, iterations and seed, and lives in
                           provenance.json (configs, the task's predicate tolerances, training and export commits,
                           package versions: provenance.py)
 and results/FIGURE/ holds the figure's aggregate tables (IQM and 95% bootstrap interval over runs, each run
-scored first), the paper's claims as differences, and PNGs (report.py). A reproduction can span sessions: kill it
+scored first), the paper's claims as differences, and PNGs (report.py). A reproduction can be interrupted: kill it
 at any time; the next call resumes each run from its last checkpoint (every 25 iterations) and skips what is
 finished or already exported to results/runs/ (all a clean clone has: delete results/runs/NAME to redo
 one). Two processes (one per core; --first-seed) can share a figure: a lock file per run folder keeps them
@@ -59,7 +59,7 @@ from prcg_minimal.fast.path import FastPath
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
 POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
 COVER_AT = (50, 100, 200, 300, 400)  # coverage and reach also of the starts found by these iterations
-SUMMARY_VERSION = 3  # summary.json's layout; an older one is recomputed from the checkpoint where there is one
+SUMMARY_VERSION = 3  # summary.json's layout; a summary of another layout is recomputed from the checkpoint
 
 
 def specs(figure: str, seeds: int = 3, tasks=None, iterations: int | None = None, tiny: bool = False,

@@ -122,7 +122,7 @@ def sample_nearby_lockstep(env, starts: np.ndarray, cfg: rcg.RCGConfig, rng: np.
             walks = [((buf[i, :age[i]].copy(),), int(age[i])) for i in lane[rows]]
             keep, restart = order.end(rows, lane, len(s), walks)
             age[lane[rows]] = 0
-            if restart:  # one draw for all restarting walkers (a per-row draw_objects call costs ~0.1 ms)
+            if restart:  # one draw for all restarting walkers (one draw_objects call per row costs far more)
                 s[restart] = _fresh(env, starts[rng.integers(len(starts), size=len(restart))], rng)
             s, lane = s[keep], lane[keep]
     visited = np.concatenate([w[0] for w in order.items()])[:cfg.n_visited]
