@@ -1,4 +1,6 @@
-"""Every notebook runs top to bottom in quick mode (PRCG_QUICK=1)."""
+"""Every notebook runs top to bottom in quick mode (PRCG_QUICK=1) and leaves every committed file as it was; no
+notebook file passes 300 KB."""
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -7,9 +9,22 @@ from conftest import ROOT, run_notebook
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 
 
+def git_status() -> str:
+    """git status of the checkout, untracked files included (a notebook must write under runs/ only)."""
+    return subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=ROOT, capture_output=True,
+                          text=True, check=True).stdout
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs_in_quick_mode(path: Path):
+def test_notebook_runs_in_quick_mode_and_changes_no_committed_file(path: Path):
+    before = git_status()
     nb = run_notebook(path)
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors, errors
+    assert git_status() == before, "running the notebook changed the checkout:\n" + git_status()
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_file_is_under_300_kb(path: Path):
+    assert path.stat().st_size < 300_000, f"{path.name}: {path.stat().st_size / 1e3:.0f} KB"

@@ -1,0 +1,58 @@
+"""What the notebooks share: the run mode, where a lesson may write, and the point task's world for plots.
+
+A lesson never changes a committed file: what it trains or draws goes to a fresh folder under runs/notebooks/
+(git-ignored). PRCG_REDRAW=1 is the one exception, asked for by name: it lets a notebook rewrite the committed
+figure it reproduces (the GAP toy's PNGs, the physics GIF, the DDPG curves).
+
+    QUICK, REDRAW                  PRCG_QUICK=1 (tiny runs, what CI executes), PRCG_REDRAW=1
+    scratch(name) -> Path          runs/notebooks/NAME, emptied: the lesson's own folder
+    output(committed, name)        the committed path under REDRAW, else the same file name in scratch(name)
+    draw_world(ax, title)          the point task's wall and goal disc on [-1, 1]^2
+"""
+from __future__ import annotations
+
+import functools
+import os
+import shutil
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = os.environ.get("PRCG_QUICK") == "1"
+REDRAW = os.environ.get("PRCG_REDRAW") == "1"
+_made: set = set()
+
+
+def scratch(name: str) -> Path:
+    """runs/notebooks/NAME, emptied the first time a kernel asks for it."""
+    folder = ROOT / "runs" / "notebooks" / name
+    if name not in _made:
+        shutil.rmtree(folder, ignore_errors=True)
+        _made.add(name)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def output(committed: Path, name: str) -> Path:
+    """Where a notebook writes the file it reproduces: `committed` only under PRCG_REDRAW=1."""
+    return Path(committed) if REDRAW else scratch(name) / Path(committed).name
+
+
+@functools.lru_cache(maxsize=1)
+def point_config():
+    """The point task's geometry (wall, goal, goal radius), read from its env."""
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers prcg/Point-v0)
+
+    return gym.make("prcg/Point-v0").unwrapped.cfg
+
+
+def draw_world(ax, title: str = ""):
+    """The point task's world [-1, 1]^2: the wall (grey, gap at the top) and the goal disc (red)."""
+    import matplotlib.pyplot as plt
+
+    point = point_config()
+    x0, x1, y0, y1 = point.wall
+    ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.6"))
+    ax.add_patch(plt.Circle(point.goal, point.goal_radius, color="red", alpha=0.3))
+    ax.set_xlim(-1, 1), ax.set_ylim(-1, 1), ax.set_aspect("equal"), ax.set_title(title, fontsize=9)
