@@ -28,3 +28,25 @@ def test_notebook_runs_in_quick_mode_and_changes_no_committed_file(path: Path):
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_file_is_under_300_kb(path: Path):
     assert path.stat().st_size < 300_000, f"{path.name}: {path.stat().st_size / 1e3:.0f} KB"
+
+
+def _tags(path: Path) -> list:
+    import json
+    return [set(c.get("metadata", {}).get("tags", [])) for c in json.loads(path.read_text())["cells"]]
+
+
+@pytest.mark.parametrize("path", [p for p in NOTEBOOKS if p.stem[:2] != "00"], ids=lambda p: p.stem)
+def test_every_lesson_has_an_exercise_with_a_solution_that_runs_a_check(path: Path):
+    import json
+    cells = json.loads(path.read_text())["cells"]
+    ex = [i for i, c in enumerate(cells) if "exercise" in c.get("metadata", {}).get("tags", [])]
+    assert ex, f"{path.name}: no cell tagged 'exercise'"
+    for i in ex:
+        sol = cells[i + 1]
+        assert "checks." in "".join(cells[i]["source"]) and "solution" in sol["metadata"].get("tags", [])
+        assert sol["metadata"].get("jupyter", {}).get("source_hidden") is True  # collapsed
+        assert "checks." in "".join(sol["source"])
+
+
+def test_at_least_three_notebooks_stage_a_bug():
+    assert sum(any("bug" in t for t in _tags(p)) for p in NOTEBOOKS) >= 3
