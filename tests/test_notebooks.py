@@ -1,5 +1,6 @@
 """Every notebook runs top to bottom in quick mode (PRCG_QUICK=1) and leaves every committed file as it was; no
 notebook file passes 300 KB."""
+import re
 import subprocess
 from pathlib import Path
 
@@ -23,6 +24,10 @@ def test_notebook_runs_in_quick_mode_and_changes_no_committed_file(path: Path):
               if o.get("output_type") == "error"]
     assert not errors, errors
     assert git_status() == before, "running the notebook changed the checkout:\n" + git_status()
+    if path.stem.startswith("04_"):  # the lesson shows the swap acting, in quick mode too
+        out = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+        flips = re.search(r"starts that change side: (\d+)", out)
+        assert flips and int(flips.group(1)) >= 1, "no start passes with one critic and fails with the other"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
