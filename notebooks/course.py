@@ -8,6 +8,7 @@ figure it reproduces (the GAP toy's PNGs, the physics GIF, the DDPG curves).
     scratch(name) -> Path          runs/notebooks/NAME, emptied: the lesson's own folder
     output(committed, name)        the committed path under REDRAW, else the same file name in scratch(name)
     draw_world(ax, title)          the point task's wall and goal disc on [-1, 1]^2
+    point_setup() -> (env_fn, ppo_cfg, rcg_cfg)   the live lessons' point task and tiny configs (04 to 07)
 """
 from __future__ import annotations
 
@@ -56,3 +57,18 @@ def draw_world(ax, title: str = ""):
     ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.6"))
     ax.add_patch(plt.Circle(point.goal, point.goal_radius, color="red", alpha=0.3))
     ax.set_xlim(-1, 1), ax.set_ylim(-1, 1), ax.set_aspect("equal"), ax.set_title(title, fontsize=9)
+
+
+def point_setup():
+    """(env_fn, ppo_cfg, rcg_cfg) of the live lessons: the point task, tiny networks and curriculum, the paper's
+    band R_min = 0.93 < R < R_max = 0.96, and T_max as the horizon (no bootstrap at the time limit), as in the
+    figure runs."""
+    import dataclasses
+
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers prcg/Point-v0)
+    from prcg_minimal import ppo, rcg
+
+    ppo_cfg = dataclasses.replace(ppo.PPOConfig.tiny(batch_steps=1024), bootstrap_truncation=False)
+    return (lambda: gym.make("prcg/Point-v0")), ppo_cfg, rcg.RCGConfig.tiny(n_new=100, n_old=50)
