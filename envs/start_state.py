@@ -31,10 +31,13 @@ through env.unwrapped. Decisions, each a parameter a user can change:
   own termination (a fallen hopper) also ends it, with reward 0.
 - Goal regions and SampleNearby: rcg.sample_nearby stops a walk where the env terminates, so with
   terminate_on_success a walk that starts inside the success region stops at its first step and never leaves
-  it (the pool stays at the goal starts; a task whose success region is larger than one step shows this). The
-  episode's termination on success is skipped for the first grace_steps steps after every reset (default 0:
-  none): set it to the number of steps a walk needs to leave the success region. The reward still marks the
-  success at every step, so an episode that starts at the goal still scores it.
+  it (the pool stays at the goal starts; a task whose success region is larger than one step shows this).
+  For the first grace_steps steps after every reset (default 0: none) success neither ends the episode nor
+  pays: set it to the number of steps a walk needs to leave the success region. So the return stays the
+  discounted probability of a success that ends the episode, at most 1.
+- Where the simulator state lives: `sim` is the MujocoEnv whose qpos and qvel make the start (default
+  env.unwrapped; a Gymnasium-Robotics maze keeps its point in env.unwrapped.point_env), and `observe(self)`
+  builds the observation after a start is set (default sim._get_obs()).
 - A goal-conditioned env's dict observation is flattened into one Box: observation, then desired goal.
 - is_feasible defaults to: finite, the right length, and qpos inside the model's joint ranges where they are
   limited. eval_start(level, variable, rng) needs eval_starts={"near": s, "mid": s, "far": s}: the fixed
@@ -55,8 +58,8 @@ class StartStateEnv(gym.Env):
     def __init__(self, env, goal_states, is_success: Callable, is_feasible: Callable | None = None,
                  perturb_scale: float = 0.05, eval_starts: dict | None = None, terminate_on_success: bool = True,
                  grace_steps: int = 0, extra_dim: int = 0, get_extra: Callable | None = None,
-                 set_extra: Callable | None = None):
-        base = env.unwrapped
+                 set_extra: Callable | None = None, sim=None, observe: Callable | None = None):
+        base = env.unwrapped if sim is None else sim
         if not callable(getattr(base, "set_state", None)) or not hasattr(base, "data"):
             raise ValueError(f"StartStateEnv needs a MuJoCo env with set_state(qpos, qvel); "
                              f"{type(base).__name__} has none")
@@ -66,7 +69,7 @@ class StartStateEnv(gym.Env):
             raise ValueError(f"grace_steps must be >= 0; got {grace_steps!r}")
         if extra_dim and (get_extra is None or set_extra is None):
             raise ValueError("extra_dim > 0 needs both get_extra(env) and set_extra(env, values)")
-        self.inner, self.base = env, base
+        self.inner, self.sim = env, base
         self.nq, self.nv, self.extra_dim = base.model.nq, base.model.nv, int(extra_dim)
         self.start_dim = self.nq + self.nv + self.extra_dim
         self.start_layout = f"qpos ({self.nq}), qvel ({self.nv})" + (f", extra ({extra_dim})" if extra_dim else "")
@@ -74,7 +77,7 @@ class StartStateEnv(gym.Env):
         self._is_success, self._is_feasible = is_success, is_feasible
         self.perturb_scale, self.eval_starts = float(perturb_scale), eval_starts
         self.terminate_on_success, self.grace_steps = terminate_on_success, grace_steps
-        self._get_extra, self._set_extra = get_extra, set_extra
+        self._get_extra, self._set_extra, self._observe = get_extra, set_extra, observe
         self.action_space = env.action_space
         obs_space = env.observation_space
         if isinstance(obs_space, spaces.Dict):  # observation, then desired goal
@@ -87,7 +90,7 @@ class StartStateEnv(gym.Env):
     # --- the start vector ---------------------------------------------------------------------------------
     def state(self) -> np.ndarray:
         """The current [qpos, qvel, extra] (what get_start returns)."""
-        parts = [self.base.data.qpos, self.base.data.qvel]
+        parts = [self.sim.data.qpos, self.sim.data.qvel]
         if self.extra_dim:
             parts.append(np.asarray(self._get_extra(self), dtype=np.float64).reshape(-1))
         return np.concatenate(parts).astype(np.float64)
@@ -112,8 +115,8 @@ class StartStateEnv(gym.Env):
             return False
         if self._is_feasible is not None:
             return bool(self._is_feasible(s))
-        limited = self.base.model.jnt_limited.astype(bool)
-        adr, rng = self.base.model.jnt_qposadr[limited], self.base.model.jnt_range[limited]
+        limited = self.sim.model.jnt_limited.astype(bool)
+        adr, rng = self.sim.model.jnt_qposadr[limited], self.sim.model.jnt_range[limited]
         q = s[adr]
         return bool(np.all((q >= rng[:, 0]) & (q <= rng[:, 1])))
 
@@ -139,20 +142,25 @@ class StartStateEnv(gym.Env):
         if start is None:
             start = self.goal[self.np_random.integers(len(self.goal))]
         s = self._check_start(start)
-        self.base.set_state(s[:self.nq], s[self.nq:self.nq + self.nv])
+        self.sim.set_state(s[:self.nq], s[self.nq:self.nq + self.nv])
         if self.extra_dim:
             self._set_extra(self, s[self.nq + self.nv:])
         self._t = 0
-        obs = self._obs(self.base._get_obs()) if hasattr(self.base, "_get_obs") else self._obs(obs)
+        if self._observe is not None:
+            obs = self._observe(self)
+        elif hasattr(self.sim, "_get_obs"):
+            obs = self.sim._get_obs()
+        obs = self._obs(obs)
         return obs, {**info, "is_success": bool(self._is_success(self))}
 
     def step(self, action):
         obs, _, terminated, truncated, info = self.inner.step(action)
         self._t += 1
         success = bool(self._is_success(self))
-        if success and self.terminate_on_success and self._t > self.grace_steps:
+        counts = success and self._t > self.grace_steps  # within the grace steps a success neither ends nor pays
+        if counts and self.terminate_on_success:
             terminated = True
-        return self._obs(obs), float(success), bool(terminated), bool(truncated), {**info, "is_success": success}
+        return self._obs(obs), float(counts), bool(terminated), bool(truncated), {**info, "is_success": success}
 
     def render(self):
         return self.inner.render()

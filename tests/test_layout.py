@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PLAIN = ["prcg_minimal/ppo.py", "prcg_minimal/rcg.py", "prcg_minimal/swap.py", "prcg_minimal/baselines.py",
          "prcg_minimal/evaluate.py", "prcg_minimal/ddpg_ai.py", "prcg_minimal/gap_toy.py", "envs/kuka_envs.py",
-         "envs/point_env.py", "envs/start_state.py"]
+         "envs/point_env.py", "envs/start_state.py", "envs/pointmaze.py"]
 
 
 def module_name(path: Path) -> str:

@@ -52,8 +52,10 @@ def test_the_reward_is_the_success_indicator_and_a_success_ends_the_episode():
     assert not info["is_success"] and r == 0.0 and not term
     graced = _pendulum(grace_steps=3)
     graced.reset(seed=0, options={"start": graced.goal_starts()[0]})
-    ends = [graced.step(np.zeros(1, np.float32))[2] for _ in range(4)]
-    assert ends == [False, False, False, True]  # no termination on success inside the grace steps
+    steps = [graced.step(np.zeros(1, np.float32)) for _ in range(4)]
+    assert [s[2] for s in steps] == [False, False, False, True]  # inside the grace steps a success does not end
+    assert [s[1] for s in steps] == [0.0, 0.0, 0.0, 1.0]  # nor pay: the return stays at most 1
+    assert all(s[4]["is_success"] for s in steps)
 
 
 def test_eval_start_and_feasibility():
@@ -63,7 +65,7 @@ def test_eval_start_and_feasibility():
     np.testing.assert_array_equal(env.eval_start("mid", False, rng), s0 + 0.05)
     v = env.eval_start("far", True, rng)
     assert np.all(np.abs(v[:2] - 0.1) <= 0.02) and np.array_equal(v[2:], s0[2:] + 0.1)
-    slider_limit = env.base.model.jnt_range[0, 1]
+    slider_limit = env.sim.model.jnt_range[0, 1]
     assert not env.is_feasible([slider_limit + 0.1, 0, 0, 0]) and not env.is_feasible([0, 0, 0])
     with pytest.raises(ValueError, match=re.escape("eval_start needs eval_starts={'near': s, 'mid': s, 'far': s}")):
         _pendulum().eval_start("near", False, rng)
@@ -106,8 +108,8 @@ class _GoalEnv(gym.Env):
 def test_a_goal_conditioned_observation_is_flattened_observation_then_goal():
     g = _GoalEnv()
     env = StartStateEnv(g, goal_states=[np.r_[g.goal, 0, 0, g.goal]], extra_dim=2,
-                        is_success=lambda e: np.linalg.norm(e.base.data.qpos - e.base.goal) < 0.1,
-                        get_extra=lambda e: e.base.goal, set_extra=lambda e, v: setattr(e.base, "goal", np.array(v)))
+                        is_success=lambda e: np.linalg.norm(e.sim.data.qpos - e.sim.goal) < 0.1,
+                        get_extra=lambda e: e.sim.goal, set_extra=lambda e, v: setattr(e.sim, "goal", np.array(v)))
     assert env.observation_space.shape == (6,) and env.start_dim == 6
     obs, info = env.reset(options={"start": [0, 0, 0, 0, 0.3, 0.3]})
     np.testing.assert_array_equal(obs, [0, 0, 0, 0, 0.3, 0.3])  # observation, then the desired goal

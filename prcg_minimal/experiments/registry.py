@@ -8,6 +8,7 @@ Project dependencies: prcg_minimal.swap (PRCGConfig); envs (registration of the 
     grasp    prcg/KukaGrasp-v0     kinematic (training default) | physics
     door     prcg/KukaDoor-v0      kinematic | physics
     key      prcg/KukaKey-v0       kinematic | physics
+    pointmaze prcg/PointMaze-v0    -  (Gymnasium-Robotics' U-maze through envs/start_state.py)
 
     method     models            exchange every K iterations           reported by     label (the paper's name)
     rcg        1                 none (RCG, Florensa et al. 2017)       the one model   RCG
@@ -36,8 +37,8 @@ import envs  # noqa: F401  (registers the prcg/ tasks)
 from prcg_minimal import swap
 
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
-         "key": "prcg/KukaKey-v0"}
-PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200}
+         "key": "prcg/KukaKey-v0", "pointmaze": "prcg/PointMaze-v0"}
+PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200, "pointmaze": 100}  # maze: our choice
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,7 @@ def env_fn_for(task: str, fidelity: str = "kinematic"):
         raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
     if fidelity not in ("kinematic", "physics"):
         raise ValueError(f"fidelity must be 'kinematic' or 'physics'; got {fidelity!r}")
-    kw = {} if task == "point" else {"fidelity": fidelity}
+    kw = {} if task in ("point", "pointmaze") else {"fidelity": fidelity}
     return lambda: gym.make(TASKS[task], **kw)
 
 

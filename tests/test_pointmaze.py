@@ -1,0 +1,80 @@
+"""envs/pointmaze.py: the U-maze of the reverse-curriculum paper through StartStateEnv (round trip, feasibility in
+free cells only, success and its reward, the grace steps of the walks from the goal, the task in the registry)."""
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium_robotics")
+import envs  # noqa: E402, F401  (registers prcg/PointMaze-v0)
+from envs import pointmaze  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make("prcg/PointMaze-v0")
+    yield e
+    e.close()
+
+
+def test_a_start_round_trips_and_sets_the_observation(env):
+    u = env.unwrapped
+    s = u.eval_start("mid", True, np.random.default_rng(0))
+    obs, info = env.reset(seed=0, options={"start": s})
+    np.testing.assert_allclose(u.get_start(), s)
+    np.testing.assert_allclose(obs, np.concatenate([s[:4], pointmaze.GOAL]))  # observation, then desired goal
+    assert env.spec.max_episode_steps == 300 and u.start_dim == 6 and not info["is_success"]
+
+
+def test_feasible_only_in_free_cells_away_from_the_walls(env):
+    u = env.unwrapped
+    assert u.is_feasible(pointmaze._start((-1.0, 1.0))) and u.is_feasible(pointmaze._start((1.0, 0.0)))
+    assert not u.is_feasible(pointmaze._start((0.0, 0.0)))       # the wall between the corridors
+    assert not u.is_feasible(pointmaze._start((-1.0, 1.45)))     # inside the top corridor, too close to the wall
+    assert not u.is_feasible(pointmaze._start((-1.0, 1.0), v=(9.0, 0.0)))  # faster than the maze allows
+    rng = np.random.default_rng(1)
+    assert all(u.is_feasible(u.eval_start(lv, True, rng)) for lv in ("near", "mid", "far") for _ in range(20))
+
+
+def test_success_inside_the_radius_pays_once_and_ends_after_the_grace_steps():
+    e = gym.make("prcg/PointMaze-v0", grace_steps=2)
+    u = e.unwrapped
+    e.reset(seed=0, options={"start": u.goal_starts()[0]})
+    steps = [e.step(np.zeros(2, np.float32)) for _ in range(3)]
+    assert [s[1] for s in steps] == [0.0, 0.0, 1.0] and [s[2] for s in steps] == [False, False, True]
+    assert all(s[4]["is_success"] for s in steps)
+    e.reset(options={"start": u.eval_start("far", False, np.random.default_rng(0))})
+    _, r, term, _, info = e.step(np.zeros(2, np.float32))
+    assert (r, term, info["is_success"]) == (0.0, False, False)
+    e.close()
+
+
+def test_the_maze_is_a_task_of_the_registry_and_rcg_grows_a_pool_on_it():
+    from prcg_minimal import ppo, rcg
+    from prcg_minimal.experiments import registry
+    env_fn = registry.env_fn_for("pointmaze")
+    ln = rcg.RCGLearner(env_fn, ppo.PPOConfig.tiny(), rcg.RCGConfig.tiny(), np.random.SeedSequence(0))
+    row = ln.collect(1)
+    assert row["steps"] == ppo.PPOConfig.tiny().batch_steps and len(ln.starts) > 0
+    assert all(ln.env.unwrapped.is_feasible(s) for s in ln.pool.starts)
+
+
+def test_pointmaze_runs_alone_beside_start_state(standalone):
+    out = standalone(["envs/pointmaze.py", "envs/start_state.py"], (
+        "import gymnasium as gym, numpy as np\n"
+        "import pointmaze\n"
+        "env = gym.wrappers.TimeLimit(pointmaze.make_env(), 300)\n"
+        "s = env.unwrapped.eval_start('far', True, np.random.default_rng(0))\n"
+        "env.reset(seed=0, options={'start': s})\n"
+        "print('OK', np.allclose(env.unwrapped.get_start(), s), env.step(np.zeros(2, np.float32))[1])\n"))
+    assert "OK True 0.0" in out
+
+
+def test_a_maze_without_a_point_sim_is_refused():
+    import gymnasium_robotics
+
+    from envs.start_state import StartStateEnv
+    gym.register_envs(gymnasium_robotics)
+    inner = gym.make("PointMaze_UMaze-v3").unwrapped
+    with pytest.raises(ValueError, match="StartStateEnv needs a MuJoCo env with set_state\\(qpos, qvel\\); "
+                                         "PointMazeEnv has none"):
+        StartStateEnv(inner, goal_states=[np.zeros(4)], is_success=lambda w: False)
