@@ -90,10 +90,9 @@ def test_algorithm_modules_import_no_harness_or_speed_code(path):
     assert not bad, f"{path} imports {bad}"
 
 
-# The files a user copies alone keep their loop, checkpoint and config beside the algorithm, so they may run
-# longer than one concept's 450 lines: ppo.py (PPO and its rollout), ddpg_ai.py (DDPG, DDPG-AI, P-DDPG-AI and
-# their loop) and kuka_envs.py (the arm and its three tasks).
-STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 500, "prcg_minimal/ddpg_ai.py": 560, "envs/kuka_envs.py": 850}
+# Every module stays within 450 lines but two files a user copies alone: ppo.py (PPO and its rollout, with its
+# loop, checkpoint and config) and kuka_envs.py (the arm and its three tasks).
+STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 500, "envs/kuka_envs.py": 850}
 
 
 def test_module_sizes():
