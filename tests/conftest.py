@@ -25,13 +25,13 @@ torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_notebook(path: Path, timeout: int = 600):
+def run_notebook(path: Path, timeout: int = 600, quick: bool = True):
     import nbformat
     from nbclient import NotebookClient
 
     nb = nbformat.read(str(path), as_version=4)
     old = os.environ.get("PRCG_QUICK")
-    os.environ["PRCG_QUICK"] = "1"  # the kernel inherits this process's environment
+    os.environ["PRCG_QUICK"] = "1" if quick else "0"  # the kernel inherits this process's environment
     try:
         client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
                                 resources={"metadata": {"path": str(path.parent)}})

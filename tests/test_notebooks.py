@@ -30,6 +30,16 @@ def test_notebook_runs_in_quick_mode_and_changes_no_committed_file(path: Path):
         assert flips and int(flips.group(1)) >= 1, "no start passes with one critic and fails with the other"
 
 
+@pytest.mark.parametrize("stem", ["00_gan_vs_gap", "02_kuka_envs"])
+def test_full_mode_changes_no_committed_file_either(stem: str):
+    """The two notebooks that reproduce committed files (the GAP toy's figures, the physics GIF) in full mode."""
+    before = git_status()
+    nb = run_notebook(ROOT / "notebooks" / f"{stem}.ipynb", quick=False)
+    assert not [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+                if o.get("output_type") == "error"]
+    assert git_status() == before, "running the notebook in full mode changed the checkout:\n" + git_status()
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_file_is_under_300_kb(path: Path):
     assert path.stat().st_size < 300_000, f"{path.name}: {path.stat().st_size / 1e3:.0f} KB"
