@@ -50,13 +50,11 @@ def clip_objective(answer, ratio: float = 1.5, adv: float = 1.0, clip: float = 0
 
 def start_length(answer, task: str = "grasp") -> bool:
     """The length of the task's start vector (what RCG's pool stores)."""
-    import gymnasium as gym
-
-    import envs  # noqa: F401  (registers the prcg/ tasks)
+    from prcg_minimal.experiments import registry
 
     if _unanswered(answer):
         return False
-    env = gym.make({"grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0", "key": "prcg/KukaKey-v0"}[task])
+    env = registry.env_fn_for(task)()
     base = env.unwrapped
     truth = base.start_dim
     env.close()

@@ -177,7 +177,7 @@ L2_DECAYED = ("W1", "W2")  # critic L2: the hidden weights, not the output layer
 
 def init_mlp(sizes, m: int, g: torch.Generator) -> Params:
     """sizes: [(in, out)] of layers 1, 2, 3. Glorot-uniform hidden weights (TF dense default), output weights
-    U(-3e-3, 3e-3) (Baselines), zero biases, gain 1. Trap: the key order is the optimizers' (and checkpoints')
+    U(-3e-3, 3e-3) (Baselines), zero biases, gain 1. Trap: the key order is the optimizers'
     parameter order, and W1, W2, W3 are drawn from g in turn: reordering changes every seed's numbers."""
     p = {}
     for i, (n_in, n_out) in enumerate(sizes, 1):
