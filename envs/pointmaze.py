@@ -17,8 +17,9 @@ centre, the far test start the top-left cell's, so the way round is about five c
 - Feasible: the point in a free cell at least MARGIN from every wall, speed within the maze's limit (5).
 - The six experiments start at the centres of the near (bottom corridor, middle), mid (the bend) and far
   (top-left) cells; the variable ones add +-0.3 to x and y.
-- Walks: SampleNearby's walks from the goal starts would stop at their first step inside the success disc, so
-  success neither ends nor pays for the first GRACE steps after a reset (start_state.py's grace_steps).
+- Walks: from the goal starts every first step of a SampleNearby walk lands inside the success disc, where the
+  episode ends; the maze's RCG settings (prcg_minimal.experiments.registry) let walks pass through a success
+  (rcg.RCGConfig.walk_through_success).
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ except ImportError:  # copied beside start_state.py
 
 GOAL = np.array([-1.0, -1.0])
 EVAL_XY = {"near": (0.0, -1.0), "mid": (1.0, 0.0), "far": (-1.0, 1.0)}
-RADIUS, MARGIN, MAX_SPEED, GRACE, PERTURB = 0.45, 0.15, 5.0, 25, 0.3
+RADIUS, MARGIN, MAX_SPEED, PERTURB = 0.45, 0.15, 5.0, 0.3
 
 
 def _start(xy, v=(0.0, 0.0)) -> np.ndarray:
@@ -39,8 +40,14 @@ def _start(xy, v=(0.0, 0.0)) -> np.ndarray:
     return np.concatenate([np.asarray(xy, float), np.asarray(v, float), GOAL])
 
 
-def make_env(grace_steps: int = GRACE) -> StartStateEnv:
-    """The maze with the start-state API, without its time limit (the registration adds the maze's 300 steps)."""
+def make_env(start: str = "goal") -> StartStateEnv:
+    """The maze with the start-state API, without its time limit (the registration adds the maze's 300 steps).
+
+    start: where an episode begins when reset names no start: "goal" (a goal start, RCG's default), "far" (the far
+    test start perturbed by +-PERTURB, the distribution of Experiment 6) or "uniform" (uniform over the feasible
+    positions of the free cells, at rest); the last two are how plain PPO trains without a curriculum."""
+    if start not in ("goal", "far", "uniform"):
+        raise ValueError(f"start must be 'goal', 'far' or 'uniform'; got {start!r}")
     import gymnasium as gym
     import gymnasium_robotics
 
@@ -63,11 +70,21 @@ def make_env(grace_steps: int = GRACE) -> StartStateEnv:
         inner.goal = np.asarray(g, float).copy()
         inner.update_target_site_pos()
 
+    def uniform(rng):
+        while True:  # rejection: the free cells with their margin cover about a third of the square
+            xy = rng.uniform(-1.5, 1.5, 2)
+            if free(xy):
+                return _start(xy)
+
+    def far(rng):
+        return _start(np.asarray(EVAL_XY["far"]) + rng.uniform(-PERTURB, PERTURB, 2))
+
     offsets = [(0, 0), (0.2, 0), (-0.2, 0), (0, 0.2), (0, -0.2)]
     env = StartStateEnv(
         inner, goal_states=[_start(GOAL + o) for o in offsets],
         is_success=lambda w: bool(np.linalg.norm(w.sim.data.qpos[:2] - inner.goal) <= RADIUS),
         is_feasible=feasible, perturb_scale=PERTURB, eval_starts={k: _start(v) for k, v in EVAL_XY.items()},
-        grace_steps=grace_steps, extra_dim=2, get_extra=lambda w: inner.goal.copy(), set_extra=set_goal,
-        sim=inner.point_env, observe=lambda w: inner._get_obs(inner.point_env._get_obs()[0]))
+        extra_dim=2, get_extra=lambda w: inner.goal.copy(), set_extra=set_goal,
+        sim=inner.point_env, observe=lambda w: inner._get_obs(inner.point_env._get_obs()[0]),
+        start_sampler={"goal": None, "far": far, "uniform": uniform}[start])
     return env

@@ -25,16 +25,15 @@ The class is the outermost env itself (not a gym.Wrapper), because rcg.py and ev
 through env.unwrapped. Decisions, each a parameter a user can change:
 - A start is the vector [qpos, qvel] plus `extra_dim` numbers that get_extra / set_extra read and write (e.g. a
   goal-conditioned task's goal position). reset(options={"start": s}) resets the inner env (seeding it), then
-  puts the simulator at s through set_state; without a start it draws one of goal_states.
+  puts the simulator at s through set_state; without a start it draws one from `start_sampler(np_random)`
+  (default: one of goal_states), which is how plain PPO trains from a chosen start distribution.
 - The reward is the sparse indicator of is_success(self), and a success ends the episode (terminated) when
   terminate_on_success: RCG's R(pi, s0) is then the discounted probability of reaching the goal. The inner env's
   own termination (a fallen hopper) also ends it, with reward 0.
 - Goal regions and SampleNearby: rcg.sample_nearby stops a walk where the env terminates, so with
-  terminate_on_success a walk that starts inside the success region stops at its first step and never leaves
-  it (the pool stays at the goal starts; a task whose success region is larger than one step shows this).
-  For the first grace_steps steps after every reset (default 0: none) success neither ends the episode nor
-  pays: set it to the number of steps a walk needs to leave the success region. So the return stays the
-  discounted probability of a success that ends the episode, at most 1.
+  terminate_on_success a walk that starts inside a success region wider than one step would stop at its first
+  step and never leave it. rcg.RCGConfig(walk_through_success=True) lets the walks pass through; the env
+  keeps its one rule (the first success ends the episode and pays 1), so a return stays at most 1.
 - Where the simulator state lives: `sim` is the MujocoEnv whose qpos and qvel make the start (default
   env.unwrapped; a Gymnasium-Robotics maze keeps its point in env.unwrapped.point_env), and `observe(self)`
   builds the observation after a start is set (default sim._get_obs()).
@@ -57,16 +56,15 @@ class StartStateEnv(gym.Env):
 
     def __init__(self, env, goal_states, is_success: Callable, is_feasible: Callable | None = None,
                  perturb_scale: float = 0.05, eval_starts: dict | None = None, terminate_on_success: bool = True,
-                 grace_steps: int = 0, extra_dim: int = 0, get_extra: Callable | None = None,
-                 set_extra: Callable | None = None, sim=None, observe: Callable | None = None):
+                 extra_dim: int = 0, get_extra: Callable | None = None,
+                 set_extra: Callable | None = None, sim=None, observe: Callable | None = None,
+                 start_sampler: Callable | None = None):
         base = env.unwrapped if sim is None else sim
         if not callable(getattr(base, "set_state", None)) or not hasattr(base, "data"):
             raise ValueError(f"StartStateEnv needs a MuJoCo env with set_state(qpos, qvel); "
                              f"{type(base).__name__} has none")
         if not (np.isfinite(perturb_scale) and perturb_scale >= 0):
             raise ValueError(f"perturb_scale must be a finite number >= 0; got {perturb_scale!r}")
-        if grace_steps < 0:
-            raise ValueError(f"grace_steps must be >= 0; got {grace_steps!r}")
         if extra_dim and (get_extra is None or set_extra is None):
             raise ValueError("extra_dim > 0 needs both get_extra(env) and set_extra(env, values)")
         self.inner, self.sim = env, base
@@ -76,8 +74,9 @@ class StartStateEnv(gym.Env):
         self.goal = np.stack([self._check_start(s, "goal_states") for s in np.atleast_2d(goal_states)])
         self._is_success, self._is_feasible = is_success, is_feasible
         self.perturb_scale, self.eval_starts = float(perturb_scale), eval_starts
-        self.terminate_on_success, self.grace_steps = terminate_on_success, grace_steps
+        self.terminate_on_success = terminate_on_success
         self._get_extra, self._set_extra, self._observe = get_extra, set_extra, observe
+        self.start_sampler = start_sampler
         self.action_space = env.action_space
         obs_space = env.observation_space
         if isinstance(obs_space, spaces.Dict):  # observation, then desired goal
@@ -85,7 +84,6 @@ class StartStateEnv(gym.Env):
             obs_space = spaces.Box(-np.inf, np.inf, (dim,), np.float64)
         self.observation_space = obs_space
         self.metadata = getattr(env, "metadata", {})
-        self._t = 0
 
     # --- the start vector ---------------------------------------------------------------------------------
     def state(self) -> np.ndarray:
@@ -140,12 +138,12 @@ class StartStateEnv(gym.Env):
         obs, info = self.inner.reset(seed=seed)
         start = options.get("start")
         if start is None:
-            start = self.goal[self.np_random.integers(len(self.goal))]
+            start = (self.start_sampler(self.np_random) if self.start_sampler is not None
+                     else self.goal[self.np_random.integers(len(self.goal))])
         s = self._check_start(start)
         self.sim.set_state(s[:self.nq], s[self.nq:self.nq + self.nv])
         if self.extra_dim:
             self._set_extra(self, s[self.nq + self.nv:])
-        self._t = 0
         if self._observe is not None:
             obs = self._observe(self)
         elif hasattr(self.sim, "_get_obs"):
@@ -155,12 +153,10 @@ class StartStateEnv(gym.Env):
 
     def step(self, action):
         obs, _, terminated, truncated, info = self.inner.step(action)
-        self._t += 1
         success = bool(self._is_success(self))
-        counts = success and self._t > self.grace_steps  # within the grace steps a success neither ends nor pays
-        if counts and self.terminate_on_success:
+        if success and self.terminate_on_success:
             terminated = True
-        return self._obs(obs), float(counts), bool(terminated), bool(truncated), {**info, "is_success": success}
+        return self._obs(obs), float(success), bool(terminated), bool(truncated), {**info, "is_success": success}
 
     def render(self):
         return self.inner.render()

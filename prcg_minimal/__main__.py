@@ -123,6 +123,24 @@ def _queue(args) -> None:
     reproduce.queue(names, runs_root=args.runs, results_root=args.results)
 
 
+def _maze(args) -> None:
+    import torch
+
+    from prcg_minimal.experiments import own_task
+
+    torch.set_num_threads(1)
+    if not args.summarize_only:
+        own_task.sweep(args.seeds, args.runs, budget=args.budget or own_task.BUDGET)
+    arms, diffs = own_task.summarize_folder(args.runs, args.results)
+    for r in arms:
+        print(f"{r['label']:24s} runs {r['runs']}: far {r['far']:.2f} [{r['far_low']:.2f}, {r['far_high']:.2f}] "
+              f"uniform {r['uniform']:.2f} [{r['uniform_low']:.2f}, {r['uniform_high']:.2f}] "
+              f"far start solved {r['far_fixed_solved']}/{r['runs']}")
+    for d in diffs:
+        print(f"{d['a']} - {d['b']} ({d['score']}): {d['diff']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}] "
+              f"{d['verdict']}")
+
+
 def _positive(text: str) -> int:
     v = int(text)
     if v < 1:
@@ -222,6 +240,14 @@ def main(argv=None) -> None:
     q.add_argument("--runs", default="runs/full", help="where run folders (checkpoints) live")
     q.add_argument("--results", default="results", help="where results/runs/NAME/ exports go")
     q.set_defaults(fn=_queue)
+    z = sub.add_parser("maze", help="the U-maze result: PPO from the far start, PPO from uniform starts, RCG and "
+                                    "PRCG(4,20) at one budget of env steps (results/pointmaze)")
+    z.add_argument("--seeds", type=_nonneg, nargs="+", default=[0, 1, 2, 3, 4], help="seeds to train (default 0-4)")
+    z.add_argument("--budget", type=_positive, default=None, help="env steps per run (default own_task.BUDGET)")
+    z.add_argument("--runs", default="runs/pointmaze", help="where the run folders go")
+    z.add_argument("--results", default="results/pointmaze", help="where runs.csv, arms.csv, compare.csv go")
+    z.add_argument("--summarize-only", action="store_true", help="train nothing; summarize the run folders")
+    z.set_defaults(fn=_maze)
     args = ap.parse_args(argv)
     try:
         args.fn(args)

@@ -20,6 +20,7 @@ PRCG (Chiu et al. 2018), Algorithm 1, lines 2-3 and 6-12, for learner n; Procedu
       while fewer than M states are visited:
         s ~ Unif(starts); reset there
         for up to T_B steps (until terminated): a ~ N(0, Sigma); s <- step(s, a); visited.append(s)
+        (walk_through_success: a termination that is a success does not stop the walk)
       return N_new states drawn uniformly from the visited ones
 
 This file is the plain path: one env, one step at a time, the code a reader studies and the default.
@@ -45,6 +46,12 @@ Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
   attempt describes the state after it, so train SampleNearby in kinematic mode. The one-env loop checks
   visited states with env.is_feasible (our envs never leave a feasible state; the check guards other
   envs); batch_step guarantees feasibility itself.
+- Goal regions wider than a step. Where success alone ends an episode and the success region is wider than
+  the walks' steps (the U-maze's disc of radius 0.45), every walk from a goal start would stop at its first
+  step and the pool would never leave the goal. `walk_through_success=True` lets a walk go on through a
+  termination that is a success (info["is_success"]), as Florensa's Brownian walks pass through the goal;
+  the episodes themselves still end and pay at the first success, so R(pi, s0) stays in [0, 1]. Off by
+  default: on the KUKA tasks a success comes with an attempt, after which the state is no start to walk from.
 - If the filter keeps no start, the next SampleNearby grows from starts drawn from the pool instead (an empty
   set of starts would end the curriculum).
 - Starts that no episode used in this batch get no estimate and are not kept. The batch is exactly
@@ -87,6 +94,9 @@ class RCGConfig:
     probes, results/grasp_probes.csv; the paper gives no value; Florensa drew uniform actions)."""
     return_estimate: str = "critic"
     """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc' (Monte Carlo)."""
+    walk_through_success: bool = False
+    """Whether a SampleNearby walk goes on through a termination that is a success (see the module docstring;
+    ours: True for the U-maze, False for the KUKA tasks and the point task)."""
     dedup_decimals: int = 6
     """Starts equal after rounding to this many decimals count as one in the pool (near-duplicates)."""
 
@@ -168,11 +178,12 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
         env.reset(options={"start": starts[rng.integers(len(starts))]})
         for _ in range(cfg.horizon):
             a = np.clip(rng.normal(0.0, cfg.sigma, size=space.shape), low, high).astype(space.dtype)
-            _, _, terminated, _, _ = env.step(a)
+            _, _, terminated, _, info = env.step(a)
             s = env.get_start()
             if env.is_feasible(s):
                 visited.append(s)
-            if terminated or len(visited) >= cfg.n_visited:  # Procedure 1: walk until terminated
+            stop = terminated and not (cfg.walk_through_success and info.get("is_success", False))
+            if stop or len(visited) >= cfg.n_visited:  # Procedure 1: walk until terminated
                 break
     visited = np.stack(visited)
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]

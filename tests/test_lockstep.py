@@ -188,3 +188,15 @@ def test_folded_mean_is_the_actor_mean_and_a_snapshot():
         agent.actor.mu[2].weight.mul_(2.0)  # the identity-activated layer, which the fold merged away
     np.testing.assert_allclose(f(obs), ref, rtol=0, atol=1e-5)
     assert np.abs(folded_mean(agent.actor)(obs) - ref).max() > 1e-3
+
+
+@pytest.mark.parametrize("walk", [rcg.sample_nearby, lockstep.sample_nearby_lockstep])
+def test_walks_pass_through_a_success_only_where_the_config_says(walk):
+    # from the middle of LineEnv's success region (|x| < 0.05) every first step of sigma 0.1 lands inside it
+    env, seeds = LineEnv(), np.array([[0.0]])
+    kw = dict(n_new=200, n_visited=800, horizon=20, sigma=0.1)
+    stopped = walk(env, seeds, rcg.RCGConfig.tiny(**kw), np.random.default_rng(0))
+    through = walk(env, seeds, rcg.RCGConfig.tiny(walk_through_success=True, **kw), np.random.default_rng(0))
+    # stopping at the first success, only the rare walk whose first step leaves the region gets out (|a| > 2.5 sd)
+    assert np.mean(np.abs(stopped) > 0.05) < 0.15
+    assert np.mean(np.abs(through) > 0.05) > 0.25  # passing through, walks leave it and come back

@@ -1,5 +1,7 @@
 """envs/pointmaze.py: the U-maze of the reverse-curriculum paper through StartStateEnv (round trip, feasibility in
-free cells only, success and its reward, the grace steps of the walks from the goal, the task in the registry)."""
+free cells only, success and its reward, walks that leave the goal disc, the task in the registry)."""
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -35,17 +37,27 @@ def test_feasible_only_in_free_cells_away_from_the_walls(env):
     assert all(u.is_feasible(u.eval_start(lv, True, rng)) for lv in ("near", "mid", "far") for _ in range(20))
 
 
-def test_success_inside_the_radius_pays_once_and_ends_after_the_grace_steps():
-    e = gym.make("prcg/PointMaze-v0", grace_steps=2)
-    u = e.unwrapped
-    e.reset(seed=0, options={"start": u.goal_starts()[0]})
-    steps = [e.step(np.zeros(2, np.float32)) for _ in range(3)]
-    assert [s[1] for s in steps] == [0.0, 0.0, 1.0] and [s[2] for s in steps] == [False, False, True]
-    assert all(s[4]["is_success"] for s in steps)
-    e.reset(options={"start": u.eval_start("far", False, np.random.default_rng(0))})
-    _, r, term, _, info = e.step(np.zeros(2, np.float32))
+def test_success_inside_the_radius_pays_once_and_ends_the_episode(env):
+    u = env.unwrapped
+    env.reset(seed=0, options={"start": u.goal_starts()[0]})
+    _, r, term, _, info = env.step(np.zeros(2, np.float32))
+    assert (r, term, info["is_success"]) == (1.0, True, True)
+    env.reset(options={"start": u.eval_start("far", False, np.random.default_rng(0))})
+    _, r, term, _, info = env.step(np.zeros(2, np.float32))
     assert (r, term, info["is_success"]) == (0.0, False, False)
-    e.close()
+
+
+def test_the_maze_walks_leave_the_goal_disc_only_when_they_pass_through_success(env):
+    from prcg_minimal import rcg
+    from prcg_minimal.experiments import registry
+    u, rng = env.unwrapped, np.random.default_rng(0)
+    cfg = registry.rcg_config("pointmaze")
+    assert cfg.walk_through_success
+    through = rcg.sample_nearby(u, u.goal_starts(), cfg, rng)
+    stopped = rcg.sample_nearby(u, u.goal_starts(), dataclasses.replace(cfg, walk_through_success=False), rng)
+    dist = lambda s: np.linalg.norm(s[:, :2] - pointmaze.GOAL, axis=1)  # noqa: E731
+    # stopped at their first step, no walk leaves the disc; passing through, some reach beyond it
+    assert dist(stopped).max() < pointmaze.RADIUS < dist(through).max()
 
 
 def test_the_maze_is_a_task_of_the_registry_and_rcg_grows_a_pool_on_it():

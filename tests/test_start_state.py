@@ -50,12 +50,6 @@ def test_the_reward_is_the_success_indicator_and_a_success_ends_the_episode():
     env.reset(seed=0, options={"start": far})
     obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
     assert not info["is_success"] and r == 0.0 and not term
-    graced = _pendulum(grace_steps=3)
-    graced.reset(seed=0, options={"start": graced.goal_starts()[0]})
-    steps = [graced.step(np.zeros(1, np.float32)) for _ in range(4)]
-    assert [s[2] for s in steps] == [False, False, False, True]  # inside the grace steps a success does not end
-    assert [s[1] for s in steps] == [0.0, 0.0, 0.0, 1.0]  # nor pay: the return stays at most 1
-    assert all(s[4]["is_success"] for s in steps)
 
 
 def test_eval_start_and_feasibility():

@@ -1,7 +1,8 @@
 """The one registry of the harness: tasks, methods (and how each is reported), figures, their comparisons, and the
 name of a run. Everything that lists tasks, methods, labels or a figure's runs reads it from here.
 
-Project dependencies: prcg_minimal.swap (PRCGConfig); envs (registration of the prcg/ tasks).
+Project dependencies: prcg_minimal.swap (PRCGConfig; rcg and ppo through it); envs (registration of the prcg/
+tasks).
 
     task     env id                fidelity
     point    prcg/Point-v0         -
@@ -39,6 +40,12 @@ from prcg_minimal import swap
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
          "key": "prcg/KukaKey-v0", "pointmaze": "prcg/PointMaze-v0"}
 PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200, "pointmaze": 100}  # maze: our choice
+# Where a task departs from the RCGConfig / PPOConfig defaults (PRCG Sec. 5.1's settings for the KUKA tasks).
+# The U-maze takes the reverse curriculum paper's band for it (Florensa et al. 2017: 0.1 < R < 0.9), walks of
+# uniform-scale noise (sigma 1, clipped to the action box) that pass through the goal disc, fewer walk states per
+# call, and small nets (a 6-number observation); docs/design.md says why.
+TASK_RCG = {"pointmaze": {"r_min": 0.1, "r_max": 0.9, "sigma": 1.0, "n_visited": 2000, "walk_through_success": True}}
+TASK_PPO = {"pointmaze": {"hidden": (64, 64)}}
 
 
 @dataclass(frozen=True)
@@ -90,6 +97,28 @@ def env_fn_for(task: str, fidelity: str = "kinematic"):
         raise ValueError(f"fidelity must be 'kinematic' or 'physics'; got {fidelity!r}")
     kw = {} if task in ("point", "pointmaze") else {"fidelity": fidelity}
     return lambda: gym.make(TASKS[task], **kw)
+
+
+def rcg_config(task: str, tiny: bool = False) -> swap.rcg.RCGConfig:
+    """The RCG settings of a task: the defaults (or the tiny preset) with the task's departures (TASK_RCG)."""
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
+    over = TASK_RCG.get(task, {})
+    if tiny:  # the tiny preset keeps its small sizes; a task's band and walk rule still apply
+        over = {k: v for k, v in over.items() if k != "n_visited"}
+        return swap.rcg.RCGConfig.tiny(**over)
+    return swap.rcg.RCGConfig(**over)
+
+
+def ppo_config(task: str, tiny: bool = False, bootstrap_truncation: bool = False) -> swap.ppo.PPOConfig:
+    """The PPO settings of a task (TASK_PPO over the defaults or the tiny preset); bootstrap_truncation False makes
+    T_max the task's horizon (runs.train_run)."""
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
+    over = {**TASK_PPO.get(task, {}), "bootstrap_truncation": bootstrap_truncation}
+    if tiny:  # the tiny preset keeps its small nets
+        return swap.ppo.PPOConfig.tiny(**{k: v for k, v in over.items() if k != "hidden"})
+    return swap.ppo.PPOConfig(**over)
 
 
 def method_config(name: str, m: int | None, K: int | None, iterations: int) -> swap.PRCGConfig:

@@ -14,7 +14,6 @@ train_run is the plain path unless fast is given: the CLI's train and reproduce 
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from prcg_minimal import baselines, evaluate, ppo, rcg, swap
+from prcg_minimal import baselines, evaluate, ppo, swap
 from prcg_minimal.experiments import checkpoints, csvio, provenance, registry
 from prcg_minimal.fast.folded import folded_mean
 
@@ -99,8 +98,8 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
     """
     iterations = iterations or registry.PAPER_ITERATIONS.get(task, 100)
     cfg = registry.method_config(method, m, K, iterations)
-    rcg_cfg, ppo_cfg = (rcg.RCGConfig.tiny(), ppo.PPOConfig.tiny()) if tiny else (rcg.RCGConfig(), ppo.PPOConfig())
-    ppo_cfg = dataclasses.replace(ppo_cfg, bootstrap_truncation=bootstrap_truncation)
+    rcg_cfg = registry.rcg_config(task, tiny)
+    ppo_cfg = registry.ppo_config(task, tiny, bootstrap_truncation)
     env_fn = registry.env_fn_for(task, fidelity)
     exchange = baselines.AsyncExchange(cfg.K) if registry.method(method).reported == "global" else None
     out = Path(out)

@@ -113,7 +113,9 @@ def sample_nearby_lockstep(env, starts: np.ndarray, cfg: rcg.RCGConfig, rng: np.
     order = _InOrder(W, cfg.n_visited)
     while not order.complete():
         a = np.clip(rng.normal(0.0, cfg.sigma, size=(len(s), *space.shape)), space.low, space.high)
-        s, _, _, term, _ = env.batch_step(s, a.astype(space.dtype))
+        s, _, _, term, success = env.batch_step(s, a.astype(space.dtype))
+        if cfg.walk_through_success:
+            term = term & ~np.asarray(success, dtype=bool)
         buf[lane, age[lane]] = s                                    # terminating states too (see rcg.py)
         age[lane] += 1
         ended = term | (age[lane] >= cfg.horizon)

@@ -1,0 +1,166 @@
+"""Why a reverse curriculum exists, on the U-maze: plain PPO from the far start, plain PPO from uniform starts, RCG
+and PRCG(4,20) at one budget of env steps, judged from the far start and from uniform starts.
+
+Project dependencies: prcg_minimal.ppo, prcg_minimal.evaluate; prcg_minimal.experiments.registry, .runs, .stats,
+.csvio; envs (prcg/PointMaze-v0 and its start distributions, envs/pointmaze.py).
+
+    rows = own_task.train_arm("rcg", seed=0, budget=own_task.BUDGET, out="runs/pointmaze")   # one run
+    own_task.sweep(seeds=range(5), out="runs/pointmaze")                  # every arm, each run's row.json
+    own_task.summarize_folder("runs/pointmaze", "results/pointmaze")      # runs.csv, arms.csv, compare.csv
+
+The budget counts every env step a method takes: PPO's rollouts; RCG's rollouts and the M states each
+SampleNearby call records (a lower bound of its walk steps, since walks also take steps whose state is too
+close to a wall). RCG with one model gets budget / (batch_steps + M) iterations, PRCG(4,20) a quarter of them.
+Each run is judged by its reported policy (PRCG: the best of 4 on the selection episodes, which share none with
+the test set) on 100 test episodes from the far start perturbed by +-0.3 (Experiment 6), the one deterministic
+episode from the far start itself (Experiment 3) and 100 test episodes from uniform starts over the free cells.
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from prcg_minimal import evaluate, ppo
+from prcg_minimal.experiments import csvio, registry, runs, stats
+
+TASK = "pointmaze"
+ARMS = {"ppo-far": "PPO from the far start", "ppo-uniform": "PPO from uniform starts", "rcg": "RCG",
+        "prcg": "PRCG(4,20)"}
+BUDGET = 405_600    # env steps per run: 100 RCG iterations of 2056 rollout steps and 2000 walk states
+N_TEST = 100        # test episodes from the far start (Experiment 6) and from uniform starts
+N_SELECT = 10       # selection episodes per level for PRCG's best of 4
+COMPARE = [("rcg", "ppo-far"), ("rcg", "ppo-uniform"), ("prcg", "rcg")]
+
+
+def uniform_test_starts(n: int, seed: int = evaluate.TEST_SEED) -> np.ndarray:
+    """(n, 6) test starts drawn uniformly over the free cells (the maze's own uniform sampler, a fixed seed)."""
+    env = gym.make(registry.TASKS[TASK], start="uniform")
+    try:
+        return np.stack([env.unwrapped.start_sampler(np.random.default_rng([seed, i])) for i in range(n)])
+    finally:
+        env.close()
+
+
+def judge(policy, n_test: int = N_TEST) -> dict:
+    """A policy's test success: far (Experiment 6's rate), far_fixed (Experiment 3's one trial), uniform."""
+    env = registry.env_fn_for(TASK)()
+    try:
+        far = evaluate.experiment_outcomes(policy, env, 6, n_test)
+        fixed = evaluate.experiment_outcomes(policy, env, 3, 1)
+        uni = evaluate.run_episodes(policy, env, uniform_test_starts(n_test), evaluate.TEST_SEED)
+    finally:
+        env.close()
+    return {"far": float(far.mean()), "far_fixed": float(fixed.mean()), "uniform": float(uni.mean())}
+
+
+def iterations_for(budget: int, m: int, tiny: bool = False) -> int:
+    """RCG iterations of m models that spend `budget` env steps (rollouts and recorded walk states)."""
+    rcg_cfg, ppo_cfg = registry.rcg_config(TASK, tiny), registry.ppo_config(TASK, tiny)
+    return max(1, budget // (m * (ppo_cfg.batch_steps + rcg_cfg.n_visited)))
+
+
+def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool = False, tiny: bool = False,
+              n_test: int = N_TEST) -> dict:
+    """Train one arm with one seed for `budget` env steps into out/ARM_sSEED; returns its row (the test success,
+    the env steps spent, the training seconds). Curriculum arms leave a run folder (runs.train_run); PPO arms
+    their actor's tensors in actor.pt. tiny: the tiny presets (tests)."""
+    if arm not in ARMS:
+        raise ValueError(f"arm must be one of {sorted(ARMS)}; got {arm!r}")
+    folder = Path(out) / f"{arm}_s{seed}"
+    t0 = time.perf_counter()
+    if arm.startswith("ppo"):
+        start = arm.split("-")[1]
+        cfg = registry.ppo_config(TASK, tiny)
+        hist, agent = ppo.train(cfg, lambda: gym.make(registry.TASKS[TASK], start=start), seed, budget,
+                                verbose=verbose)
+        train_s = time.perf_counter() - t0
+        folder.mkdir(parents=True, exist_ok=True)
+        torch.save({"actor": agent.actor.state_dict()}, folder / "actor.pt")
+        policy, chosen, steps = runs.folded_mean(agent.actor), "0", int(hist[-1]["steps"])
+    else:
+        method = arm
+        m = 1 if arm == "rcg" else 4
+        its = iterations_for(budget, m, tiny)
+        hist, learners, _ = runs.train_run(TASK, method, folder, seed=seed, iterations=its, eval_every=its,
+                                           eval_episodes=2 if tiny else N_SELECT, verbose=verbose, tiny=tiny)
+        train_s = time.perf_counter() - t0
+        pols = runs.policies(method, [ln.agent for ln in learners])
+        chosen = hist[-1]["chosen"]
+        policy = pols[chosen]
+        walk = registry.rcg_config(TASK, tiny).n_visited * m * its
+        steps = int(sum(r["env_steps"] for r in hist)) + walk
+    row = {"arm": arm, "seed": seed, "policy": chosen, "env_steps": steps, "train_s": round(train_s, 1),
+           **judge(policy, n_test)}
+    (folder / "row.json").write_text(json.dumps(row, indent=1))
+    return row
+
+
+def summarize(rows: list) -> tuple[list, list]:
+    """Per arm: IQM and 95% run-level interval of far and uniform success, and seeds solved from the far start
+    (Experiment 3, one trial each, Wilson interval); per comparison of COMPARE: the difference with its unpaired
+    and paired (same seed) intervals and the word of stats.verdict."""
+    by = {a: sorted((r for r in rows if r["arm"] == a), key=lambda r: int(r["seed"])) for a in ARMS}
+    arms = []
+    for a, rs in by.items():
+        if not rs:
+            continue
+        row = {"arm": a, "label": ARMS[a], "runs": len(rs)}
+        for score in ("far", "uniform"):
+            x = [float(r[score]) for r in rs]
+            m, lo, hi = stats.bootstrap_ci(x)
+            row.update({score: round(m, 3), f"{score}_low": round(lo, 3), f"{score}_high": round(hi, 3)})
+        k = sum(float(r["far_fixed"]) > 0.5 for r in rs)
+        lo, hi = stats.wilson(k, len(rs))
+        row.update({"far_fixed_solved": k, "far_fixed_low": round(lo, 3), "far_fixed_high": round(hi, 3)})
+        arms.append(row)
+    diffs = []
+    for a, b in COMPARE:
+        if not (by[a] and by[b]):
+            continue
+        for score in ("far", "uniform"):
+            xa, xb = [float(r[score]) for r in by[a]], [float(r[score]) for r in by[b]]
+            d, lo, hi = stats.diff_ci(xa, xb)
+            row = {"a": ARMS[a], "b": ARMS[b], "score": score, "runs_a": len(xa), "runs_b": len(xb),
+                   "diff": round(d, 3), "low": round(lo, 3), "high": round(hi, 3),
+                   "verdict": stats.verdict(lo, hi, len(xa), len(xb))}
+            seeds = sorted({int(r["seed"]) for r in by[a]} & {int(r["seed"]) for r in by[b]})
+            if len(seeds) == len(xa) == len(xb):
+                pd, plo, phi = stats.paired_diff_ci(xa, xb)
+                row.update({"paired_diff": round(pd, 3), "paired_low": round(plo, 3), "paired_high": round(phi, 3)})
+            diffs.append(row)
+    return arms, diffs
+
+
+def sweep(seeds, out: str | Path, budget: int = BUDGET, arms=tuple(ARMS), verbose: bool = True) -> list:
+    """Train every arm with every seed into out/ (a run whose row.json exists is kept, so two processes can share
+    the seeds and a stopped sweep goes on). Returns the rows of this call's runs."""
+    rows = []
+    for seed in seeds:
+        for arm in arms:
+            done = Path(out) / f"{arm}_s{seed}" / "row.json"
+            row = json.loads(done.read_text()) if done.exists() else train_arm(arm, seed, budget, out)
+            rows.append(row)
+            if verbose:
+                print(f"{arm:12s} seed {seed}: far {row['far']:.2f} (fixed {row['far_fixed']:.0f}) uniform "
+                      f"{row['uniform']:.2f}, {row['env_steps']} env steps, {row['train_s']:.0f} s", flush=True)
+    return rows
+
+
+def summarize_folder(out: str | Path, results: str | Path) -> tuple[list, list]:
+    """Read every run's row.json under out/ and write runs.csv, arms.csv and compare.csv to `results`."""
+    rows = [json.loads(p.read_text()) for p in sorted(Path(out).glob("*_s*/row.json"))]
+    if not rows:
+        raise FileNotFoundError(f"maze: no run with a row.json under {out}")
+    rows.sort(key=lambda r: (list(ARMS).index(r["arm"]), int(r["seed"])))
+    results = Path(results)
+    results.mkdir(parents=True, exist_ok=True)
+    arms_rows, diffs = summarize(rows)
+    csvio.write_rows(results / "runs.csv", rows)
+    csvio.write_rows(results / "arms.csv", arms_rows)
+    csvio.write_rows(results / "compare.csv", diffs)
+    return arms_rows, diffs
