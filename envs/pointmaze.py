@@ -6,9 +6,9 @@ Project dependencies: envs.start_state (and gymnasium-robotics for the maze itse
     env = gym.make("prcg/PointMaze-v0")            # import envs first; alone: TimeLimit(make_env(), 300)
     env.reset(options={"start": env.unwrapped.eval_start("far", False, rng)})
 
-The maze (map [[1,1,1,1,1],[1,0,0,0,1],[1,1,1,0,1],[1,0,0,0,1],[1,1,1,1,1]], cells of side 1, the point's x, y in
-[-2, 2]) is a U: the top corridor, the bend on the right, the bottom corridor. The goal is the bottom-left cell's
-centre, the far test start the top-left cell's, so the way round is about five cells.
+The maze (MAP: Gymnasium-Robotics' U-maze, cells of side 1, the point's x, y in [-2.5, 2.5]) is a U: the top
+corridor, the bend on the right, the bottom corridor. The goal is the bottom-left cell's centre, the far test
+start the top-left cell's, so the way round is about five cells.
 - A start is [qpos (x, y), qvel (vx, vy), goal (x, y)]: the goal stays the maze's one goal, carried in the start
   so that the observation (observation, then desired goal) is the maze's own.
 - Success: the point within the maze's success radius (0.45) of the goal. The episode ends there and pays 1; the
@@ -30,6 +30,7 @@ try:
 except ImportError:  # copied beside start_state.py
     from start_state import StartStateEnv
 
+MAP = [[1, 1, 1, 1, 1], [1, 0, 0, 0, 1], [1, 1, 1, 0, 1], [1, 0, 0, 0, 1], [1, 1, 1, 1, 1]]  # row 0 is the top
 GOAL = np.array([-1.0, -1.0])
 EVAL_XY = {"near": (0.0, -1.0), "mid": (1.0, 0.0), "far": (-1.0, 1.0)}
 RADIUS, MARGIN, MAX_SPEED, PERTURB = 0.45, 0.15, 5.0, 0.3
@@ -48,8 +49,12 @@ def make_env(start: str = "goal") -> StartStateEnv:
     positions of the free cells, at rest); the last two are how plain PPO trains without a curriculum."""
     if start not in ("goal", "far", "uniform"):
         raise ValueError(f"start must be 'goal', 'far' or 'uniform'; got {start!r}")
+    import contextlib
+    import io
+
     import gymnasium as gym
-    import gymnasium_robotics
+    with contextlib.redirect_stderr(io.StringIO()):  # its import prints a notice about the Adroit envs, unused here
+        import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
     inner = gym.make("PointMaze_UMaze-v3", continuing_task=True, reset_target=False).unwrapped

@@ -10,6 +10,7 @@ reference solution (tests/test_checks.py); an unanswered exercise (answer None) 
     06 swaps_per_learner(answer, iterations, K, m)   Alg. 1, l. 15-17 counted with swap.random_pairing
     07 pools_after_linking(answer, strategy, m)      swap.link_common_pool
     08 actor_input_width(answer, method)             DDPG-AI's first layer sees [N(s), z]
+    09 start_state_api(answer)                       an env of one's own gives RCG the start-state API
 """
 from __future__ import annotations
 
@@ -144,3 +145,31 @@ def actor_input_width(answer, method: str = "ddpg-ai", env_id: str = "InvertedPe
     truth = Agent(cfg, obs_dim, 1, torch.Generator().manual_seed(0)).actor["W1"].shape[1]
     return _say(int(answer) == truth, f"{method} on {env_id}: {obs_dim} observation values + z of width "
                                       f"{cfg.z_width} = {truth}")
+
+
+def start_state_api(answer, seed: int = 0) -> bool:
+    """The start-state API that rcg.py uses, on an env of the reader's own: goal_starts() feasible, a start near a
+    goal start round-trips (reset(options={"start": s}) then get_start() gives s back), and a step reports
+    info["is_success"] with the sparse reward equal to it."""
+    if _unanswered(answer):
+        return False
+    base = answer.unwrapped
+    missing = [n for n in ("goal_starts", "get_start", "is_feasible") if not callable(getattr(base, n, None))]
+    if missing:
+        return _say(False, f"{type(base).__name__} has no {', '.join(missing)}: wrap it in StartStateEnv")
+    goal = np.asarray(base.goal_starts(), dtype=np.float64)
+    if not all(base.is_feasible(g) for g in goal):
+        return _say(False, "a goal start is not feasible by the env's own is_feasible")
+    rng = np.random.default_rng(seed)
+    s = goal[0] + rng.normal(0.0, 1e-3, goal.shape[1])  # a start near the goal: inside joint ranges
+    answer.reset(seed=seed, options={"start": s})
+    back = np.asarray(base.get_start(), dtype=np.float64)
+    if back.shape != s.shape or not np.allclose(back, s, atol=1e-8):
+        return _say(False, f"reset(options={{'start': s}}) then get_start() gave {np.round(back, 4).tolist()}, "
+                           f"not s = {np.round(s, 4).tolist()}")
+    _, reward, _, _, info = answer.step(answer.action_space.sample() * 0)
+    if "is_success" not in info or float(reward) != float(bool(info["is_success"])):
+        return _say(False, "a step must report info['is_success'] and pay the sparse reward 1 exactly then")
+    return _say(True, f"{type(base.sim).__name__ if hasattr(base, 'sim') else type(base).__name__}: "
+                      f"{len(goal)} goal start(s) of {goal.shape[1]} numbers, a start round-trips, "
+                      f"the reward is the success indicator")

@@ -41,3 +41,18 @@ def test_check_passes_the_solution_and_fails_a_wrong_answer_with_its_reason(chec
 def test_an_unanswered_exercise_says_so(capsys):
     assert checks.kept_by_filter(None) is False
     assert "not answered yet" in capsys.readouterr().out
+
+
+def test_the_start_state_check_passes_a_wrapped_env_and_fails_a_bare_one(capsys):
+    import gymnasium as gym
+    import numpy as np
+
+    from envs.start_state import StartStateEnv
+    base = gym.make("Hopper-v5").unwrapped
+    wrapped = StartStateEnv(base, goal_states=[np.concatenate([base.init_qpos, base.init_qvel])],
+                            is_success=lambda env: env.state()[0] > 1.0)
+    assert checks.start_state_api(wrapped) is True
+    assert capsys.readouterr().out.startswith("right: ")
+    assert checks.start_state_api(gym.make("Hopper-v5")) is False
+    out = capsys.readouterr().out
+    assert out.startswith("wrong: HopperEnv has no goal_starts") and "wrap it in StartStateEnv" in out, out

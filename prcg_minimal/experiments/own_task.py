@@ -113,7 +113,10 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             x = [float(r[score]) for r in rs]
             m, lo, hi = stats.bootstrap_ci(x)
-            row.update({score: round(m, 3), f"{score}_low": round(lo, 3), f"{score}_high": round(hi, 3)})
+            if len(x) < stats.MIN_INTERVAL_RUNS:  # exploratory: the runs themselves, no interval
+                lo = hi = float("nan")
+            row.update({score: round(m, 3), f"{score}_low": round(lo, 3), f"{score}_high": round(hi, 3),
+                        f"{score}_runs": " ".join(f"{v:.2f}" for v in x)})
         k = sum(float(r["far_fixed"]) > 0.5 for r in rs)
         lo, hi = stats.wilson(k, len(rs))
         row.update({"far_fixed_solved": k, "far_fixed_low": round(lo, 3), "far_fixed_high": round(hi, 3)})
@@ -125,11 +128,14 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             xa, xb = [float(r[score]) for r in by[a]], [float(r[score]) for r in by[b]]
             d, lo, hi = stats.diff_ci(xa, xb)
+            if min(len(xa), len(xb)) < stats.MIN_INTERVAL_RUNS:
+                lo = hi = float("nan")
             row = {"a": ARMS[a], "b": ARMS[b], "score": score, "runs_a": len(xa), "runs_b": len(xb),
                    "diff": round(d, 3), "low": round(lo, 3), "high": round(hi, 3),
                    "verdict": stats.verdict(lo, hi, len(xa), len(xb))}
             seeds = sorted({int(r["seed"]) for r in by[a]} & {int(r["seed"]) for r in by[b]})
-            if len(seeds) == len(xa) == len(xb):
+            # paired by construction only where both arms are RCG learners (learner 0 shares its streams)
+            if {a, b} <= {"rcg", "prcg"} and len(seeds) == len(xa) == len(xb) >= stats.MIN_INTERVAL_RUNS:
                 pd, plo, phi = stats.paired_diff_ci(xa, xb)
                 row.update({"paired_diff": round(pd, 3), "paired_low": round(plo, 3), "paired_high": round(phi, 3)})
             diffs.append(row)
@@ -163,4 +169,65 @@ def summarize_folder(out: str | Path, results: str | Path) -> tuple[list, list]:
     csvio.write_rows(results / "runs.csv", rows)
     csvio.write_rows(results / "arms.csv", arms_rows)
     csvio.write_rows(results / "compare.csv", diffs)
+    pools = collect_pools(out)
+    if pools:
+        np.savez_compressed(results / "pools.npz", **pools)
+        good_starts_png(pools, results / "good_starts.png")
     return arms_rows, diffs
+
+
+def collect_pools(out: str | Path) -> dict:
+    """{"{arm}_s{seed}_xy": (N, 2), "{arm}_s{seed}_found": (N,)}: the good starts of every curriculum run's reported
+    model (PRCG: the one chosen on the selection episodes), from its checkpoint."""
+    from prcg_minimal.experiments import checkpoints
+
+    pools = {}
+    for row_file in sorted(Path(out).glob("*_s*/row.json")):
+        row = json.loads(row_file.read_text())
+        ck_file = row_file.parent / "checkpoint.pt"
+        if row["arm"] not in ("rcg", "prcg") or not ck_file.exists():
+            continue
+        sd = checkpoints.load_checkpoint(ck_file)["learners"][int(row["policy"])]["pool"]
+        key = f"{row['arm']}_s{row['seed']}"
+        pools[f"{key}_xy"] = sd["starts"].numpy()[:, :2].astype(np.float32)
+        pools[f"{key}_found"] = sd["found"].numpy().astype(np.int32)
+    return pools
+
+
+def draw_maze(ax) -> None:
+    """The U-maze's walls (grey), its goal disc (red) and the far test start (black cross), in the point's x, y."""
+    import matplotlib.pyplot as plt
+
+    from envs import pointmaze
+
+    for r, row in enumerate(pointmaze.MAP):
+        for c, wall in enumerate(row):
+            if wall:
+                ax.add_patch(plt.Rectangle((c - 2.5, 1.5 - r), 1, 1, color="0.7"))
+    ax.add_patch(plt.Circle(pointmaze.GOAL, pointmaze.RADIUS, color="red", alpha=0.3))
+    ax.plot(*pointmaze.EVAL_XY["far"], "kx", ms=9, mew=2)
+    ax.set_xlim(-2.5, 2.5), ax.set_ylim(-2.5, 2.5), ax.set_aspect("equal")
+
+
+def good_starts_png(pools: dict, png: str | Path, arm: str = "rcg", iterations=(5, 20, 50, None)) -> Path:
+    """The good starts of one curriculum run (the lowest seed of `arm`) found by each of `iterations` (None: the
+    end), over the maze: the counterpart of the reverse curriculum paper's maze figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key = min((k[:-3] for k in pools if k.startswith(f"{arm}_s") and k.endswith("_xy")),
+              key=lambda k: int(k.split("_s")[1]))
+    xy, found = pools[f"{key}_xy"], pools[f"{key}_found"]
+    fig, axes = plt.subplots(1, len(iterations), figsize=(3.2 * len(iterations), 3.4))
+    for ax, it in zip(axes, iterations):
+        keep = found <= (it if it is not None else found.max())
+        draw_maze(ax)
+        ax.scatter(*xy[keep].T, c=found[keep], cmap="viridis", s=4, vmin=0, vmax=max(1, int(found.max())))
+        ax.set_title(f"{ARMS[arm]} {key.split('_')[1]}: by iteration {it or int(found.max())}\n"
+                     f"{int(keep.sum())} good starts", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
+    return Path(png)

@@ -1,0 +1,51 @@
+"""experiments/own_task.py, the maze result: every arm trains and is judged on tiny settings, the same seed gives
+the same judgement, a stopped sweep keeps its finished runs, and the summary prints no interval below 5 runs."""
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium_robotics")
+from prcg_minimal import __main__ as cli  # noqa: E402
+from prcg_minimal.experiments import own_task  # noqa: E402
+
+
+@pytest.mark.parametrize("arm", sorted(own_task.ARMS))
+def test_every_arm_trains_within_its_budget_and_is_judged(arm, tmp_path):
+    row = own_task.train_arm(arm, 0, 4000, tmp_path, tiny=True, n_test=3)
+    assert row["arm"] == arm and all(0.0 <= row[k] <= 1.0 for k in ("far", "far_fixed", "uniform"))
+    assert 0 < row["env_steps"] <= 4000 + 256  # PPO rounds up to whole batches (tiny: 256 steps)
+    assert json.loads((tmp_path / f"{arm}_s0" / "row.json").read_text()) == row
+
+
+def test_the_same_seed_gives_the_same_judgement_and_a_sweep_keeps_finished_runs(tmp_path):
+    a = own_task.train_arm("ppo-uniform", 3, 600, tmp_path / "a", tiny=True, n_test=3)
+    b = own_task.train_arm("ppo-uniform", 3, 600, tmp_path / "b", tiny=True, n_test=3)
+    assert {k: v for k, v in a.items() if k != "train_s"} == {k: v for k, v in b.items() if k != "train_s"}
+    kept = own_task.sweep([3], tmp_path / "a", budget=10**9, arms=("ppo-uniform",), verbose=False)  # not retrained
+    assert kept == [a]
+
+
+def _rows(arms, n):
+    rng = np.random.default_rng(0)
+    return [{"arm": a, "seed": s, "policy": "0", "env_steps": 1, "train_s": 1.0, "far": float(rng.uniform()),
+             "far_fixed": float(s % 2), "uniform": float(rng.uniform())} for a in arms for s in range(n)]
+
+
+def test_below_five_runs_the_summary_is_exploratory_and_prints_no_interval():
+    arms, diffs = own_task.summarize(_rows(own_task.ARMS, 3))
+    assert all(np.isnan(r["far_low"]) and len(r["far_runs"].split()) == 3 for r in arms)
+    assert all(d["verdict"] == "exploratory" and np.isnan(d["low"]) and "paired_diff" not in d for d in diffs)
+    arms, diffs = own_task.summarize(_rows(own_task.ARMS, 5))
+    assert all(r["far_low"] <= r["far"] <= r["far_high"] and r["far_fixed_solved"] == 2 for r in arms)
+    paired = {(d["a"], d["b"]) for d in diffs if "paired_diff" in d}
+    assert paired == {("PRCG(4,20)", "RCG")}  # only RCG learners share their streams across methods
+
+
+def test_a_bad_arm_and_an_empty_run_folder_get_clear_errors(tmp_path, capsys):
+    with pytest.raises(ValueError, match=r"arm must be one of \['ppo-far', 'ppo-uniform', 'prcg', 'rcg'\]; got 'sac'"):
+        own_task.train_arm("sac", 0, 100, tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["maze", "--summarize-only", "--runs", str(tmp_path), "--results", str(tmp_path / "r")])
+    assert exc.value.code == 2
+    assert f"maze: no run with a row.json under {tmp_path}" in capsys.readouterr().err
