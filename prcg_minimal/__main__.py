@@ -130,7 +130,11 @@ def _maze(args) -> None:
 
     torch.set_num_threads(1)
     if not args.summarize_only:
-        own_task.sweep(args.seeds, args.runs, budget=args.budget or own_task.BUDGET)
+        arms = args.arms.split(",") if args.arms else tuple(own_task.ARMS)
+        bad = [a for a in arms if a not in own_task.ARMS]
+        if bad:
+            raise ValueError(f"--arms must name arms of {sorted(own_task.ARMS)}; got {bad}")
+        own_task.sweep(args.seeds, args.runs, budget=args.budget or own_task.BUDGET, arms=arms)
     arms, diffs = own_task.summarize_folder(args.runs, args.results)
 
     def span(r, k, low="low", high="high"):  # an interval, or the runs themselves where there are too few
@@ -248,6 +252,8 @@ def main(argv=None) -> None:
     z.add_argument("--budget", type=_positive, default=None, help="env steps per run (default own_task.BUDGET)")
     z.add_argument("--runs", default="runs/pointmaze", help="where the run folders go")
     z.add_argument("--results", default="results/pointmaze", help="where runs.csv, arms.csv, compare.csv go")
+    z.add_argument("--arms", default=None, help="comma-separated arms to train (default all: ppo-far,ppo-uniform,"
+                                                "rcg,prcg)")
     z.add_argument("--summarize-only", action="store_true", help="train nothing; summarize the run folders")
     z.set_defaults(fn=_maze)
     args = ap.parse_args(argv)
