@@ -24,8 +24,11 @@ def test_notebook_runs_in_quick_mode_and_changes_no_committed_file(path: Path):
               if o.get("output_type") == "error"]
     assert not errors, errors
     assert git_status() == before, "running the notebook changed the checkout:\n" + git_status()
+    out = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    if path.stem.startswith("03_"):  # the hand-walked iteration is one where the filter keeps starts
+        added = re.search(r"pool before \d+, added (\d+)", out)
+        assert added and int(added.group(1)) >= 1, "the filter of the hand-walked iteration kept no new start"
     if path.stem.startswith("04_"):  # the lesson shows the swap acting, in quick mode too
-        out = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
         flips = re.search(r"starts that change side: (\d+)", out)
         assert flips and int(flips.group(1)) >= 1, "no start passes with one critic and fails with the other"
 

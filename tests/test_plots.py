@@ -36,3 +36,14 @@ def test_iqm_band_resamples_whole_runs():
     mid, lo, hi = stats.iqm_band(curves, rng=np.random.default_rng(3))
     np.testing.assert_allclose(mid, 0.5)
     assert lo.tolist() == [lo[0]] * 3 and hi.tolist() == [hi[0]] * 3 and lo[0] == 0.0 and hi[0] == 1.0
+
+
+def test_pool_growth_gif_draws_one_frame_per_mark_and_refuses_mismatched_input(tmp_path):
+    from PIL import Image
+
+    rng = np.random.default_rng(0)
+    gif = plots.pool_growth_gif(rng.uniform(size=(50, 3)), rng.integers(0, 40, 50), tmp_path / "g.gif", frames=8)
+    with Image.open(gif) as im:
+        assert im.n_frames == 9  # iterations 0, 5, ..., 40
+    with pytest.raises(ValueError, match="positions and found must be non-empty and of one length; got 50, 3"):
+        plots.pool_growth_gif(rng.uniform(size=(50, 2)), [1, 2, 3], tmp_path / "h.gif")

@@ -73,3 +73,35 @@ def plot_experiment_curves(axes, curves: dict, x_label: str = "iteration"):
         ax.set_title(f"Experiment {e} ({names[e]})"), ax.set_ylim(-0.05, 1.05), ax.grid(alpha=0.3)
         ax.set_xlabel(x_label), ax.set_ylabel("success rate")
     np.ravel(axes)[0].legend(fontsize=7)
+
+
+def pool_growth_gif(positions, found, gif, frames: int = 20, title: str = "", target=None, fps: int = 4):
+    """The good starts of a run appearing iteration by iteration, as an animated GIF: frame k shows the starts found
+    by iteration k * max(found) / frames (x-y of each position, coloured by the iteration found). positions: (N, 2)
+    or (N, 3) (the first two columns are drawn); found: (N,). Returns the GIF's path."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    pos, it = np.asarray(positions, float)[:, :2], np.asarray(found)
+    if len(pos) != len(it) or len(pos) == 0:
+        raise ValueError(f"positions and found must be non-empty and of one length; got {len(pos)}, {len(it)}")
+    last = max(1, int(it.max()))
+    marks = np.unique(np.linspace(0, last, frames + 1).round().astype(int))
+    fig, ax = plt.subplots(figsize=(3.4, 3.4))
+    pad = 0.05 * (pos.max(0) - pos.min(0)).max()
+    ax.set_xlim(pos[:, 0].min() - pad, pos[:, 0].max() + pad), ax.set_ylim(pos[:, 1].min() - pad, pos[:, 1].max() + pad)
+    ax.set_aspect("equal"), ax.set_xlabel("x"), ax.set_ylabel("y")
+    sc = ax.scatter(pos[:0, 0], pos[:0, 1], c=it[:0], s=5, cmap="viridis", vmin=0, vmax=last)
+    if target is not None:
+        ax.scatter(*np.asarray(target, float).reshape(-1)[:2], marker="*", s=140, c="red")
+
+    def frame(k):
+        keep = it <= marks[k]
+        sc.set_offsets(pos[keep]), sc.set_array(it[keep])
+        ax.set_title(f"{title}: iteration {marks[k]}, {int(keep.sum())} good starts", fontsize=8)
+        return (sc,)
+
+    anim = FuncAnimation(fig, frame, frames=len(marks), blit=False)
+    anim.save(str(gif), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return gif
