@@ -137,14 +137,15 @@ def _maze(args) -> None:
         own_task.sweep(args.seeds, args.runs, budget=args.budget or own_task.BUDGET, arms=arms)
     arms, diffs = own_task.summarize_folder(args.runs, args.results)
 
-    def span(r, k, low="low", high="high"):  # an interval, or the runs themselves where there are too few
-        lo, hi = r[f"{k}{low}" if k else low], r[f"{k}{high}" if k else high]
-        return f"[{lo:+.2f}, {hi:+.2f}]" if lo == lo else "(exploratory)"
+    def span(r, k):  # an interval, or a word where there are too few runs for one
+        lo, hi = (r[f"{k}low"], r[f"{k}high"]) if k else (r["ci_low"], r["ci_high"])
+        sign = "" if k else "+"  # rates unsigned, differences signed
+        return f"[{lo:{sign}.2f}, {hi:{sign}.2f}]" if lo == lo else "(exploratory)"
     for r in arms:
         print(f"{r['label']:24s} runs {r['runs']}: far {r['far']:.2f} {span(r, 'far_')} (runs {r['far_runs']}) "
               f"uniform {r['uniform']:.2f} {span(r, 'uniform_')}; far start solved {r['far_fixed_solved']}/{r['runs']}")
     for d in diffs:
-        print(f"{d['a']} - {d['b']} ({d['score']}): {d['diff']:+.2f} {span(d, '')} {d['verdict']}")
+        print(f"{d['a']} - {d['b']} ({d['score']}): {d['iqm_diff']:+.2f} {span(d, '')} {d['verdict']}")
 
 
 def _positive(text: str) -> int:

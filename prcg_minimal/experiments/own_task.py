@@ -131,7 +131,7 @@ def summarize(rows: list) -> tuple[list, list]:
             if min(len(xa), len(xb)) < stats.MIN_INTERVAL_RUNS:
                 lo = hi = float("nan")
             row = {"a": ARMS[a], "b": ARMS[b], "score": score, "runs_a": len(xa), "runs_b": len(xb),
-                   "diff": round(d, 3), "low": round(lo, 3), "high": round(hi, 3),
+                   "iqm_diff": round(d, 3), "ci_low": round(lo, 3), "ci_high": round(hi, 3),
                    "verdict": stats.verdict(lo, hi, len(xa), len(xb))}
             seeds = sorted({int(r["seed"]) for r in by[a]} & {int(r["seed"]) for r in by[b]})
             # paired by construction only where both arms are RCG learners (learner 0 shares its streams)
