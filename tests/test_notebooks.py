@@ -68,3 +68,14 @@ def test_every_lesson_has_an_exercise_with_a_solution_that_runs_a_check(path: Pa
 
 def test_at_least_three_notebooks_stage_a_bug():
     assert sum(any("bug" in t for t in _tags(p)) for p in NOTEBOOKS) >= 3
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_every_notebook_ends_with_a_short_verdict(path: Path):
+    import json
+    last = json.loads(path.read_text())["cells"][-1]
+    text = "".join(last["source"]).strip()
+    assert last["cell_type"] == "markdown" and text.startswith("## Verdict"), f"{path.name}: last cell is no verdict"
+    body = [line for line in text.split("\n")[1:] if line.strip()]
+    assert 1 <= len(body) <= 6, f"{path.name}: the verdict has {len(body)} lines (at most 6)"
+    assert not re.search(r"\b(earlier|current|previous) evaluation", text), f"{path.name}: the verdict carries history"
