@@ -7,6 +7,7 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import ROOT
 from gymnasium import spaces
 
 from envs.start_state import StartStateEnv
@@ -150,3 +151,12 @@ def test_start_state_runs_alone_in_an_empty_folder(standalone):
         "assert info['is_success'] == bool(reward)\n"
         "print('ok', env.unwrapped.get_start().shape)\n"))
     assert out.strip().endswith("ok (4,)")
+
+
+def test_the_readme_use_runs_with_the_copied_files_alone(standalone):
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("import gymnasium as gym, numpy as np\nimport swap")
+    code = readme[start: readme.index("```", start)].replace("iterations=50", "iterations=2")
+    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "envs/start_state.py"],
+                     code + "print('OK', len(hist), hist[-1]['pool_0'] >= 1)\n")
+    assert "OK 2 True" in out
