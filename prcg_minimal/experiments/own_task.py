@@ -172,7 +172,7 @@ def summarize_folder(out: str | Path, results: str | Path) -> tuple[list, list]:
     pools = collect_pools(out)
     if pools:
         np.savez_compressed(results / "pools.npz", **pools)
-        good_starts_png(pools, results / "good_starts.png")
+        good_starts_png(pools, results / "good_starts.png", rows=rows)
     return arms_rows, diffs
 
 
@@ -209,25 +209,37 @@ def draw_maze(ax) -> None:
     ax.set_xlim(-2.5, 2.5), ax.set_ylim(-2.5, 2.5), ax.set_aspect("equal")
 
 
-def good_starts_png(pools: dict, png: str | Path, arm: str = "rcg", iterations=(5, 20, 50, None)) -> Path:
-    """The good starts of one curriculum run (the lowest seed of `arm`) found by each of `iterations` (None: the
-    end), over the maze: the counterpart of the reverse curriculum paper's maze figure."""
+def good_starts_png(pools: dict, png: str | Path, arm: str = "rcg", iterations=(5, 20, 50, None),
+                    rows: list | None = None) -> Path:
+    """Top: the good starts of one curriculum run (the lowest seed of `arm`) found by each of `iterations` (None: the
+    end), over the maze, the counterpart of the reverse curriculum paper's maze figure. Bottom: every seed's final
+    pool, titled with its success from the far start (rows: the runs' rows, for those titles)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    key = min((k[:-3] for k in pools if k.startswith(f"{arm}_s") and k.endswith("_xy")),
-              key=lambda k: int(k.split("_s")[1]))
-    xy, found = pools[f"{key}_xy"], pools[f"{key}_found"]
-    fig, axes = plt.subplots(1, len(iterations), figsize=(3.2 * len(iterations), 3.4))
-    for ax, it in zip(axes, iterations):
+    keys = sorted((k[:-3] for k in pools if k.startswith(f"{arm}_s") and k.endswith("_xy")),
+                  key=lambda k: int(k.split("_s")[1]))
+    far = {f"{r['arm']}_s{r['seed']}": float(r["far"]) for r in rows or []}
+    cols = max(len(iterations), len(keys))
+    fig, axes = plt.subplots(2, cols, figsize=(2.6 * cols, 5.6), squeeze=False)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    xy, found = pools[f"{keys[0]}_xy"], pools[f"{keys[0]}_found"]
+    for ax, it in zip(axes[0], iterations):
         keep = found <= (it if it is not None else found.max())
-        draw_maze(ax)
-        ax.scatter(*xy[keep].T, c=found[keep], cmap="viridis", s=4, vmin=0, vmax=max(1, int(found.max())))
-        ax.set_title(f"{ARMS[arm]} {key.split('_')[1]}: by iteration {it or int(found.max())}\n"
-                     f"{int(keep.sum())} good starts", fontsize=9)
+        ax.set_axis_on(), draw_maze(ax)
+        ax.scatter(*xy[keep].T, c=found[keep], cmap="viridis", s=3, vmin=0, vmax=max(1, int(found.max())))
+        ax.set_title(f"{ARMS[arm]} seed {keys[0].split('_s')[1]}, by iteration {it or int(found.max())}:\n"
+                     f"{int(keep.sum())} good starts", fontsize=8)
+    for ax, key in zip(axes[1], keys):
+        xy, found = pools[f"{key}_xy"], pools[f"{key}_found"]
+        ax.set_axis_on(), draw_maze(ax)
+        ax.scatter(*xy.T, c=found, cmap="viridis", s=3, vmin=0, vmax=max(1, int(found.max())))
+        note = f", far start success {far[key]:.2f}" if key in far else ""
+        ax.set_title(f"seed {key.split('_s')[1]}: {len(xy)} good starts\n{note.lstrip(', ')}", fontsize=8)
     fig.tight_layout()
-    fig.savefig(png, dpi=90)
+    fig.savefig(png, dpi=80)
     plt.close(fig)
     return Path(png)
