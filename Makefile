@@ -22,7 +22,7 @@ $(BENCH_STAMP): $(STAMP) requirements-bench.txt
 	touch $(BENCH_STAMP)
 
 demo: venv
-	$(BIN)/python -m prcg_minimal demo
+	$(BIN)/python -m prcg_minimal demo --workers 2
 
 test: venv
 	$(BIN)/python -m pytest

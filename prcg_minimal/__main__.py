@@ -36,7 +36,7 @@ def _demo(args) -> None:
     torch.set_num_threads(1)
     print(f"demo: PRCG(4,20) on the kinematic {args.task} task, {args.iterations} iterations, seed {args.seed} "
           f"-> {args.out}/")
-    demo.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task, fast=FastPath())
+    demo.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task, fast=FastPath(workers=args.workers))
 
 
 def _demo_ppo(args) -> None:
@@ -170,6 +170,8 @@ def main(argv=None) -> None:
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--task", default="door", choices=["grasp", "door", "key", "point"])
     d.add_argument("--out", default="runs/demo")
+    d.add_argument("--workers", type=_positive, default=1,
+                   help="processes holding the 4 learners (1, 2 or 4; make demo uses 2)")
     d.set_defaults(fn=_demo)
     d = sub.add_parser("demo-ppo", help="train PPO on InvertedPendulum-v5 briefly and plot its learning curve")
     d.add_argument("--steps", type=_positive, default=30_000, help="env steps (default 30000, about 20 s)")
