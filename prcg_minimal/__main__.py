@@ -140,7 +140,10 @@ def _maze(args) -> None:
     def span(r, k):  # an interval, or a word where there are too few runs for one
         lo, hi = (r[f"{k}low"], r[f"{k}high"]) if k else (r["ci_low"], r["ci_high"])
         sign = "" if k else "+"  # rates unsigned, differences signed
-        return f"[{lo:{sign}.2f}, {hi:{sign}.2f}]" if lo == lo else "(exploratory)"
+        if lo == "":  # too few runs for an interval, or every resample equal
+            few = min(r.get(n, 5) for n in ("runs", "runs_a", "runs_b")) < 5
+            return "(exploratory)" if few else "(no spread)"
+        return f"[{lo:{sign}.2f}, {hi:{sign}.2f}]"
     for r in arms:
         print(f"{r['label']:24s} runs {r['runs']}: far {r['far']:.2f} {span(r, 'far_')} (runs {r['far_runs']}) "
               f"uniform {r['uniform']:.2f} {span(r, 'uniform_')}; far start solved {r['far_fixed_solved']}/{r['runs']}")

@@ -34,8 +34,8 @@ def _rows(arms, n):
 
 def test_below_five_runs_the_summary_is_exploratory_and_prints_no_interval():
     arms, diffs = own_task.summarize(_rows(own_task.ARMS, 3))
-    assert all(np.isnan(r["far_low"]) and len(r["far_runs"].split()) == 3 for r in arms)
-    assert all(d["verdict"] == "exploratory" and np.isnan(d["ci_low"]) and "paired_diff" not in d for d in diffs)
+    assert all(r["far_low"] == "" and len(r["far_runs"].split()) == 3 for r in arms)
+    assert all(d["verdict"] == "exploratory" and d["ci_low"] == "" and "paired_diff" not in d for d in diffs)
     arms, diffs = own_task.summarize(_rows(own_task.ARMS, 5))
     assert all(r["far_low"] <= r["far"] <= r["far_high"] and r["far_fixed_solved"] == 2 for r in arms)
     paired = {(d["a"], d["b"]) for d in diffs if "paired_diff" in d}

@@ -62,9 +62,9 @@ def section(md: str, title: str) -> str:
 
 
 def verdict_cells(root: Path) -> dict:
-    """{notebook: its "## Verdict" cell} of notebooks 03-07 (00 and 08 quote the toy's and DDPG's own tables)."""
+    """{notebook: its "## Verdict" cell} of notebooks 03-07 and 09 (00 and 08 quote the toy's and DDPG's own tables)."""
     out = {}
-    for nb in sorted(root.glob("notebooks/0[3-7]_*.ipynb")):  # the figure notebooks that read results/*/compare.csv
+    for nb in sorted(root.glob("notebooks/0[3-79]_*.ipynb")):  # the notebooks that read results/*/compare.csv
         for c in json.loads(nb.read_text())["cells"]:
             src = "".join(c["source"])
             if c["cell_type"] == "markdown" and src.startswith("## Verdict"):
@@ -94,11 +94,13 @@ def test_a_stale_quote_is_caught(tmp_path):
 
 
 def prose(where: str) -> dict:
-    """The verdict texts the checks read: docs/results.md's "What this says", or notebooks 03-07's verdict cells."""
+    """The verdict texts the checks read: docs/results.md's "What this says" and "Your own task", or the verdict cells
+    of notebooks 03-07 and 09."""
     if where == "docs/results.md":
-        return {"What this says": section((ROOT / where).read_text(), "### What this says")}
+        md = (ROOT / where).read_text()
+        return {"What this says": section(md, "### What this says"), "Your own task": section(md, "## Your own task")}
     texts = verdict_cells(ROOT)
-    assert len(texts) == 5, sorted(texts)
+    assert len(texts) == 6, sorted(texts)
     return texts
 
 

@@ -100,6 +100,11 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
     return row
 
 
+def _r(x: float):
+    """A bound rounded for the CSV; none (an empty cell) where the runs are too few for an interval."""
+    return round(x, 3) if x == x else ""
+
+
 def summarize(rows: list) -> tuple[list, list]:
     """Per arm: IQM and 95% run-level interval of far and uniform success, and seeds solved from the far start
     (Experiment 3, one trial each, Wilson interval); per comparison of COMPARE: the difference with its unpaired
@@ -113,9 +118,10 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             x = [float(r[score]) for r in rs]
             m, lo, hi = stats.bootstrap_ci(x)
-            if len(x) < stats.MIN_INTERVAL_RUNS:  # exploratory: the runs themselves, no interval
+            # no interval where the method gives none: too few runs (exploratory), or every resample equal
+            if len(x) < stats.MIN_INTERVAL_RUNS or hi - lo < 1e-12:
                 lo = hi = float("nan")
-            row.update({score: round(m, 3), f"{score}_low": round(lo, 3), f"{score}_high": round(hi, 3),
+            row.update({score: round(m, 3), f"{score}_low": _r(lo), f"{score}_high": _r(hi),
                         f"{score}_runs": " ".join(f"{v:.2f}" for v in x)})
         k = sum(float(r["far_fixed"]) > 0.5 for r in rs)
         lo, hi = stats.wilson(k, len(rs))
@@ -128,11 +134,14 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             xa, xb = [float(r[score]) for r in by[a]], [float(r[score]) for r in by[b]]
             d, lo, hi = stats.diff_ci(xa, xb)
-            if min(len(xa), len(xb)) < stats.MIN_INTERVAL_RUNS:
+            word = stats.verdict(lo, hi, len(xa), len(xb))
+            if word != "exploratory" and hi - lo < 1e-12:
+                word = "no spread"  # every resample equal: no interval (as report.compare_row)
+            if word in ("exploratory", "no spread"):
                 lo = hi = float("nan")
             row = {"a": ARMS[a], "b": ARMS[b], "score": score, "runs_a": len(xa), "runs_b": len(xb),
-                   "iqm_diff": round(d, 3), "ci_low": round(lo, 3), "ci_high": round(hi, 3),
-                   "verdict": stats.verdict(lo, hi, len(xa), len(xb))}
+                   "iqm_diff": round(d, 3), "ci_low": _r(lo), "ci_high": _r(hi), "verdict": word,
+                   "scores_a": " ".join(f"{v:.2f}" for v in xa), "scores_b": " ".join(f"{v:.2f}" for v in xb)}
             seeds = sorted({int(r["seed"]) for r in by[a]} & {int(r["seed"]) for r in by[b]})
             # paired by construction only where both arms are RCG learners (learner 0 shares its streams)
             if {a, b} <= {"rcg", "prcg"} and len(seeds) == len(xa) == len(xb) >= stats.MIN_INTERVAL_RUNS:
