@@ -76,13 +76,10 @@ def make_env(start: str = "goal") -> StartStateEnv:
         inner.update_target_site_pos()
 
     def uniform(rng):
-        while True:  # rejection: the free cells with their margin cover about a third of the square
+        while True:  # rejection sampling over the square that holds the free cells
             xy = rng.uniform(-1.5, 1.5, 2)
             if free(xy):
                 return _start(xy)
-
-    def far(rng):
-        return _start(np.asarray(EVAL_XY["far"]) + rng.uniform(-PERTURB, PERTURB, 2))
 
     offsets = [(0, 0), (0.2, 0), (-0.2, 0), (0, 0.2), (0, -0.2)]
     env = StartStateEnv(
@@ -90,6 +87,7 @@ def make_env(start: str = "goal") -> StartStateEnv:
         is_success=lambda w: bool(np.linalg.norm(w.sim.data.qpos[:2] - inner.goal) <= RADIUS),
         is_feasible=feasible, perturb_scale=PERTURB, eval_starts={k: _start(v) for k, v in EVAL_XY.items()},
         extra_dim=2, get_extra=lambda w: inner.goal.copy(), set_extra=set_goal,
-        sim=inner.point_env, observe=lambda w: inner._get_obs(inner.point_env._get_obs()[0]),
-        start_sampler={"goal": None, "far": far, "uniform": uniform}[start])
+        sim=inner.point_env, observe=lambda w: inner._get_obs(inner.point_env._get_obs()[0]))
+    # "far" is Experiment 6's own start distribution, drawn by eval_start
+    env.start_sampler = {"goal": None, "far": lambda rng: env.eval_start("far", True, rng), "uniform": uniform}[start]
     return env

@@ -39,10 +39,11 @@ from prcg_minimal import swap
 
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
          "key": "prcg/KukaKey-v0", "pointmaze": "prcg/PointMaze-v0"}
+PLANAR = ("point", "pointmaze")  # tasks with one fidelity, whose starts begin with the point's x, y
 PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200, "pointmaze": 100}  # maze: our choice
 # Where a task departs from the RCGConfig / PPOConfig defaults (PRCG Sec. 5.1's settings for the KUKA tasks).
-# The U-maze takes the reverse curriculum paper's band for it (Florensa et al. 2017: 0.1 < R < 0.9), walks of
-# uniform-scale noise (sigma 1, clipped to the action box) that pass through the goal disc, fewer walk states per
+# The U-maze takes the reverse curriculum paper's band for it (Florensa et al. 2017: 0.1 < R < 0.9), Gaussian walk
+# noise of sigma 1 (clipped to the action box) with walks that pass through the goal disc, fewer walk states per
 # call, and small nets (a 6-number observation); docs/design.md says why.
 TASK_RCG = {"pointmaze": {"r_min": 0.1, "r_max": 0.9, "sigma": 1.0, "n_visited": 2000, "walk_through_success": True}}
 TASK_PPO = {"pointmaze": {"hidden": (64, 64)}}
@@ -95,7 +96,7 @@ def env_fn_for(task: str, fidelity: str = "kinematic"):
         raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
     if fidelity not in ("kinematic", "physics"):
         raise ValueError(f"fidelity must be 'kinematic' or 'physics'; got {fidelity!r}")
-    kw = {} if task in ("point", "pointmaze") else {"fidelity": fidelity}
+    kw = {} if task in PLANAR else {"fidelity": fidelity}
     return lambda: gym.make(TASKS[task], **kw)
 
 

@@ -222,7 +222,7 @@ def start_positions(task: str, starts) -> np.ndarray:
     """Where each start puts the gripper (KUKA: the tool point by forward kinematics, (N, 3)) or the point
     (point task and maze: (N, 2)): the coordinates of the paper's "learned initial positions" figures."""
     s = np.asarray(starts, dtype=np.float64)
-    if task in ("point", "pointmaze"):
+    if task in registry.PLANAR:
         return s[:, :2]
     from envs.kuka_envs import KukaEnv
 
