@@ -1,5 +1,6 @@
 """experiments/own_task.py, the maze result: every arm trains and is judged on tiny settings, the same seed gives
-the same judgement, a stopped sweep keeps its finished runs, and the summary prints no interval below 5 runs."""
+the same judgement, PRCG reports its best of four on selection episodes only, a stopped sweep keeps its finished
+runs, and the summary prints no interval below 5 runs."""
 import json
 
 import numpy as np
@@ -7,7 +8,8 @@ import pytest
 
 pytest.importorskip("gymnasium_robotics")
 from prcg_minimal import __main__ as cli  # noqa: E402
-from prcg_minimal.experiments import own_task  # noqa: E402
+from prcg_minimal import evaluate  # noqa: E402
+from prcg_minimal.experiments import own_task, runs  # noqa: E402
 
 
 @pytest.mark.parametrize("arm", sorted(own_task.ARMS))
@@ -49,3 +51,13 @@ def test_a_bad_arm_and_an_empty_run_folder_get_clear_errors(tmp_path, capsys):
         cli.main(["maze", "--summarize-only", "--runs", str(tmp_path), "--results", str(tmp_path / "r")])
     assert exc.value.code == 2
     assert f"maze: no run with a row.json under {tmp_path}" in capsys.readouterr().err
+
+
+def test_prcg_reports_its_best_of_four_on_the_selection_episodes_and_plays_no_test_episode_in_training(tmp_path):
+    row = own_task.train_arm("prcg", 1, 4000, tmp_path, tiny=True, n_test=3)
+    loaded = runs.load_run(tmp_path / "prcg_s1")
+    pols = runs.policies("prcg", loaded.agents)
+    best, scores = evaluate.select_best(list(pols.values()), loaded.env, 2)
+    assert len(scores) == 4 and row["policy"] == list(pols)[best]
+    header = (tmp_path / "prcg_s1" / "progress.csv").read_text().splitlines()[0].split(",")
+    assert not [c for c in header if c[:3] == "exp" and c[3].isdigit() or c == "chosen"]  # no test episode

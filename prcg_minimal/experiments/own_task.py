@@ -64,6 +64,19 @@ def iterations_for(budget: int, m: int, tiny: bool = False) -> int:
     return max(1, budget // (m * (ppo_cfg.batch_steps + rcg_cfg.n_visited)))
 
 
+def select(method: str, pols: dict, n_per_level: int) -> str:
+    """The reported policy's name among pols {name: policy}: PRCG's best of m on the selection episodes (they
+    share none with the test set), the single model otherwise (runs.reported_policy)."""
+    names, sel = list(pols), None
+    if runs.needs_selection(method, names):
+        env = registry.env_fn_for(TASK)()
+        try:
+            _, sel = evaluate.select_best([pols[n] for n in names], env, n_per_level)
+        finally:
+            env.close()
+    return runs.reported_policy(method, names, sel)
+
+
 def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool = False, tiny: bool = False,
               n_test: int = N_TEST) -> dict:
     """Train one arm with one seed for `budget` env steps into out/ARM_sSEED; returns its row (the test success,
@@ -86,11 +99,13 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
         method = arm
         m = 1 if arm == "rcg" else 4
         its = iterations_for(budget, m, tiny)
-        hist, learners, _ = runs.train_run(TASK, method, folder, seed=seed, iterations=its, eval_every=its,
-                                           eval_episodes=2 if tiny else N_SELECT, verbose=verbose, tiny=tiny)
+        n_select = 2 if tiny else N_SELECT
+        # eval_every=0: no test episodes during training; judge() plays them once, on the reported policy only
+        hist, learners, _ = runs.train_run(TASK, method, folder, seed=seed, iterations=its, eval_every=0,
+                                           eval_episodes=n_select, verbose=verbose, tiny=tiny)
         train_s = time.perf_counter() - t0
         pols = runs.policies(method, [ln.agent for ln in learners])
-        chosen = hist[-1]["chosen"]
+        chosen = select(method, pols, n_select)
         policy = pols[chosen]
         walk = registry.rcg_config(TASK, tiny).n_visited * m * its
         steps = int(sum(r["env_steps"] for r in hist)) + walk
