@@ -2,6 +2,7 @@
 the same judgement, PRCG reports its best of four on selection episodes only, a stopped sweep keeps its finished
 runs, and the summary prints no interval below 5 runs."""
 import json
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ import pytest
 pytest.importorskip("gymnasium_robotics")
 from prcg_minimal import __main__ as cli  # noqa: E402
 from prcg_minimal import evaluate  # noqa: E402
-from prcg_minimal.experiments import own_task, runs  # noqa: E402
+from prcg_minimal.experiments import own_task, provenance, registry, runs  # noqa: E402
 
 
 @pytest.mark.parametrize("arm", sorted(own_task.ARMS))
@@ -18,6 +19,11 @@ def test_every_arm_trains_within_its_budget_and_is_judged(arm, tmp_path):
     assert row["arm"] == arm and all(0.0 <= row[k] <= 1.0 for k in ("far", "far_fixed", "uniform"))
     assert 0 < row["env_steps"] <= 4000 + 256  # PPO rounds up to whole batches (tiny: 256 steps)
     assert json.loads((tmp_path / f"{arm}_s0" / "row.json").read_text()) == row
+    info = json.loads((tmp_path / f"{arm}_s0" / "run.json").read_text())  # every arm records its provenance
+    assert info["code"][0]["commit"] and info["versions"]["torch"] and info["env"]["id"] == "prcg/PointMaze-v0"
+    if arm.startswith("ppo"):
+        assert info["start"] == arm.split("-")[1]
+        assert info["ppo"] == provenance.plain(asdict(registry.ppo_config("pointmaze", True)))
 
 
 def test_the_same_seed_gives_the_same_judgement_and_a_sweep_keeps_finished_runs(tmp_path):

@@ -2,7 +2,7 @@
 and PRCG(4,20) at one budget of env steps, judged from the far start and from uniform starts.
 
 Project dependencies: prcg_minimal.ppo, prcg_minimal.evaluate; prcg_minimal.experiments.registry, .runs, .stats,
-.csvio; envs (prcg/PointMaze-v0 and its start distributions, envs/pointmaze.py).
+.csvio, .provenance; envs (prcg/PointMaze-v0 and its start distributions, envs/pointmaze.py).
 
     rows = own_task.train_arm("rcg", seed=0, budget=own_task.BUDGET, out="runs/pointmaze")   # one run
     own_task.sweep(seeds=range(5), out="runs/pointmaze")                  # every arm, each run's row.json
@@ -17,6 +17,7 @@ episode from the far start itself (Experiment 3) and 100 test episodes from unif
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -26,7 +27,7 @@ import numpy as np
 import torch
 
 from prcg_minimal import evaluate, ppo
-from prcg_minimal.experiments import csvio, registry, runs, stats
+from prcg_minimal.experiments import csvio, provenance, registry, runs, stats
 
 TASK = "pointmaze"
 ARMS = {"ppo-far": "PPO from the far start", "ppo-uniform": "PPO from uniform starts", "rcg": "RCG",
@@ -81,7 +82,8 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
               n_test: int = N_TEST) -> dict:
     """Train one arm with one seed for `budget` env steps into out/ARM_sSEED; returns its row (the test success,
     the env steps spent, the training seconds). Curriculum arms leave a run folder (runs.train_run); PPO arms
-    their actor's tensors in actor.pt. tiny: the tiny presets (tests)."""
+    their actor's tensors in actor.pt and run.json (arm, start, PPOConfig, the env's record, code and versions).
+    tiny: the tiny presets (tests)."""
     if arm not in ARMS:
         raise ValueError(f"arm must be one of {sorted(ARMS)}; got {arm!r}")
     folder = Path(out) / f"{arm}_s{seed}"
@@ -94,6 +96,12 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
         train_s = time.perf_counter() - t0
         folder.mkdir(parents=True, exist_ok=True)
         torch.save({"actor": agent.actor.state_dict()}, folder / "actor.pt")
+        probe = gym.make(registry.TASKS[TASK], start=start)
+        info = {"task": TASK, "method": arm, "start": start, "seed": seed, "budget": budget, "tiny": tiny,
+                "ppo": dataclasses.asdict(cfg), "env": provenance.env_record(probe),
+                **provenance.training_record(None, 0)}
+        probe.close()
+        (folder / "run.json").write_text(json.dumps(provenance.plain(info), indent=1))
         policy, chosen, steps = runs.folded_mean(agent.actor), "0", int(hist[-1]["steps"])
     else:
         method = arm

@@ -60,7 +60,7 @@ def package_versions() -> dict:
     return out
 
 
-def _plain(value):
+def plain(value):
     """JSON's types (tuples -> lists, numpy scalars and arrays -> numbers and lists)."""
     return json.loads(json.dumps(value, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
 
@@ -71,7 +71,7 @@ def env_record(env) -> dict:
     base = env.unwrapped
     cfg = getattr(base, "cfg", None)
     spec = getattr(env, "spec", None)
-    return _plain({"id": spec.id if spec is not None else None,
+    return plain({"id": spec.id if spec is not None else None,
                    "max_episode_steps": spec.max_episode_steps if spec is not None else None,
                    "class": type(base).__name__,
                    "config": dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) else None,
@@ -90,7 +90,7 @@ def training_record(previous: dict | None, iteration: int, root=None) -> dict:
 
 def export_record(meta: dict, run_info: dict, root=None) -> dict:
     """provenance.json of an export: the checkpoint's meta (configs, seed, path) and the run folder's run.json."""
-    return _plain({"source": "recorded", "configs": {k: meta[k] for k in ("prcg", "rcg", "ppo")}, "seed": meta["seed"],
+    return plain({"source": "recorded", "configs": {k: meta[k] for k in ("prcg", "rcg", "ppo")}, "seed": meta["seed"],
                    "path": meta.get("path"), "task": run_info.get("task"), "method": run_info.get("method"),
                    "fidelity": run_info.get("fidelity"), "tiny": run_info.get("tiny"),
                    "eval_episodes": run_info.get("eval_episodes"), "env": run_info.get("env"),
