@@ -18,7 +18,7 @@ ray = pytest.importorskip("ray", reason="the Ray backend is optional: pip instal
 
 from prcg_minimal.experiments import checkpoints, cluster, reproduce  # noqa: E402
 
-WALL = {"train_minutes_mean"}  # the only wall-time column of the CSV files
+WALL = {"train_minutes_mean", "train_minutes_median", "train_hours_total"}  # the wall-time columns of the CSVs
 
 
 def _csvs(root: Path) -> dict:

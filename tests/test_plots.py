@@ -47,3 +47,19 @@ def test_pool_growth_gif_draws_one_frame_per_mark_and_refuses_mismatched_input(t
         assert im.n_frames == 9  # iterations 0, 5, ..., 40
     with pytest.raises(ValueError, match="positions and found must be non-empty and of one length; got 50, 3"):
         plots.pool_growth_gif(rng.uniform(size=(50, 2)), [1, 2, 3], tmp_path / "h.gif")
+
+
+def test_a_band_needs_five_runs_below_that_the_runs_are_drawn():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (few, many) = plt.subplots(1, 2)
+    rng = np.random.default_rng(0)
+    plots.plot_band(few, np.arange(4), rng.uniform(size=(3, 4)), "three")
+    plots.plot_band(many, np.arange(4), rng.uniform(size=(5, 4)), "five")
+    assert len(few.lines) == 1 + 3 and not few.collections  # the IQM and each run, no band
+    assert len(many.lines) == 1 and len(many.collections) == 1  # the IQM and its band
+    assert few.lines[0].get_label() == "three (n=3, runs shown)" and many.lines[0].get_label() == "five (n=5)"
+    plt.close(fig)

@@ -68,10 +68,12 @@ def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
     tab = report.tables("learning_curves", done, root)
     final = {(r["method"], r["experiment"]): r for r in tab["final"] if r["fidelity"] == "kinematic"}
     assert len(tab["final"]) == 2 * 6 and not [r for r in tab["final"] if r["fidelity"] == "physics"]
-    # Experiment 4: per-run rates 0.9, 0.7, 1.0 of the reported policy -> IQM and interval over these 3 runs
+    # Experiment 4: per-run rates 0.9, 0.7, 1.0 of the reported policy -> their IQM and range; 3 runs give no interval
     r = final[("PRCG(4,20)", 4)]
     assert (r["seeds"], r["episodes"], r["solved"]) == (3, "10", "")
-    assert (r["iqm"], r["ci_low"], r["ci_high"]) == pytest.approx(stats.bootstrap_ci([0.9, 0.7, 1.0]))
+    assert r["iqm"] == pytest.approx(stats.iqm([0.9, 0.7, 1.0])) and r["ci_low"] is None is r["ci_high"]
+    assert (r["run_min"], r["run_max"]) == (0.7, 1.0)
+    assert report._rate_cell(r) == "0.87 (runs 0.70-1.00)"
     # Experiment 1 is one trial per seed: seeds solved out of S
     assert final[("RCG", 1)]["solved"] == "2/3" and final[("PRCG(4,20)", 1)]["solved"] == "3/3"
     assert final[("RCG", 3)]["solved"] == "0/3" and final[("RCG", 1)]["episodes"] == "1"
@@ -99,7 +101,7 @@ def test_markdown_shows_seeds_solved_on_one_trial_experiments(door_runs):
     md = report.markdown("learning_curves", root).splitlines()
     rcg = next(line for line in md if line.startswith("| door | RCG |"))
     cells = [c.strip() for c in rcg.split("|")[1:-1]]
-    assert cells[3:6] == ["2/3", "1/3", "0/3"] and cells[6] == "0.30 [0.20, 0.40]"  # exp 4: 0.2, 0.4, 0.3
+    assert cells[3:6] == ["2/3", "1/3", "0/3"] and cells[6] == "0.30 (runs 0.20-0.40)"  # exp 4: 0.2, 0.4, 0.3
     cmp = report.markdown_compare("learning_curves", root, measures=("seeds solved, exp 2",)).splitlines()
     assert len(cmp) == 2 + 1 and "seeds solved, exp 2 (2/3 vs 1/3)" in cmp[2] and "+0.33 [" in cmp[2]
     head = report.markdown_compare("learning_curves", root, measures=("success, exps 5,6",)).splitlines()[2]
@@ -210,9 +212,11 @@ def test_five_runs_a_side_give_an_interval_a_verdict_and_the_paired_difference(d
                                {"0": {"kinematic": _door_outcomes(det, k_rcg)}}, "0"))
         done.append(_write_run(root, RunSpec("door", "prcg", 4, 20, 200, seed),
                                {"0": {"kinematic": _door_outcomes("111", k_prcg)}}, "0"))
-    head = next(r for r in report.tables("learning_curves", done, root)["compare"]
-                if r["measure"] == "success, exps 5,6")
+    tab = report.tables("learning_curves", done, root)
+    head = next(r for r in tab["compare"] if r["measure"] == "success, exps 5,6")
     a, b = np.array([.9, .7, 1.0, .8, 1.0]), np.array([.2, .4, .3, .1, .5])
+    five = next(r for r in tab["final"] if (r["method"], r["experiment"], r["fidelity"]) == ("RCG", 5, "kinematic"))
+    assert (five["iqm"], five["ci_low"], five["ci_high"]) == pytest.approx(stats.bootstrap_ci(b))  # 5 runs: interval
     assert (head["iqm_diff"], head["ci_low"], head["ci_high"]) == pytest.approx(stats.diff_ci(a, b))
     assert head["verdict"] == stats.verdict(head["ci_low"], head["ci_high"], 5, 5) == "ahead"
     assert head["paired_seeds"] == 5

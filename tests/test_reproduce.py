@@ -133,7 +133,8 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     head = report.markdown_compare("initial_positions", res, measures=("success, exps 5,6",)).splitlines()
     assert len(head) == 2 + 3 and all("success, exps 5,6" in line and "exploratory" in line for line in head[2:])
     md = report.markdown("initial_positions", res).splitlines()
-    assert len(md) == 2 + 4 and md[4].startswith("| point | PRCG(4,20) | 2 | ") and md[4].count("[") == 3 + 2
+    assert len(md) == 2 + 4 and md[4].startswith("| point | PRCG(4,20) | 2 | ")
+    assert md[4].count("(runs ") == 3 + 2 and "[" not in md[4]  # 2 runs: each rate with the runs' range, no interval
     assert "no results for rcg_bias yet" in report.markdown("rcg_bias", res)
     # seeds past --seeds that are exported are aggregated too: a default re-aggregation keeps them
     fewer = reproduce.reproduce("initial_positions", **{**kw, "seeds": 1, "train_runs": False})

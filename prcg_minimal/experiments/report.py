@@ -16,7 +16,7 @@ The run (one seed) is the unit of every interval (stats.py says why):
                                   run, solved ("k/S" for a one-trial experiment, else empty)
     results/FIGURE/coverage.csv   the same statistics of coverage and reach (final, and by iteration); for
                                   training_strategies also the curves' drawdown (drawdown(): Q3's stability)
-    results/FIGURE/walltime.csv   mean training wall time and env steps per run
+    results/FIGURE/walltime.csv   training wall time per run (mean, median) and in all, env steps per run
     results/FIGURE/compare.csv    the paper's claims (registry.COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
     results/fidelity_agreement_onpolicy.csv
@@ -57,10 +57,15 @@ def _run_drawdown(root: Path, spec, exps) -> float:
 
 
 def _ci_row(values, **key) -> dict:
-    """One table row: the IQM over runs of one number per run and its 95% bootstrap interval over runs."""
+    """One table row: the IQM over runs of one number per run, its 95% bootstrap interval over runs (none below
+    stats.MIN_INTERVAL_RUNS runs, where the percentile interval's coverage falls well short of 95%) and the runs'
+    range."""
     v = np.asarray(values, float)
     mid, lo, hi = stats.bootstrap_ci(v)
-    return {**key, "seeds": len(v), "iqm": mid, "ci_low": lo, "ci_high": hi}
+    if len(v) < stats.MIN_INTERVAL_RUNS:
+        lo = hi = None
+    return {**key, "seeds": len(v), "iqm": mid, "ci_low": lo, "ci_high": hi, "run_min": float(v.min()),
+            "run_max": float(v.max())}
 
 
 def _episodes(row: dict, e: int) -> int:
@@ -141,8 +146,12 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             for t in sorted({t for _, s in members for t in s.get(k, {})}, key=int):
                 vals = [s[k][t] for _, s in members if t in s.get(k, {})]
                 cov_rows.append(_ci_row(vals, task=task, method=label, metric=f"{k}_{t}"))
+        minutes = np.array([s["train_wall_s"] for _, s in members]) / 60
+        # the median too: a run that waited (a paused queue, a busy host) inflates the mean, not the median
         wall_rows.append({"task": task, "method": label, "seeds": len(members),
-                          "train_minutes_mean": float(np.mean([s["train_wall_s"] for _, s in members])) / 60,
+                          "train_minutes_mean": float(minutes.mean()),
+                          "train_minutes_median": float(np.median(minutes)),
+                          "train_hours_total": float(minutes.sum()) / 60,
                           "env_steps_mean": float(np.mean([s["env_steps"] for _, s in members]))})
     cmp_rows = []
     for a, b, exps in registry.COMPARE.get(figure, []):
@@ -217,7 +226,8 @@ def figures(figure: str, done: list, results_root: Path) -> list:
                                for e in evaluate.EXPERIMENTS}
             fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
             plots.plot_experiment_curves(axes, curves)
-            fig.suptitle(f"{task}: success rate of the reported policy (IQM over seeds, 95% bootstrap band; "
+            fig.suptitle(f"{task}: success rate of the reported policy (IQM over seeds, 95% bootstrap band or, under "
+                         f"{stats.MIN_INTERVAL_RUNS} seeds, the runs; "
                          "10 test episodes per point)")
             fig.tight_layout()
             p = out / f"curves_{task}.png"
@@ -249,24 +259,34 @@ def figures(figure: str, done: list, results_root: Path) -> list:
                 ax.set_xlabel("iteration"), ax.grid(alpha=0.3)
                 ax.set_ylabel(["coverage of the test-start region", "reach: 90th pct distance from goal"][k])
             axes[0].legend(fontsize=7)
-            fig.suptitle(f"{task}: how far the good starts spread (IQM over seeds, 95% bootstrap band)")
+            fig.suptitle(f"{task}: how far the good starts spread (IQM over seeds, 95% bootstrap band or, under "
+                         f"{stats.MIN_INTERVAL_RUNS} seeds, the runs)")
             fig.tight_layout()
             p = out / f"coverage_{task}.png"
             fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
     return paths
 
 
+def _rate_cell(r: dict) -> str:
+    """'0.77 [0.66, 0.80]': IQM [95% CI] over runs; below stats.MIN_INTERVAL_RUNS runs '0.26 (runs 0.14-0.36)',
+    the IQM and the range of the runs, since no interval is claimed there."""
+    if r.get("ci_low") in (None, ""):
+        return f"{float(r['iqm']):.2f} (runs {float(r['run_min']):.2f}-{float(r['run_max']):.2f})"
+    return f"{float(r['iqm']):.2f} [{float(r['ci_low']):.2f}, {float(r['ci_high']):.2f}]"
+
+
 def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -> str:
     """A markdown table of results/FIGURE/final.csv: per task and method, the success rate IQM [95% CI] over seeds
-    on each experiment ("k/S" seeds solved where the experiment is one deterministic trial per seed) and the number
-    of seeds; then coverage and reach, and the mean training wall time."""
+    (under 5 seeds the runs' range instead) on each experiment ("k/S" seeds solved where the experiment is one
+    deterministic trial per seed) and the number of seeds; then coverage and reach, and the mean training wall
+    time."""
     root = Path(results_root) / figure
     if not (root / "final.csv").exists():
         return f"(no results for {figure} yet: run `python -m prcg_minimal reproduce {figure}`)"
     rows = [r for r in csvio.read_csv(root / "final.csv") if r["fidelity"] == fidelity]
     cov = {(r["task"], r["method"], r["metric"]): r for r in csvio.read_csv(root / "coverage.csv")}
     wall = {(r["task"], r["method"]): r for r in csvio.read_csv(root / "walltime.csv")}
-    cell = lambda r: f"{float(r['iqm']):.2f} [{float(r['ci_low']):.2f}, {float(r['ci_high']):.2f}]"  # noqa: E731
+    cell = _rate_cell
     exp_cell = lambda r: r.get("solved") or cell(r)  # noqa: E731
     head = ("| task | method | seeds | " + " | ".join(f"Exp {e}" for e in evaluate.EXPERIMENTS)
             + " | coverage | reach p90 (m) | train min |")
