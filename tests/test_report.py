@@ -1,4 +1,4 @@
-"""report.tables / markdown / fidelity_agreement_onpolicy on hand-made exported runs (no training).
+"""report.tables / markdown and agreement.fidelity_agreement_onpolicy on hand-made exported runs (no training).
 
 Each fake run is written in the export format: results/runs/NAME/final.csv (every policy in both fidelities,
 rates exp1..6, episodes n1..6, outcome strings out1..6), summary.json, curves.csv.
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from prcg_minimal import evaluate
-from prcg_minimal.experiments import csvio, report, stats
+from prcg_minimal.experiments import agreement, csvio, report, stats
 from prcg_minimal.experiments.registry import RunSpec
 
 
@@ -134,11 +134,11 @@ def test_fidelity_agreement_onpolicy_counts(tmp_path):
     # door: deterministic Experiments 1-3 (one trial in both fidelities), 4-6 "1100" vs "10"
     _write_run(tmp_path, RunSpec("door", "rcg", 1, None, 200, 0),
                {"0": _both(["1", "1", "0"] + ["1100"] * 3, ["1", "0", "1"] + ["10"] * 3)}, "0")
-    rows = report.fidelity_agreement_onpolicy(tmp_path)
+    rows = agreement.fidelity_agreement_onpolicy(tmp_path)
     got = {(r["task"], r["method"]): r for r in rows}
     assert list(got) == [("door", "RCG"), ("door", "all"), ("grasp", "RCG"), ("grasp", "PRCG(4,20)"),
                          ("grasp", "all")]
-    cnt = lambda r: [r[k] for k in report.AGREEMENT_KEYS]  # noqa: E731
+    cnt = lambda r: [r[k] for k in agreement.AGREEMENT_KEYS]  # noqa: E731
     assert cnt(got[("grasp", "RCG")]) == [18, 6, 6, 18] and got[("grasp", "RCG")]["runs"] == 2
     assert got[("grasp", "RCG")]["episodes"] == 48
     assert got[("grasp", "RCG")]["agreement"] == pytest.approx(36 / 48)
@@ -149,7 +149,7 @@ def test_fidelity_agreement_onpolicy_counts(tmp_path):
     assert cnt(got[("door", "RCG")]) == [1 + 3, 1 + 3, 1, 0] and got[("door", "RCG")]["kept"] == pytest.approx(5 / 8)
     assert got[("door", "RCG")]["kept_ci_low"] == got[("door", "RCG")]["kept_ci_high"] == pytest.approx(5 / 8)
     assert (tmp_path / "fidelity_agreement_onpolicy.csv").exists()
-    md = report.markdown_fidelity(tmp_path).splitlines()
+    md = agreement.markdown_fidelity(tmp_path).splitlines()
     assert len(md) == 2 + 5 and md[4].startswith("| grasp | RCG | 2 | 48 | 18 | 6 | 6 | 18 | 0.75 [")
 
 
@@ -175,21 +175,21 @@ def test_figure_runs_tells_iterations_apart(tmp_path):
 def test_fidelity_agreement_onpolicy_bad_input(tmp_path):
     with pytest.raises(ValueError, match=r"^figures must be among \['initial_positions', 'learning_curves', "
                                          r"'parameter_search', 'rcg_bias', 'training_strategies'\]; got 'curves'$"):
-        report.fidelity_agreement_onpolicy(tmp_path, figures=("curves",))
-    assert report.fidelity_agreement_onpolicy(tmp_path) == []  # nothing exported: no rows, no file
+        agreement.fidelity_agreement_onpolicy(tmp_path, figures=("curves",))
+    assert agreement.fidelity_agreement_onpolicy(tmp_path) == []  # nothing exported: no rows, no file
     assert not (tmp_path / "fidelity_agreement_onpolicy.csv").exists()
-    assert "no on-policy fidelity agreement yet" in report.markdown_fidelity(tmp_path)
+    assert "no on-policy fidelity agreement yet" in agreement.markdown_fidelity(tmp_path)
     spec = RunSpec("grasp", "rcg", 1, None, 500, 0)
     _write_run(tmp_path, spec, {"0": _both(["10"] * 6, ["101"] * 6)}, "0")
     with pytest.raises(ValueError, match=r"final.csv: exp1 has 3 physics outcomes but only 2 kinematic ones$"):
-        report.fidelity_agreement_onpolicy(tmp_path)
+        agreement.fidelity_agreement_onpolicy(tmp_path)
 
 
 def test_run_agreement_rejects_a_bad_outcome_string(tmp_path):
     spec = RunSpec("grasp", "rcg", 1, None, 500, 0)
     _write_run(tmp_path, spec, {"0": _both(["1x"] * 6, ["1"] * 6)}, "0")
     with pytest.raises(ValueError, match=r"final.csv: out1 must hold only '0' and '1'; got '1x'$"):
-        report.run_agreement(tmp_path / "runs" / spec.name / "final.csv")
+        agreement.run_agreement(tmp_path / "runs" / spec.name / "final.csv")
 
 
 def test_no_difference_over_a_single_run(door_runs):

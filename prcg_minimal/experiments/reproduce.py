@@ -2,8 +2,9 @@
 write the figure's small tables and PNGs to results/.
 
 Project dependencies: prcg_minimal.evaluate; prcg_minimal.experiments.registry (figures, run names), .runs,
-.report (the tables and figures), .checkpoints, .csvio, .policy_file (the exported policies), .provenance
-(provenance.json of every export); prcg_minimal.fast (the figure runs take the fast path).
+.report (the tables and figures), .agreement (the fidelities on the same episodes), .checkpoints, .csvio,
+.policy_file (the exported policies), .provenance (provenance.json of every export); prcg_minimal.fast (the
+figure runs take the fast path).
 
     FIGURE               runs, per task and seed                                           notebook
     rcg_bias             RCG (grasp only)                                                  03
@@ -52,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from prcg_minimal import evaluate
-from prcg_minimal.experiments import checkpoints, csvio, policy_file, provenance, registry, report, runs
+from prcg_minimal.experiments import agreement, checkpoints, csvio, policy_file, provenance, registry, report, runs
 from prcg_minimal.experiments.registry import FIGURES, RunSpec
 from prcg_minimal.fast.path import FastPath
 
@@ -310,7 +311,7 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
         return {"runs": 0, "of": len(todo), "pngs": [], "summaries": []}
     tab = report.tables(figure, done, Path(results_root))
     if figure == "learning_curves":  # the fidelities' agreement on the reported policies' own test episodes
-        report.fidelity_agreement_onpolicy(results_root, figures=(figure,))
+        agreement.fidelity_agreement_onpolicy(results_root, figures=(figure,))
     pngs = report.figures(figure, done, Path(results_root))
     if verbose:
         print(f"[{figure}] {len(done)}/{len(todo)} runs; wrote {Path(results_root) / figure}/ "

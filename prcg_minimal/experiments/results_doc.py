@@ -1,12 +1,12 @@
 """docs/results.md: the prose is written by hand, every table in it is generated from results/ by report.py.
 
-Project dependencies: prcg_minimal.experiments.report.
+Project dependencies: prcg_minimal.experiments.report, .agreement.
 
 A table lives between two markers; `refresh` regenerates what is between them and leaves the rest alone:
 
     <!-- report: final FIGURE [FIDELITY] -->          report.markdown(FIGURE, fidelity=FIDELITY or kinematic)
     <!-- report: compare FIGURE [MEASURE] -->         report.markdown_compare(FIGURE), only MEASURE if given
-    <!-- report: fidelity -->                         report.markdown_fidelity()
+    <!-- report: fidelity -->                         agreement.markdown_fidelity()
     ... generated lines ...
     <!-- /report -->
 
@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-from prcg_minimal.experiments import report
+from prcg_minimal.experiments import agreement, report
 
 _BLOCK = re.compile(r"(<!-- report: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- /report -->)", re.S)
 
@@ -27,7 +27,7 @@ def render(spec: str, results_root="results") -> str:
     """The table a marker's spec names (see the module docstring)."""
     kind, _, rest = spec.strip().partition(" ")
     if kind == "fidelity":
-        return report.markdown_fidelity(results_root)
+        return agreement.markdown_fidelity(results_root)
     figure, _, arg = rest.strip().partition(" ")
     if kind == "final":
         return report.markdown(figure, results_root, fidelity=arg or "kinematic")
