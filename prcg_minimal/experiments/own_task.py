@@ -65,19 +65,6 @@ def iterations_for(budget: int, m: int, tiny: bool = False) -> int:
     return max(1, budget // (m * (ppo_cfg.batch_steps + rcg_cfg.n_visited)))
 
 
-def select(method: str, pols: dict, n_per_level: int) -> str:
-    """The reported policy's name among pols {name: policy}: PRCG's best of m on the selection episodes (they
-    share none with the test set), the single model otherwise (runs.reported_policy)."""
-    names, sel = list(pols), None
-    if runs.needs_selection(method, names):
-        env = registry.env_fn_for(TASK)()
-        try:
-            _, sel = evaluate.select_best([pols[n] for n in names], env, n_per_level)
-        finally:
-            env.close()
-    return runs.reported_policy(method, names, sel)
-
-
 def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool = False, tiny: bool = False,
               n_test: int = N_TEST) -> dict:
     """Train one arm with one seed for `budget` env steps into out/ARM_sSEED; returns its row (the test success,
@@ -113,7 +100,11 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
                                            eval_episodes=n_select, verbose=verbose, tiny=tiny)
         train_s = time.perf_counter() - t0
         pols = runs.policies(method, [ln.agent for ln in learners])
-        chosen = select(method, pols, n_select)
+        env = registry.env_fn_for(TASK)()
+        try:  # PRCG's best of 4 on the selection episodes, which share none with the test set
+            chosen, _ = runs.choose(method, pols, env, n_select)
+        finally:
+            env.close()
         policy = pols[chosen]
         walk = registry.rcg_config(TASK, tiny).n_visited * m * its
         steps = int(sum(r["env_steps"] for r in hist)) + walk
@@ -141,8 +132,7 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             x = [float(r[score]) for r in rs]
             m, lo, hi = stats.bootstrap_ci(x)
-            # no interval where the method gives none: too few runs (exploratory), or every resample equal
-            if len(x) < stats.MIN_INTERVAL_RUNS or hi - lo < 1e-12:
+            if stats.shown_verdict(lo, hi, len(x)):  # too few runs, or every resample equal: no interval
                 lo = hi = float("nan")
             row.update({score: round(m, 3), f"{score}_low": _r(lo), f"{score}_high": _r(hi),
                         f"{score}_runs": " ".join(f"{v:.2f}" for v in x)})
@@ -157,9 +147,7 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             xa, xb = [float(r[score]) for r in by[a]], [float(r[score]) for r in by[b]]
             d, lo, hi = stats.diff_ci(xa, xb)
-            word = stats.verdict(lo, hi, len(xa), len(xb))
-            if word != "exploratory" and hi - lo < 1e-12:
-                word = "no spread"  # every resample equal: no interval (as report.compare_row)
+            word = stats.shown_verdict(lo, hi, len(xa), len(xb)) or stats.verdict(lo, hi, len(xa), len(xb))
             if word in ("exploratory", "no spread"):
                 lo = hi = float("nan")
             row = {"a": ARMS[a], "b": ARMS[b], "score": score, "runs_a": len(xa), "runs_b": len(xb),

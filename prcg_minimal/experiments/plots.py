@@ -6,19 +6,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from prcg_minimal.experiments.stats import MIN_INTERVAL_RUNS, iqm_band
+from prcg_minimal.experiments.stats import MIN_INTERVAL_RUNS, iqm, iqm_band
 
 
 def plot_band(ax, x, curves, label: str, color=None, **kw):
     """Draw the IQM curve over runs with its 95% bootstrap band; under MIN_INTERVAL_RUNS runs the runs themselves
     as thin lines instead of a band (no interval is claimed there). Returns the IQM line."""
-    mid, lo, hi = iqm_band(curves, **kw)
     n = np.shape(curves)[0]
-    if n < MIN_INTERVAL_RUNS:
-        (line,) = ax.plot(x, mid, label=f"{label} (n={n}, runs shown)", color=color)
+    if n < MIN_INTERVAL_RUNS:  # no bootstrap: no band is drawn
+        (line,) = ax.plot(x, iqm(curves), label=f"{label} (n={n}, runs shown)", color=color)
         for run in np.atleast_2d(curves):
             ax.plot(x, run, color=line.get_color(), alpha=0.35, linewidth=0.7)
         return line
+    mid, lo, hi = iqm_band(curves, **kw)
     (line,) = ax.plot(x, mid, label=f"{label} (n={n})", color=color)
     ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
     return line

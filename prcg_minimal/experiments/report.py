@@ -56,11 +56,11 @@ def _run_drawdown(root: Path, spec, exps) -> float:
 
 def _ci_row(values, **key) -> dict:
     """One table row: the IQM over runs of one number per run, its 95% bootstrap interval over runs (none below
-    stats.MIN_INTERVAL_RUNS runs, where the percentile interval's coverage falls well short of 95%) and the runs'
-    range."""
+    stats.MIN_INTERVAL_RUNS runs, where the percentile interval's coverage falls well short of 95%, nor where every
+    resample is equal) and the runs' range."""
     v = np.asarray(values, float)
     mid, lo, hi = stats.bootstrap_ci(v)
-    if len(v) < stats.MIN_INTERVAL_RUNS:
+    if stats.shown_verdict(lo, hi, len(v)):
         lo = hi = None
     return {**key, "seeds": len(v), "iqm": mid, "ci_low": lo, "ci_high": hi, "run_min": float(v.min()),
             "run_max": float(v.max())}
@@ -96,9 +96,7 @@ def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
     on a side (exploratory: the runs are shown instead) or a bootstrap of zero width (every resample equal)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     d, lo, hi = stats.diff_ci(a, b)
-    word = stats.verdict(lo, hi, len(a), len(b))
-    if word != "exploratory" and hi - lo < 1e-12:
-        word = "no spread"
+    word = stats.shown_verdict(lo, hi, len(a), len(b)) or stats.verdict(lo, hi, len(a), len(b))
     if word in ("exploratory", "no spread"):
         lo = hi = None
     row = {**key, "measure": measure, "seeds_a": len(a), "seeds_b": len(b), "iqm_diff": d, "ci_low": lo,

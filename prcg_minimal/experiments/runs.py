@@ -57,6 +57,15 @@ def reported_policy(method: str, names: list, selection: list | None) -> str:
     return names[int(np.argmax(selection))]
 
 
+def choose(method: str, pols: dict, env, n_episodes: int) -> tuple[str, list | None]:
+    """The reported policy's name among pols {name: policy} and, where a best-of-m choice is made, every model's
+    selection score (n_episodes per level on the selection episodes, never a test episode); else None."""
+    names, sel = list(pols), None
+    if needs_selection(method, names):
+        _, sel = evaluate.select_best([pols[n] for n in names], env, n_episodes)
+    return reported_policy(method, names, sel), sel
+
+
 def make_evaluate_fn(method: str, env_fn, n_episodes: int, exchange=None):
     """An evaluation hook: success rate of every policy on Experiments 1-6 (test episodes) -> columns
     exp{e}_{policy}; where a best-of-m choice is needed, each model's success on the selection episodes (n_episodes
@@ -71,11 +80,9 @@ def make_evaluate_fn(method: str, env_fn, n_episodes: int, exchange=None):
         for name, pol in pols.items():
             for e, rate in evaluate.evaluate_policy(pol, env, n_episodes).items():
                 row[f"exp{e}_{name}"] = rate
-        names, sel = list(pols), None
-        if needs_selection(method, names):
-            _, sel = evaluate.select_best([pols[n] for n in names], env, n_episodes)
-            row.update({f"sel_{n}": s for n, s in zip(names, sel)})
-        chosen = reported_policy(method, names, sel)
+        chosen, sel = choose(method, pols, env, n_episodes)
+        if sel is not None:
+            row.update({f"sel_{n}": s for n, s in zip(pols, sel)})
         row["chosen"] = chosen
         row.update({f"exp{e}_rep": row[f"exp{e}_{chosen}"] for e in evaluate.EXPERIMENTS})
         return row

@@ -159,6 +159,14 @@ def verdict(low: float, high: float, runs_a: int, runs_b: int) -> str:
     return "no difference detected"
 
 
+def shown_verdict(low: float, high: float, *runs: int) -> str | None:
+    """Why [low, high] may not be printed as an interval, or None where it may: 'exploratory' (fewer than
+    MIN_INTERVAL_RUNS runs on a side) or 'no spread' (a bootstrap of zero width: every resample equal)."""
+    if min(runs) < MIN_INTERVAL_RUNS:
+        return "exploratory"
+    return "no spread" if high - low < 1e-12 else None
+
+
 def iqm_band(curves, n_boot: int = 1000, alpha: float = 0.05,
              rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per time point IQM over runs and its bootstrap interval. curves: (runs, T) -> three (T,) arrays.
