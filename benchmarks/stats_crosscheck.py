@@ -1,13 +1,15 @@
-"""Cross-check of the run-level statistics (prcg_minimal.experiments.plots) against rliable (Agarwal et al. 2021).
+"""Cross-check of the run-level statistics (prcg_minimal.experiments.stats) against rliable (Agarwal et al. 2021).
 
-Dependencies: prcg_minimal.experiments.plots, prcg_minimal.experiments.report (COMPARE, read_csv, figure_runs); rliable
+Dependencies: prcg_minimal.experiments.stats, .registry (COMPARE), .report (figure_runs), .csvio; rliable
 (requirements-bench.txt).
 
     scores      per run: the reported policy's mean kinematic success over a claim's experiments, from
                 results/runs/*/final.csv where those are in the current export format (n1..n6 columns) of the main
                 comparison (report.figure_runs; the K search's 100-iteration runs carry the same labels), else
                 synthetic: per run a latent skill u ~ N(mu, 0.1^2), six columns clip(u + N(0, 0.02^2), 0, 1)
-    ours        stats.bootstrap_ci(scores) per method; stats.diff_ci(a, b) per claim
+    ours        stats.bootstrap_ci(scores) per method, a percentile interval widened by sqrt(n / (n - 1)) about
+                the IQM (n runs), so its width over rliable's plain one is that factor up to Monte-Carlo noise;
+                stats.diff_ci(a, b) per claim, not widened (a width ratio of 1)
     rliable     metrics.aggregate_iqm and library.get_interval_estimates on a (runs, 1) matrix (one task column:
                 the run is the unit), percentile bootstrap; the claims with StratifiedIndependentBootstrap
                 (each method's runs resampled on their own), percentile

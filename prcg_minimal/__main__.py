@@ -126,7 +126,7 @@ def _queue(args) -> None:
 def _maze(args) -> None:
     import torch
 
-    from prcg_minimal.experiments import own_task, stats
+    from prcg_minimal.experiments import own_task
 
     torch.set_num_threads(1)
     if not args.summarize_only:
@@ -141,7 +141,7 @@ def _maze(args) -> None:
         lo, hi = (r[f"{k}low"], r[f"{k}high"]) if k else (r["ci_low"], r["ci_high"])
         sign = "" if k else "+"  # rates unsigned, differences signed
         if lo == "":  # too few runs for an interval, or every resample equal
-            return f"({r.get('verdict') or ('exploratory' if r['runs'] < stats.MIN_INTERVAL_RUNS else 'no spread')})"
+            return f"({r[f'{k}note'] if k else r['verdict']})"
         return f"[{lo:{sign}.2f}, {hi:{sign}.2f}]"
     for r in arms:
         print(f"{r['label']:24s} runs {r['runs']}: far {r['far']:.2f} {span(r, 'far_')} (runs {r['far_runs']}) "

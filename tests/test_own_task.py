@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("gymnasium_robotics")
 from prcg_minimal import __main__ as cli  # noqa: E402
 from prcg_minimal import evaluate  # noqa: E402
-from prcg_minimal.experiments import own_task, provenance, registry, runs  # noqa: E402
+from prcg_minimal.experiments import own_task, provenance, registry, runs, stats  # noqa: E402
 
 
 @pytest.mark.parametrize("arm", sorted(own_task.ARMS))
@@ -42,10 +42,13 @@ def _rows(arms, n):
 
 def test_below_five_runs_the_summary_is_exploratory_and_prints_no_interval():
     arms, diffs = own_task.summarize(_rows(own_task.ARMS, 3))
-    assert all(r["far_low"] == "" and len(r["far_runs"].split()) == 3 for r in arms)
+    assert all(r["far_low"] == "" and r["far_note"] == "exploratory" and len(r["far_runs"].split()) == 3 for r in arms)
     assert all(d["verdict"] == "exploratory" and d["ci_low"] == "" and "paired_diff" not in d for d in diffs)
     arms, diffs = own_task.summarize(_rows(own_task.ARMS, 5))
-    assert all(r["far_low"] <= r["far"] <= r["far_high"] and r["far_fixed_solved"] == 2 for r in arms)
+    assert all(r["far_low"] <= r["far"] <= r["far_high"] and r["far_note"] == "" and r["far_fixed_solved"] == 2
+               for r in arms)
+    assert not any("paired_diff" in d for d in diffs)  # 5 seeds: too few for a paired interval
+    _, diffs = own_task.summarize(_rows(own_task.ARMS, stats.MIN_PAIRED_RUNS))
     paired = {(d["a"], d["b"]) for d in diffs if "paired_diff" in d}
     assert paired == {("PRCG(4,20)", "RCG")}  # only RCG learners share their streams across methods
 

@@ -31,7 +31,7 @@ def test_iqm_band_shapes_and_constant_curves():
 
 def test_iqm_band_resamples_whole_runs():
     # two runs that are each constant over time: every resample picks whole runs, so at every time point the
-    # resampled IQM is one of 0, 0.5, 1 and the band is the same at all points
+    # resampled IQM is one of 0, 0.5, 1 and the band is the same at all points (widened, then kept within the runs)
     curves = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
     mid, lo, hi = stats.iqm_band(curves, rng=np.random.default_rng(3))
     np.testing.assert_allclose(mid, 0.5)

@@ -205,7 +205,7 @@ def test_no_difference_over_a_single_run(door_runs):
     assert not (root / "learning_curves" / "compare.csv").exists()
 
 
-def test_five_runs_a_side_give_an_interval_a_verdict_and_the_paired_difference(door_runs):
+def test_five_runs_a_side_give_an_interval_and_a_verdict_ten_the_paired_difference(door_runs):
     root, done = door_runs
     for seed, (det, k_rcg, k_prcg) in zip((3, 4), (("100", 1, 8), ("010", 5, 10))):
         done.append(_write_run(root, RunSpec("door", "rcg", 1, None, 200, seed),
@@ -219,7 +219,16 @@ def test_five_runs_a_side_give_an_interval_a_verdict_and_the_paired_difference(d
     assert (five["iqm"], five["ci_low"], five["ci_high"]) == pytest.approx(stats.bootstrap_ci(b))  # 5 runs: interval
     assert (head["iqm_diff"], head["ci_low"], head["ci_high"]) == pytest.approx(stats.diff_ci(a, b))
     assert head["verdict"] == stats.verdict(head["ci_low"], head["ci_high"], 5, 5) == "ahead"
-    assert head["paired_seeds"] == 5
+    assert "paired_seeds" not in head and stats.MIN_PAIRED_RUNS == 10  # 5 common seeds: no paired interval
+    for seed in range(5, 10):  # 10 common seeds: the paired difference beside the unpaired one
+        done.append(_write_run(root, RunSpec("door", "rcg", 1, None, 200, seed),
+                               {"0": {"kinematic": _door_outcomes("000", seed - 3)}}, "0"))
+        done.append(_write_run(root, RunSpec("door", "prcg", 4, 20, 200, seed),
+                               {"0": {"kinematic": _door_outcomes("111", seed)}}, "0"))
+    head = next(r for r in report.tables("learning_curves", done, root)["compare"]
+                if r["measure"] == "success, exps 5,6")
+    a, b = np.r_[a, np.arange(5, 10) / 10], np.r_[b, np.arange(2, 7) / 10]
+    assert head["paired_seeds"] == 10
     assert (head["paired_diff"], head["paired_low"], head["paired_high"]) == pytest.approx(stats.paired_diff_ci(a, b))
 
 

@@ -1,7 +1,9 @@
-"""docs/results.md's generated tables: markers are refreshed in place, the prose around them is kept."""
+"""The docs' generated tables: markers are refreshed in place, the prose around them is kept, and every marked table
+in docs/results.md and docs/design.md is the one the committed results give."""
 from __future__ import annotations
 
 import pytest
+from conftest import ROOT
 
 from prcg_minimal.experiments import results_doc
 
@@ -25,5 +27,29 @@ def test_refresh_replaces_only_marked_blocks(tmp_path):
 
 
 def test_unknown_marker_kind_raises():
-    with pytest.raises(ValueError, match="a marker's kind must be final, compare or fidelity; got 'plot x'"):
+    with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity or halfwidths; got 'plot x"):
         results_doc.render("plot x")
+
+
+def test_halfwidths_list_only_comparisons_with_enough_seeds_and_their_paired_width(tmp_path):
+    fig = tmp_path / "learning_curves"
+    fig.mkdir()
+    (fig / "compare.csv").write_text(
+        "task,a,b,fidelity,measure,seeds_a,seeds_b,iqm_diff,ci_low,ci_high,solved_a,paired_seeds,paired_low,"
+        "paired_high\n"
+        "key,\"PRCG(4,20)\",RCG,kinematic,\"success, exps 5,6\",20,20,0.2,0.08,0.3,,20,0.1,0.26\n"
+        "key,\"PRCG(4,20)\",RCG,kinematic,exp 2,20,20,0.2,-0.1,0.5,7/20,,,\n"  # a trial row: no half-width
+        "key,\"PRCG(2,20)\",RCG,kinematic,\"success, exps 5,6\",5,20,0.1,-0.2,0.4,,,,\n")  # 5 seeds: not listed
+    text = results_doc.render("halfwidths learning_curves", tmp_path)
+    assert text.splitlines()[2:] == ["| key | PRCG(4,20) - RCG | kinematic | success, exps 5,6 | 20 / 20 | 0.11 | "
+                                     "0.08 (20) |"]
+    assert "(no comparison of learning_curves with 30 runs a side or more yet)" == \
+        results_doc.render("halfwidths learning_curves 30", tmp_path)
+
+
+@pytest.mark.parametrize("doc", results_doc.DOCS)
+def test_every_marked_table_in_the_docs_is_the_one_the_committed_results_give(doc, tmp_path):
+    copy = tmp_path / "doc.md"
+    copy.write_text((ROOT / doc).read_text())
+    results_doc.refresh(copy, ROOT / "results")
+    assert copy.read_text() == (ROOT / doc).read_text(), f"{doc}: run python -m prcg_minimal.experiments.results_doc"

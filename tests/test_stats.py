@@ -6,6 +6,8 @@ symmetric around mu, and the population IQM equals the population mean: the true
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -132,6 +134,53 @@ def test_three_runs_per_arm_fall_short_which_is_why_they_are_exploratory():
     cov = _coverage(3, 3, "low, skewed", "middle")
     print(f"3 vs 3 runs: coverage {cov:.3f}")
     assert cov < 0.90 and stats.MIN_INTERVAL_RUNS == 5
+
+
+_OWN = {**_SCORES, "at the ceiling": lambda r, n: np.minimum(1.0, 1.1 * r.beta(6, 1, n))}  # 44% of runs at 1
+
+
+def _single_coverage(n: int, dist: str, reps: int = 1000, seed: int = 0) -> float:
+    rng, big = np.random.default_rng(seed), np.random.default_rng(1)
+    true = stats.iqm(_OWN[dist](big, 400_000))
+    hits = 0
+    for _ in range(reps):
+        _, lo, hi = stats.bootstrap_ci(_OWN[dist](rng, n), n_boot=1000, rng=rng)
+        hits += lo <= true <= hi
+    return hits / reps
+
+
+@pytest.mark.parametrize("n", [5, 10, 20])
+def test_a_methods_own_interval_covers_its_iqm_at_the_run_counts_in_use(n):
+    """A method's own 95% interval (its IQM over n runs, widened by sqrt(n / (n - 1)), within the runs' range)
+    covers the population IQM at least 90% of the time at 5, 10 and 20 runs (the door's and baselines', grasp's and
+    key's), for key-like, grasp-like, middle and ceiling scores."""
+    for dist in _OWN:
+        cov = _single_coverage(n, dist)
+        print(f"{n} runs, {dist}: coverage {cov:.3f}")
+        assert cov >= 0.90
+
+
+def _paired_coverage(n: int, reps: int = 600, rho: float = 0.5) -> float:
+    """Same-seed runs of two methods: key-like a and middle b, correlated through a Gaussian copula (rho)."""
+    big = np.random.default_rng(1)
+    qa, qb = np.sort(_SCORES["low, skewed"](big, 200_000)), np.sort(_SCORES["middle"](big, 200_000))
+    true = qa.mean() - qb.mean()  # the paired statistic is the mean per-seed difference
+    rng, hits = np.random.default_rng(3), 0
+    for _ in range(reps):
+        z = rng.normal(size=(n, 2))
+        z[:, 1] = rho * z[:, 0] + np.sqrt(1 - rho ** 2) * z[:, 1]
+        u = 0.5 * (1 + np.vectorize(math.erf)(z / np.sqrt(2)))  # (n, 2) uniform ranks, correlated
+        a, b = qa[(u[:, 0] * (len(qa) - 1)).astype(int)], qb[(u[:, 1] * (len(qb) - 1)).astype(int)]
+        _, lo, hi = stats.paired_diff_ci(a, b, n_boot=1000, rng=rng)
+        hits += lo <= true <= hi
+    return hits / reps
+
+
+def test_the_paired_interval_covers_from_ten_seeds_and_not_at_five():
+    """Why stats.MIN_PAIRED_RUNS is 10: a resampled mean of 5 per-seed differences covers well under 90%."""
+    covs = {n: _paired_coverage(n) for n in (5, stats.MIN_PAIRED_RUNS, 20)}
+    print("paired coverage by seeds: " + ", ".join(f"{n}: {c:.3f}" for n, c in covs.items()))
+    assert covs[5] < 0.90 <= min(covs[stats.MIN_PAIRED_RUNS], covs[20]) and stats.MIN_PAIRED_RUNS == 10
 
 
 def test_paired_diff_ci_oracle_and_bad_input():

@@ -55,7 +55,7 @@ BUDGETS = {"InvertedPendulum-v5": 20_000, "InvertedDoublePendulum-v5": 30_000}
 CONTROL = "p-ddpg-ai-noswap"
 SHOWN = (*METHODS, CONTROL)
 N_MODELS = {"ddpg": 1, "ddpg-ai": 1, "p-ddpg-ai": 4, CONTROL: 4}
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ("results/ddpg_ai/curves_50k.csv", "results/ddpg_ai/noswap_50k.csv")
 EXTRA_GLOB = "extra_*.csv"  # more seeds, written by --run into results/ddpg_ai/
 

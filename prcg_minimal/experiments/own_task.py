@@ -132,9 +132,10 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             x = [float(r[score]) for r in rs]
             m, lo, hi = stats.bootstrap_ci(x)
-            if stats.shown_verdict(lo, hi, len(x)):  # too few runs, or every resample equal: no interval
+            note = stats.shown_verdict(lo, hi, len(x)) or ""  # too few runs, or every resample equal: no interval
+            if note:
                 lo = hi = float("nan")
-            row.update({score: round(m, 3), f"{score}_low": _r(lo), f"{score}_high": _r(hi),
+            row.update({score: round(m, 3), f"{score}_low": _r(lo), f"{score}_high": _r(hi), f"{score}_note": note,
                         f"{score}_runs": " ".join(f"{v:.2f}" for v in x)})
         k = sum(float(r["far_fixed"]) > 0.5 for r in rs)
         lo, hi = stats.wilson(k, len(rs))
@@ -155,7 +156,7 @@ def summarize(rows: list) -> tuple[list, list]:
                    "scores_a": " ".join(f"{v:.2f}" for v in xa), "scores_b": " ".join(f"{v:.2f}" for v in xb)}
             seeds = sorted({int(r["seed"]) for r in by[a]} & {int(r["seed"]) for r in by[b]})
             # paired by construction only where both arms are RCG learners (learner 0 shares its streams)
-            if {a, b} <= {"rcg", "prcg"} and len(seeds) == len(xa) == len(xb) >= stats.MIN_INTERVAL_RUNS:
+            if {a, b} <= {"rcg", "prcg"} and len(seeds) == len(xa) == len(xb) >= stats.MIN_PAIRED_RUNS:
                 pd, plo, phi = stats.paired_diff_ci(xa, xb)
                 row.update({"paired_diff": round(pd, 3), "paired_low": round(plo, 3), "paired_high": round(phi, 3)})
             diffs.append(row)

@@ -19,8 +19,8 @@ The run (one seed) is the unit of every interval (stats.py says why):
     results/FIGURE/walltime.csv   training wall time per run (mean, median) and in all, env steps per run
     results/FIGURE/compare.csv    the paper's claims (registry.COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
-markdown() and markdown_compare() render them for the notebooks and docs/results.md; the fidelities' agreement
-on the same episodes is agreement.py's.
+markdown(), markdown_compare() and markdown_halfwidths() render them for the notebooks and the docs; the
+fidelities' agreement on the same episodes is agreement.py's.
 
 A run's final.csv (one row per policy and fidelity): task, method, seed, iteration, fidelity, policy, selected,
 selection_score, episodes, exp1..exp6 (success rates), n1..n6 (episodes per experiment), out1..out6 (outcomes
@@ -91,9 +91,10 @@ def _span(n: np.ndarray) -> str:
 
 def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
     """One compare.csv row of a difference a - b (one score per run): the unpaired IQM difference with its 95%
-    bootstrap interval, the paired one over the seeds both methods ran, the verdict word (stats.verdict) and every
-    run's score. No interval is written where the method cannot give one: fewer than stats.MIN_INTERVAL_RUNS runs
-    on a side (exploratory: the runs are shown instead) or a bootstrap of zero width (every resample equal)."""
+    bootstrap interval, the paired one over the seeds both methods ran (from stats.MIN_PAIRED_RUNS of them), the
+    verdict word (stats.verdict) and every run's score. No interval is written where the method cannot give one:
+    fewer than stats.MIN_INTERVAL_RUNS runs on a side (exploratory: the runs are shown instead) or a bootstrap of
+    zero width (every resample equal)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     d, lo, hi = stats.diff_ci(a, b)
     word = stats.shown_verdict(lo, hi, len(a), len(b)) or stats.verdict(lo, hi, len(a), len(b))
@@ -103,7 +104,7 @@ def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
            "ci_high": hi, "verdict": word, "scores_a": " ".join(f"{v:.3f}" for v in a),
            "scores_b": " ".join(f"{v:.3f}" for v in b)}
     common = sorted(set(seeds_a) & set(seeds_b))
-    if len(common) >= stats.MIN_INTERVAL_RUNS:
+    if len(common) >= stats.MIN_PAIRED_RUNS:
         ia, ib = ({s: i for i, s in enumerate(seeds)} for seeds in (seeds_a, seeds_b))
         pd, plo, phi = stats.paired_diff_ci(a[[ia[s] for s in common]], b[[ib[s] for s in common]])
         row.update({"paired_seeds": len(common), "paired_diff": pd, "paired_low": plo, "paired_high": phi})
@@ -326,6 +327,26 @@ def markdown_compare(figure: str, results_root="results", measures=None) -> str:
                   if r.get("paired_diff") not in (None, "") else "-")
         lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']}{solved} | "
                      f"{_interval(r)} | {r.get('verdict', '')} | {paired} | {r['seeds_a']} / {r['seeds_b']} |")
+    return "\n".join(lines)
+
+
+def markdown_halfwidths(figure: str, results_root="results", min_seeds: int = 10) -> str:
+    """The 95% half-widths reached by the comparisons of results/FIGURE/compare.csv with at least `min_seeds` runs a
+    side (the ones that were given more seeds), unpaired and paired, one row per claim score and fidelity: the
+    numbers to set beside the half-widths planned before training (docs/design.md, section 5a)."""
+    path = Path(results_root) / figure / "compare.csv"
+    rows = [r for r in (csvio.read_csv(path) if path.exists() else [])
+            if r.get("ci_low") not in (None, "") and not r.get("solved_a")
+            and min(int(r["seeds_a"]), int(r["seeds_b"])) >= min_seeds]
+    if not rows:
+        return f"(no comparison of {figure} with {min_seeds} runs a side or more yet)"
+    lines = ["| task | a - b | fidelity | measure | seeds a / b | half-width unpaired | paired (seeds) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        paired = (f"{(float(r['paired_high']) - float(r['paired_low'])) / 2:.2f} ({r['paired_seeds']})"
+                  if r.get("paired_low") not in (None, "") else "-")
+        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | {r['seeds_a']} / "
+                     f"{r['seeds_b']} | {(float(r['ci_high']) - float(r['ci_low'])) / 2:.2f} | {paired} |")
     return "\n".join(lines)
 
 

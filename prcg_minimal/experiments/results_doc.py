@@ -1,4 +1,4 @@
-"""docs/results.md: the prose is written by hand, every table in it is generated from results/ by report.py.
+"""docs/results.md and docs/design.md: the prose is written by hand, every marked table is generated from results/.
 
 Project dependencies: prcg_minimal.experiments.report, .agreement.
 
@@ -7,10 +7,11 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: final FIGURE [FIDELITY] -->          report.markdown(FIGURE, fidelity=FIDELITY or kinematic)
     <!-- report: compare FIGURE [MEASURE] -->         report.markdown_compare(FIGURE), only MEASURE if given
     <!-- report: fidelity -->                         agreement.markdown_fidelity()
+    <!-- report: halfwidths FIGURE [MIN_SEEDS] -->    report.markdown_halfwidths(FIGURE, min_seeds=MIN_SEEDS or 10)
     ... generated lines ...
     <!-- /report -->
 
-    python -m prcg_minimal.experiments.results_doc [docs/results.md] [results]     (after `reproduce`)
+    python -m prcg_minimal.experiments.results_doc [DOC ...]     (after `reproduce`; default: both docs)
 """
 from __future__ import annotations
 
@@ -33,7 +34,9 @@ def render(spec: str, results_root="results") -> str:
         return report.markdown(figure, results_root, fidelity=arg or "kinematic")
     if kind == "compare":
         return report.markdown_compare(figure, results_root, measures=(arg,) if arg else None)
-    raise ValueError(f"results_doc: a marker's kind must be final, compare or fidelity; got {spec!r}")
+    if kind == "halfwidths":
+        return report.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
+    raise ValueError(f"results_doc: a marker's kind must be final, compare, fidelity or halfwidths; got {spec!r}")
 
 
 def refresh(path="docs/results.md", results_root="results") -> int:
@@ -51,7 +54,8 @@ def refresh(path="docs/results.md", results_root="results") -> int:
     return n
 
 
+DOCS = ("docs/results.md", "docs/design.md")
+
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    count = refresh(*args[:2])
-    print(f"refreshed {count} tables in {args[0] if args else 'docs/results.md'}")
+    for doc in sys.argv[1:] or DOCS:
+        print(f"refreshed {refresh(doc)} tables in {doc}")

@@ -10,10 +10,14 @@ Statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statistical
   the six experiments of a run are six measurements of the same policy, not six samples;
 - a 95% percentile bootstrap interval over runs: resample the runs with replacement, recompute the IQM
   of their scores, take the 2.5% and 97.5% percentiles;
+- a one-sample interval (a method's own score, or the per-seed differences of paired runs) widened about its
+  estimate by sqrt(n / (n - 1)): resampling n runs spreads like a variance with divisor n, and at 5 to 6 runs
+  the plain percentile interval of a skewed score falls short of 0.90 coverage (tests/test_stats.py measures it);
 - a difference between two methods: each method's runs are resampled on their own, the IQM difference per
-  resample gives the interval. Same-seed runs of two methods share their learner 0's streams, so they are paired
-  as well: paired_diff_ci resamples the per-seed differences, reported beside (docs/design.md says which the
-  verdicts use);
+  resample gives the interval (not widened: two arms' resamples combine to a near-symmetric spread that already
+  covers more than 0.90 at 5 runs a side). Same-seed runs of two methods share their learner 0's streams, so they
+  are paired as well: paired_diff_ci resamples the per-seed differences, from MIN_PAIRED_RUNS seeds, reported
+  beside (docs/design.md says which the verdicts use);
 - where an experiment is one deterministic trial per seed (door and key, Experiments 1-3), the seeds solved out
   of S per method, and their difference with Newcombe's score interval (solved_diff_ci);
 - words from intervals by one rule (verdict): "ahead" only where the interval excludes zero.
@@ -73,7 +77,8 @@ def _boot_iqm(x: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarra
 
 def bootstrap_ci(per_run, n_boot: int = 2000, alpha: float = 0.05,
                  rng: np.random.Generator | None = None) -> tuple[float, float, float]:
-    """(IQM, low, high) of one score per run, with a 1 - alpha percentile bootstrap interval over runs.
+    """(IQM, low, high) of one score per run, with a 1 - alpha percentile bootstrap interval over runs, widened by
+    sqrt(n / (n - 1)) about the IQM (n runs; see the module docstring).
 
     per_run: (runs,), e.g. each run's mean success over the experiments of a claim, or its coverage. The
     runs are the unit: a run's experiments must be averaged into its score before, not resampled apart.
@@ -82,9 +87,21 @@ def bootstrap_ci(per_run, n_boot: int = 2000, alpha: float = 0.05,
     x = _per_run(per_run, "per_run")
     _check(n_boot, alpha)
     rng = rng if rng is not None else np.random.default_rng(0)
-    boots = _boot_iqm(x, n_boot, rng)
-    lo, hi = np.percentile(boots, [100 * alpha / 2, 100 * (1 - alpha / 2)])
-    return float(iqm(x)), float(lo), float(hi)
+    m = float(iqm(x))
+    lo, hi = _widened(m, _boot_iqm(x, n_boot, rng), x, alpha)
+    return m, float(lo), float(hi)
+
+
+def _widened(estimate, boots: np.ndarray, runs: np.ndarray, alpha: float):
+    """The 1 - alpha percentile interval of a one-sample bootstrap over `runs`, stretched about the estimate by
+    sqrt(n / (n - 1)) (n runs) so that its spread is that of a variance with divisor n - 1, and kept within the
+    runs' own range, where every resampled statistic lies (a success rate stays in [0, 1]).
+    runs: (n,) with boots (n_boot,) and a float estimate, or (n, T) with boots (n_boot, T) and a (T,) estimate."""
+    n = len(runs)
+    lo, hi = np.percentile(boots, [100 * alpha / 2, 100 * (1 - alpha / 2)], axis=0)
+    c = np.sqrt(n / (n - 1)) if n > 1 else 1.0
+    return (np.maximum(estimate + c * (lo - estimate), runs.min(axis=0)),
+            np.minimum(estimate + c * (hi - estimate), runs.max(axis=0)))
 
 
 def diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
@@ -106,7 +123,9 @@ def diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
 def paired_diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
                    rng: np.random.Generator | None = None) -> tuple[float, float, float]:
     """(mean of a - b, low, high) over paired runs: a[i] and b[i] come from the same seed (their learner 0 shares
-    its streams, swap.make_learner), so the per-seed differences are resampled, one seed at a time."""
+    its streams, swap.make_learner), so the per-seed differences are resampled, one seed at a time, and the
+    interval widened like bootstrap_ci's. Callers report it from MIN_PAIRED_RUNS seeds: at 5 seeds a resampled mean of
+    5 differences falls well short of 0.90 coverage (tests/test_stats.py)."""
     xa, xb = _per_run(a, "a"), _per_run(b, "b")
     if len(xa) != len(xb):
         raise ValueError(f"paired runs: a and b must hold the same seeds; got {len(xa)} and {len(xb)} runs")
@@ -114,7 +133,7 @@ def paired_diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
     rng = rng if rng is not None else np.random.default_rng(0)
     d = xa - xb
     boots = d[rng.integers(0, len(d), size=(int(n_boot), len(d)))].mean(1)
-    lo, hi = np.percentile(boots, [100 * alpha / 2, 100 * (1 - alpha / 2)])
+    lo, hi = _widened(float(d.mean()), boots, d, alpha)
     return float(d.mean()), float(lo), float(hi)
 
 
@@ -142,6 +161,7 @@ def solved_diff_ci(ka: int, na: int, kb: int, nb: int, z: float = 1.959964) -> t
 # The written rule that turns an interval into words (docs/design.md, "Words follow the interval").
 MIN_INTERVAL_RUNS = 5  # fewer runs per arm: exploratory, no 95% interval (its coverage falls well below 95%)
 LEVEL_BAND = 0.05      # "level": the whole interval within +/- this
+MIN_PAIRED_RUNS = 10   # fewer common seeds: no paired interval (its coverage falls short at 5)
 
 
 def verdict(low: float, high: float, runs_a: int, runs_b: int) -> str:
@@ -169,7 +189,7 @@ def shown_verdict(low: float, high: float, *runs: int) -> str | None:
 
 def iqm_band(curves, n_boot: int = 1000, alpha: float = 0.05,
              rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per time point IQM over runs and its bootstrap interval. curves: (runs, T) -> three (T,) arrays.
+    """Per time point IQM over runs and its (widened) bootstrap interval. curves: (runs, T) -> three (T,) arrays.
     A resample draws whole runs (the same runs at every time point): the run is the unit here too."""
     c = np.asarray(curves, dtype=float)
     if c.ndim != 2:
@@ -178,6 +198,6 @@ def iqm_band(curves, n_boot: int = 1000, alpha: float = 0.05,
     runs, T = c.shape
     idx = rng.integers(0, runs, size=(n_boot, runs))
     boots = iqm(c[idx], axis=1)  # (n_boot, T)
-    lo = np.percentile(boots, 100 * alpha / 2, axis=0)
-    hi = np.percentile(boots, 100 * (1 - alpha / 2), axis=0)
-    return iqm(c, axis=0), lo, hi
+    mid = iqm(c, axis=0)
+    lo, hi = _widened(mid, boots, c, alpha)  # a one-sample interval per time point, as bootstrap_ci's
+    return mid, lo, hi
