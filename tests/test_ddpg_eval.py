@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -109,3 +110,13 @@ def test_max_returns_are_what_the_tasks_pay_at_the_upright_rest_state():
     e = gym.make("InvertedPendulum-v5")
     e.reset(seed=0)
     assert e.step(np.zeros(1))[1] == MAX_RETURN["InvertedPendulum-v5"] / 1000
+
+
+def test_the_tables_read_the_repository_and_an_empty_root_is_a_clear_error(monkeypatch, tmp_path, capsys):
+    assert (ddpg_eval.ROOT / ddpg_eval.COMMITTED[0]).exists()  # ROOT is the repository, not the package
+    monkeypatch.setattr(ddpg_eval, "ROOT", tmp_path)
+    monkeypatch.setattr(sys, "argv", ["ddpg_eval", "--out", str(tmp_path / "se.csv")])
+    with pytest.raises(SystemExit) as exc:
+        ddpg_eval.main()
+    assert exc.value.code == 2 and not (tmp_path / "se.csv").exists()
+    assert f"ddpg_eval: no curves found: {ddpg_eval.COMMITTED[0]}" in capsys.readouterr().err

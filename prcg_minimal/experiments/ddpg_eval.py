@@ -252,7 +252,10 @@ def main():
         return
     if a.run:
         run_extra(a.env, range(lo, hi + 1))
-    rows, diffs = tables(load_all())
+    curves = load_all(ROOT)
+    if not curves:
+        ap.exit(2, f"ddpg_eval: no curves found: {', '.join(COMMITTED)} under {ROOT}\n")
+    rows, diffs = tables(curves)
     print(format_tables(rows, diffs))
     write_csv(Path(a.out), rows)
     write_csv(Path(a.out).with_name(Path(a.out).stem + "_diffs.csv"), diffs)
