@@ -209,3 +209,24 @@ def test_solved_diff_ci_is_newcombes_interval():
     (0.1, 0.3, 3, 5, "exploratory"), (0.0, 0.3, 5, 5, "no difference detected")])
 def test_the_verdict_rule(lo, hi, na, nb, word):
     assert stats.verdict(lo, hi, na, nb) == word
+
+
+@pytest.mark.parametrize("n", [5, 10, 20])
+def test_the_seeds_solved_difference_covers_at_the_seed_counts_in_use(n):
+    """Newcombe's interval of a difference of seeds solved, exact coverage (every outcome ka, kb weighted by its
+    binomial probability) over a grid of true solve rates: at least 0.90 everywhere at 5, 10 and 20 seeds a side."""
+    grid = (0.1, 0.2, 0.3, 0.5, 0.7, 0.8, 0.9)
+    k = np.arange(n + 1)
+    binom = np.array([math.comb(n, int(i)) for i in k], dtype=float)
+    covers = {}
+    for ka in k:
+        for kb in k:
+            covers[ka, kb] = stats.solved_diff_ci(int(ka), n, int(kb), n)[1:]
+    worst = 1.0
+    for pa in grid:
+        for pb in grid:
+            wa, wb = binom * pa ** k * (1 - pa) ** (n - k), binom * pb ** k * (1 - pb) ** (n - k)
+            cov = sum(wa[i] * wb[j] for i in k for j in k if covers[i, j][0] <= pa - pb <= covers[i, j][1])
+            worst = min(worst, cov)
+    print(f"{n} seeds a side: worst exact coverage {worst:.3f}")
+    assert worst >= 0.90
