@@ -230,3 +230,17 @@ def test_the_seeds_solved_difference_covers_at_the_seed_counts_in_use(n):
             worst = min(worst, cov)
     print(f"{n} seeds a side: worst exact coverage {worst:.3f}")
     assert worst >= 0.90
+
+
+def test_a_one_sample_interval_is_the_percentile_interval_widened_about_its_estimate_within_the_runs():
+    x = np.array([0.30, 0.42, 0.55, 0.61, 0.48, 0.37])  # no bound reaches the runs' range: nothing clipped
+    plo, phi = np.percentile(stats._boot_iqm(x, 2000, np.random.default_rng(0)), [2.5, 97.5])
+    m, lo, hi = stats.bootstrap_ci(x)
+    c = np.sqrt(6 / 5)
+    assert (lo, hi) == pytest.approx((m + c * (plo - m), m + c * (phi - m)))
+    assert x.min() < lo < plo and phi < hi < x.max()
+    # a learning curve's band is the same interval at every time point (the same resamples of whole runs)
+    _, blo, bhi = stats.iqm_band(np.c_[x, x], n_boot=2000, rng=np.random.default_rng(0))
+    assert blo.tolist() == pytest.approx([lo, lo]) and bhi.tolist() == pytest.approx([hi, hi])
+    _, lo, hi = stats.bootstrap_ci([0.0, 1.0, 1.0, 1.0, 1.0])  # widened past 1: kept within the runs
+    assert hi == 1.0 and 0.0 <= lo
