@@ -120,7 +120,7 @@ def _coverage(na: int, nb: int, a: str, b: str, reps: int = 300, seed: int = 0) 
     return hits / reps
 
 
-@pytest.mark.parametrize("na,nb", [(5, 5), (10, 10), (20, 20), (10, 5), (20, 5)])
+@pytest.mark.parametrize("na,nb", [(5, 5), (6, 6), (10, 10), (20, 20), (10, 5), (20, 5)])
 def test_interval_coverage_at_the_run_counts_in_use(na, nb):
     """Nominal 95% run-level intervals cover the true IQM difference at least 90% of the time at every run count
     the tables use (5 runs per arm and up); stats.MIN_INTERVAL_RUNS keeps smaller counts exploratory."""
@@ -149,11 +149,11 @@ def _single_coverage(n: int, dist: str, reps: int = 1000, seed: int = 0) -> floa
     return hits / reps
 
 
-@pytest.mark.parametrize("n", [5, 10, 20])
+@pytest.mark.parametrize("n", [5, 6, 10, 20])
 def test_a_methods_own_interval_covers_its_iqm_at_the_run_counts_in_use(n):
     """A method's own 95% interval (its IQM over n runs, widened by sqrt(n / (n - 1)), within the runs' range)
-    covers the population IQM at least 90% of the time at 5, 10 and 20 runs (the door's and baselines', grasp's and
-    key's), for key-like, grasp-like, middle and ceiling scores."""
+    covers the population IQM at least 90% of the time at 5, 6, 10 and 20 runs (the door's and baselines', DDPG's on
+    InvertedDoublePendulum, grasp's and key's), for key-like, grasp-like, middle and ceiling scores."""
     for dist in _OWN:
         cov = _single_coverage(n, dist)
         print(f"{n} runs, {dist}: coverage {cov:.3f}")
