@@ -100,11 +100,13 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
                                            eval_episodes=n_select, verbose=verbose, tiny=tiny)
         train_s = time.perf_counter() - t0
         pols = runs.policies(method, [ln.agent for ln in learners])
-        env = registry.env_fn_for(TASK)()
-        try:  # PRCG's best of 4 on the selection episodes, which share none with the test set
+        # PRCG's best of 4 on the selection episodes, which share none with the test set; one model needs no env
+        env = registry.env_fn_for(TASK)() if runs.needs_selection(method, list(pols)) else None
+        try:
             chosen, _ = runs.choose(method, pols, env, n_select)
         finally:
-            env.close()
+            if env is not None:
+                env.close()
         policy = pols[chosen]
         walk = registry.rcg_config(TASK, tiny).n_visited * m * its
         steps = int(sum(r["env_steps"] for r in hist)) + walk

@@ -59,7 +59,8 @@ def reported_policy(method: str, names: list, selection: list | None) -> str:
 
 def choose(method: str, pols: dict, env, n_episodes: int) -> tuple[str, list | None]:
     """The reported policy's name among pols {name: policy} and, where a best-of-m choice is made, every model's
-    selection score (n_episodes per level on the selection episodes, never a test episode); else None."""
+    selection score (n_episodes per level on the selection episodes, never a test episode); else None. env is
+    used only where that choice is made (None will do for a single model)."""
     names, sel = list(pols), None
     if needs_selection(method, names):
         _, sel = evaluate.select_best([pols[n] for n in names], env, n_episodes)
