@@ -26,6 +26,21 @@ def test_refresh_replaces_only_marked_blocks(tmp_path):
     assert results_doc.refresh(doc, tmp_path / "results") == 1 and doc.read_text() == text  # idempotent
 
 
+def test_a_compare_marker_may_name_several_measures_separated_by_semicolons(tmp_path):
+    fig = tmp_path / "learning_curves"
+    fig.mkdir()
+    (fig / "compare.csv").write_text(
+        "task,a,b,fidelity,measure,seeds_a,seeds_b,iqm_diff,ci_low,ci_high,solved_a,solved_b\n"
+        "grasp,\"PRCG(4,20)\",RCG,physics,\"success, exps 2,3,5,6\",10,10,0.2,0.1,0.3,,\n"
+        "key,\"PRCG(4,20)\",RCG,kinematic,\"success, exps 5,6\",20,20,0.14,0.02,0.28,,\n"
+        "key,\"PRCG(4,20)\",RCG,kinematic,\"success, exp 5\",20,20,0.08,-0.03,0.19,,\n"
+        "key,\"PRCG(4,20)\",RCG,kinematic,\"seeds solved, exp 3\",20,20,0.55,0.2,0.74,11/20,3/20\n")
+    text = results_doc.render("compare learning_curves success, exps 2,3,5,6; success, exps 5,6;seeds solved, exp 3",
+                              tmp_path)
+    assert [line.split(" | ")[3] for line in text.splitlines()[2:]] == [
+        "success, exps 2,3,5,6", "success, exps 5,6", "seeds solved, exp 3 (11/20 vs 3/20)"]
+
+
 def test_unknown_marker_kind_raises():
     with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity or halfwidths; got 'plot x"):
         results_doc.render("plot x")

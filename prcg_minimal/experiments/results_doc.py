@@ -5,7 +5,7 @@ Project dependencies: prcg_minimal.experiments.report, .agreement.
 A table lives between two markers; `refresh` regenerates what is between them and leaves the rest alone:
 
     <!-- report: final FIGURE [FIDELITY] -->          report.markdown(FIGURE, fidelity=FIDELITY or kinematic)
-    <!-- report: compare FIGURE [MEASURE] -->         report.markdown_compare(FIGURE), only MEASURE if given
+    <!-- report: compare FIGURE [MEASURE[; ...]] -->  report.markdown_compare(FIGURE), only these MEASUREs if given
     <!-- report: fidelity -->                         agreement.markdown_fidelity()
     <!-- report: halfwidths FIGURE [MIN_SEEDS] -->    report.markdown_halfwidths(FIGURE, min_seeds=MIN_SEEDS or 10)
     ... generated lines ...
@@ -33,7 +33,9 @@ def render(spec: str, results_root="results") -> str:
     if kind == "final":
         return report.markdown(figure, results_root, fidelity=arg or "kinematic")
     if kind == "compare":
-        return report.markdown_compare(figure, results_root, measures=(arg,) if arg else None)
+        # measure names hold commas ("success, exps 5,6"), so several are separated by ";"
+        measures = tuple(m.strip() for m in arg.split(";") if m.strip())
+        return report.markdown_compare(figure, results_root, measures=measures or None)
     if kind == "halfwidths":
         return report.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     raise ValueError(f"results_doc: a marker's kind must be final, compare, fidelity or halfwidths; got {spec!r}")
