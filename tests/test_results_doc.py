@@ -42,7 +42,8 @@ def test_a_compare_marker_may_name_several_measures_separated_by_semicolons(tmp_
 
 
 def test_unknown_marker_kind_raises():
-    with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity or halfwidths; got 'plot x"):
+    with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity, halfwidths or "
+                                         "walltime; got 'plot x"):
         results_doc.render("plot x")
 
 
@@ -60,6 +61,21 @@ def test_halfwidths_list_only_comparisons_with_enough_seeds_and_their_paired_wid
                                      "0.08 (20) |"]
     assert "(no comparison of learning_curves with 30 runs a side or more yet)" == \
         results_doc.render("halfwidths learning_curves 30", tmp_path)
+
+
+def test_walltime_table_gives_each_method_and_the_job_time_of_each_task(tmp_path):
+    fig = tmp_path / "learning_curves"
+    fig.mkdir()
+    (fig / "walltime.csv").write_text(
+        "task,method,seeds,train_minutes_mean,train_minutes_median,train_hours_total,env_steps_mean\n"
+        "key,RCG,20,6.0,5.0,2.0,411200.0\n"
+        "key,\"PRCG(4,20)\",20,18.0,15.5,6.0,1644800.0\n"
+        "door,RCG,5,2.3,2.2,0.19,411200.0\n")
+    lines = results_doc.render("walltime learning_curves", tmp_path).splitlines()[2:]
+    assert lines == ["| key | RCG | 20 | 5.0 | 2.00 | 411,200 |", "| key | PRCG(4,20) | 20 | 15.5 | 6.00 | 1,644,800 |",
+                     "| key | **all** | 40 |  | **8.00** |  |", "| door | RCG | 5 | 2.2 | 0.19 | 411,200 |",
+                     "| door | **all** | 5 |  | **0.19** |  |"]
+    assert results_doc.render("walltime parameter_search", tmp_path) == "(no run times for parameter_search yet)"
 
 
 @pytest.mark.parametrize("doc", results_doc.DOCS)

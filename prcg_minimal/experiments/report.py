@@ -19,8 +19,8 @@ The run (one seed) is the unit of every interval (stats.py says why):
     results/FIGURE/walltime.csv   training wall time per run (mean, median) and in all, env steps per run
     results/FIGURE/compare.csv    the paper's claims (registry.COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
-markdown(), markdown_compare() and markdown_halfwidths() render them for the notebooks and the docs; the
-fidelities' agreement on the same episodes is agreement.py's.
+markdown(), markdown_compare(), markdown_halfwidths() and markdown_walltime() render them for the notebooks and the
+docs; the fidelities' agreement on the same episodes is agreement.py's.
 
 A run's final.csv (one row per policy and fidelity): task, method, seed, iteration, fidelity, policy, selected,
 selection_score, episodes, exp1..exp6 (success rates), n1..n6 (episodes per experiment), out1..out6 (outcomes
@@ -347,6 +347,24 @@ def markdown_halfwidths(figure: str, results_root="results", min_seeds: int = 10
                   if r.get("paired_low") not in (None, "") else "-")
         lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | {r['seeds_a']} / "
                      f"{r['seeds_b']} | {(float(r['ci_high']) - float(r['ci_low'])) / 2:.2f} | {paired} |")
+    return "\n".join(lines)
+
+
+def markdown_walltime(figure: str, results_root="results") -> str:
+    """A markdown table of results/FIGURE/walltime.csv: per task and method the runs, the median training wall time
+    of one run and the job time of all of them (hours), and per task the job time of every method together."""
+    path = Path(results_root) / figure / "walltime.csv"
+    if not path.exists():
+        return f"(no run times for {figure} yet)"
+    rows = csvio.read_csv(path)
+    lines = ["| task | method | runs | minutes per run (median) | job hours | env steps per run |",
+             "|---|---|---|---|---|---|"]
+    for task in dict.fromkeys(r["task"] for r in rows):
+        mine = [r for r in rows if r["task"] == task]
+        lines += [f"| {task} | {r['method']} | {r['seeds']} | {float(r['train_minutes_median']):.1f} | "
+                  f"{float(r['train_hours_total']):.2f} | {float(r['env_steps_mean']):,.0f} |" for r in mine]
+        lines.append(f"| {task} | **all** | {sum(int(r['seeds']) for r in mine)} |  | "
+                     f"**{sum(float(r['train_hours_total']) for r in mine):.2f}** |  |")
     return "\n".join(lines)
 
 

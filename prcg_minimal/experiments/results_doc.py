@@ -8,6 +8,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: compare FIGURE [MEASURE[; ...]] -->  report.markdown_compare(FIGURE), only these MEASUREs if given
     <!-- report: fidelity -->                         agreement.markdown_fidelity()
     <!-- report: halfwidths FIGURE [MIN_SEEDS] -->    report.markdown_halfwidths(FIGURE, min_seeds=MIN_SEEDS or 10)
+    <!-- report: walltime FIGURE -->                  report.markdown_walltime(FIGURE)
     ... generated lines ...
     <!-- /report -->
 
@@ -38,7 +39,10 @@ def render(spec: str, results_root="results") -> str:
         return report.markdown_compare(figure, results_root, measures=measures or None)
     if kind == "halfwidths":
         return report.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
-    raise ValueError(f"results_doc: a marker's kind must be final, compare, fidelity or halfwidths; got {spec!r}")
+    if kind == "walltime":
+        return report.markdown_walltime(figure, results_root)
+    raise ValueError(f"results_doc: a marker's kind must be final, compare, fidelity, halfwidths or walltime; got "
+                     f"{spec!r}")
 
 
 def refresh(path="docs/results.md", results_root="results") -> int:
