@@ -106,6 +106,11 @@ def test_markdown_shows_seeds_solved_on_one_trial_experiments(door_runs):
     assert len(cmp) == 2 + 1 and "seeds solved, exp 2 (2/3 vs 1/3)" in cmp[2] and "+0.33 [" in cmp[2]
     head = report.markdown_compare("learning_curves", root, measures=("success, exps 5,6",)).splitlines()[2]
     assert "+0.57 (exploratory; runs a: 0.900 0.700 1.000; b: 0.200 0.400 0.300) | exploratory | - |" in head
+    claims = [line.split(" | ")[3] for line in report.markdown_compare("learning_curves", root,
+                                                                         claims_only=True).splitlines()[2:]]
+    assert "success, exps 5,6" in claims and "seeds solved, exp 2 (2/3 vs 1/3)" in claims
+    assert not [m for m in claims if m.startswith("success, exp ")]  # no single rated experiment
+    assert len(report.markdown_compare("learning_curves", root).splitlines()) > len(claims) + 2
     assert report.markdown("learning_curves", root, fidelity="physics").count("\n") == 1  # header only
     assert [p.name for p in report.figures("learning_curves", done, root)] == ["curves_door.png"]
 

@@ -309,11 +309,13 @@ def _interval(r: dict, key: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_
     return f"{d} (exploratory; runs a: {r.get('scores_a', '')}; b: {r.get('scores_b', '')})"
 
 
-def markdown_compare(figure: str, results_root="results", measures=None) -> str:
+def markdown_compare(figure: str, results_root="results", measures=None, claims_only: bool = False) -> str:
     """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals over
     runs (a run's score: its mean over the measure's experiments), the verdict word (stats.verdict), the paired
     per-seed difference beside it, and for one-trial experiments the seeds solved with Newcombe's interval.
-    measures: keep only these measure names (e.g. the headline "success, exps 5,6"); None keeps all."""
+    measures: keep only these measure names (e.g. the headline "success, exps 5,6"); None keeps all.
+    claims_only: drop the rows of one rated experiment ("success, exp 5"), keeping each claim's own score, its
+    seeds solved and the per-run measures (coverage, drawdown): the rows a verdict is read from."""
     path = Path(results_root) / figure / "compare.csv"
     if not path.exists():
         return f"(no comparisons for {figure} yet)"
@@ -321,6 +323,8 @@ def markdown_compare(figure: str, results_root="results", measures=None) -> str:
              "seeds a / b |", "|---|---|---|---|---|---|---|---|"]
     for r in csvio.read_csv(path):
         if measures is not None and r["measure"] not in measures:
+            continue
+        if claims_only and r["measure"].startswith("success, exp "):
             continue
         solved = f" ({r['solved_a']} vs {r['solved_b']})" if r.get("solved_a") else ""
         paired = (_interval(r, "paired_diff", "paired_low", "paired_high") + f" ({r['paired_seeds']} seeds)"
