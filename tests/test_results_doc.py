@@ -55,6 +55,7 @@ def test_halfwidths_list_only_comparisons_with_enough_seeds_and_their_paired_wid
         "paired_high\n"
         "key,\"PRCG(4,20)\",RCG,kinematic,\"success, exps 5,6\",20,20,0.2,0.08,0.3,,20,0.1,0.26\n"
         "key,\"PRCG(4,20)\",RCG,kinematic,exp 2,20,20,0.2,-0.1,0.5,7/20,,,\n"  # a trial row: no half-width
+        "key,\"PRCG(4,20)\",RCG,kinematic,\"success, exp 5\",20,20,0.1,0.0,0.2,,20,0.05,0.15\n"  # one exp of it
         "key,\"PRCG(2,20)\",RCG,kinematic,\"success, exps 5,6\",5,20,0.1,-0.2,0.4,,,,\n")  # 5 seeds: not listed
     text = results_doc.render("halfwidths learning_curves", tmp_path)
     assert text.splitlines()[2:] == ["| key | PRCG(4,20) - RCG | kinematic | success, exps 5,6 | 20 / 20 | 0.11 | "

@@ -341,6 +341,7 @@ def markdown_halfwidths(figure: str, results_root="results", min_seeds: int = 10
     path = Path(results_root) / figure / "compare.csv"
     rows = [r for r in (csvio.read_csv(path) if path.exists() else [])
             if r.get("ci_low") not in (None, "") and not r.get("solved_a")
+            and not r["measure"].startswith("success, exp ")  # a claim's score, not one experiment of it
             and min(int(r["seeds_a"]), int(r["seeds_b"])) >= min_seeds]
     if not rows:
         return f"(no comparison of {figure} with {min_seeds} runs a side or more yet)"
