@@ -3,7 +3,9 @@
 Dependencies: prcg_minimal.experiments.stats, .registry (COMPARE), .report (figure_runs), .csvio; rliable
 (requirements-bench.txt).
 
-    scores      per run: the reported policy's mean kinematic success over a claim's experiments, from
+    scores      per run: the reported policy's mean kinematic success over a claim's rated experiments (as
+                report.tables scores it: an experiment that is one trial in every run, door and key 1-3, is
+                left out, so door and key score Experiments 5 and 6 of the claim over 2, 3, 5, 6), from
                 results/runs/*/final.csv where those are in the current export format (n1..n6 columns) of the main
                 comparison (report.figure_runs; the K search's 100-iteration runs carry the same labels), else
                 synthetic: per run a latent skill u ~ N(mu, 0.1^2), six columns clip(u + N(0, 0.02^2), 0, 1)
@@ -37,16 +39,23 @@ HEADLINE = (2, 3, 5, 6)  # the experiments of the paper's main claim (registry.C
 
 
 def committed_groups(results_root: Path) -> dict:
-    """{(task, label): (runs, 6) kinematic rates of the reported policy} from the main comparison's exports in the
-    current format (report.figure_runs: a K-search run of 100 iterations has the same label)."""
+    """{(task, label): ((runs, 6) kinematic rates of the reported policy, (runs, 6) episodes per experiment)} from the
+    main comparison's exports in the current format (report.figure_runs: a K-search run of 100 iterations has the
+    same label)."""
     groups: dict = {}
     for _, sp, s in report.figure_runs(results_root, ("learning_curves",)):
         rows = [r for r in csvio.read_csv(sp.parent / "final.csv")
                 if r["fidelity"] == "kinematic" and r["selected"] == "True"]
         if len(rows) != 1 or "n1" not in rows[0]:
             continue
-        groups.setdefault((s["task"], s["label"]), []).append([float(rows[0][f"exp{e}"]) for e in range(1, 7)])
-    return {k: np.array(v) for k, v in groups.items()}
+        groups.setdefault((s["task"], s["label"]), []).append(
+            [[float(rows[0][f"exp{e}"]) for e in range(1, 7)], [int(rows[0][f"n{e}"]) for e in range(1, 7)]])
+    return {k: (np.array(v)[:, 0], np.array(v)[:, 1]) for k, v in groups.items()}
+
+
+def rated(n: np.ndarray) -> list:
+    """The columns of HEADLINE a claim's score averages: those that are not one trial in every run (n == 1)."""
+    return [e - 1 for e in HEADLINE if not (n[:, e - 1] == 1).all()]
 
 
 def synthetic_groups(rng: np.random.Generator, runs: int = 5) -> dict:
@@ -54,7 +63,8 @@ def synthetic_groups(rng: np.random.Generator, runs: int = 5) -> dict:
     out = {}
     for name, mu in (("A (mu 0.60)", 0.6), ("B (mu 0.50)", 0.5), ("C (mu 0.55)", 0.55)):
         u = rng.normal(mu, 0.1, runs)
-        out[("synthetic", name)] = np.clip(u[:, None] + rng.normal(0, 0.02, (runs, 6)), 0, 1)
+        out[("synthetic", name)] = (np.clip(u[:, None] + rng.normal(0, 0.02, (runs, 6)), 0, 1),
+                                    np.full((runs, 6), 100))
     return out
 
 
@@ -82,13 +92,13 @@ def main() -> None:
     source = "committed results (results/runs/)"
     if not groups:
         groups, source = synthetic_groups(np.random.default_rng(0)), "synthetic (no exports in the current format)"
-    cols = [e - 1 for e in HEADLINE]
-    print(f"scores: {source}; a run's score = its mean over Experiments {','.join(map(str, HEADLINE))}; "
-          f"{args.reps} resamples; 95% percentile intervals\n")
+    print(f"scores: {source}; a run's score = its mean over the rated ones of Experiments "
+          f"{','.join(map(str, HEADLINE))} (door, key: 5,6); {args.reps} resamples; 95% percentile intervals\n")
     print(f"{'task':10s} {'method':16s} runs  {'ours IQM [CI]':22s} {'rliable IQM [CI]':22s} "
           "width ours/rliable  per-column/run-level (rliable)")
     t0 = time.time()
-    for (task, label), x in groups.items():
+    for (task, label), (x, n) in groups.items():
+        cols = rated(n)
         per_run = x[:, cols].mean(1)
         m, lo, hi = stats.bootstrap_ci(per_run, n_boot=args.reps)
         rm, rlo, rhi = rliable_ci(per_run[:, None], args.reps)
@@ -104,7 +114,9 @@ def main() -> None:
         labs = [lab for _, lab in groups]
         pairs = [("synthetic", a, b) for i, a in enumerate(labs) for b in labs[i + 1:]]
     for task, a, b in pairs:
-        xa, xb = groups[(task, a)][:, cols].mean(1), groups[(task, b)][:, cols].mean(1)
+        (ra, na), (rb, nb) = groups[(task, a)], groups[(task, b)]
+        cols = [c for c in rated(na) if c in rated(nb)]
+        xa, xb = ra[:, cols].mean(1), rb[:, cols].mean(1)
         d, lo, hi = stats.diff_ci(xa, xb, n_boot=args.reps)
         rd, rlo, rhi = rliable_diff(xa[:, None], xb[:, None], args.reps)
         ratio = (hi - lo) / (rhi - rlo) if rhi > rlo else float("nan")
