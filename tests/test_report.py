@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from prcg_minimal import evaluate
-from prcg_minimal.experiments import agreement, csvio, report, stats
+from prcg_minimal.experiments import agreement, csvio, registry, report, stats
 from prcg_minimal.experiments.registry import RunSpec
 
 
@@ -93,6 +93,15 @@ def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
     cov = {(r["method"], r["metric"]): r for r in tab["coverage"]}
     assert cov[("RCG", "coverage_union")]["iqm"] == pytest.approx(0.4)  # 0.3, 0.4, 0.5: one number per run
     assert (root / "learning_curves" / "final.csv").exists() and (root / "learning_curves" / "compare.csv").exists()
+
+
+def test_a_claim_with_one_rated_experiment_gets_one_score_row(door_runs, monkeypatch):
+    # Q3's Experiments 3 and 6 on door: 3 is one trial per seed, so the claim's score is Experiment 6 alone, written
+    # once ("success, exps 6"), beside Experiment 3's seeds solved
+    root, done = door_runs
+    monkeypatch.setitem(registry.COMPARE, "learning_curves", [("PRCG(4,20)", "RCG", (3, 6))])
+    measures = [r["measure"] for r in report.tables("learning_curves", done, root)["compare"]]
+    assert measures == ["success, exps 6", "seeds solved, exp 3"]
 
 
 def test_markdown_shows_seeds_solved_on_one_trial_experiments(door_runs):

@@ -163,8 +163,9 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             # (solved_diff_ci), never averaged with the 100-episode rates of the others (docs/design.md)
             trials = [e for e in exps if (na[:, e - 1] == 1).all() and (nb[:, e - 1] == 1).all()]
             rated = [e for e in exps if e not in trials]
+            # the claim's score, then each of its experiments alone (where it has more than one: else the same row)
             for name, cols in ([("success, exps " + ",".join(map(str, rated)), [e - 1 for e in rated])] if rated
-                               else []) + [(f"success, exp {e}", [e - 1]) for e in rated]:
+                               else []) + [(f"success, exp {e}", [e - 1]) for e in rated if len(rated) > 1]:
                 # the run is the unit: its mean over the measure's experiments is its one score
                 cmp_rows.append(compare_row(key, name, ra[:, cols].mean(1), rb[:, cols].mean(1), sa, sb))
             for e in trials:
