@@ -53,9 +53,11 @@ def committed_groups(results_root: Path) -> dict:
     return {k: (np.array(v)[:, 0], np.array(v)[:, 1]) for k, v in groups.items()}
 
 
-def rated(n: np.ndarray) -> list:
-    """The columns of HEADLINE a claim's score averages: those that are not one trial in every run (n == 1)."""
-    return [e - 1 for e in HEADLINE if not (n[:, e - 1] == 1).all()]
+def rated(*episodes) -> list:
+    """The columns of HEADLINE a claim's score averages over these groups' runs (report.trial_experiments leaves
+    out the one-trial experiments)."""
+    trials = report.trial_experiments(HEADLINE, *episodes)
+    return [e - 1 for e in HEADLINE if e not in trials]
 
 
 def synthetic_groups(rng: np.random.Generator, runs: int = 5) -> dict:
@@ -115,7 +117,7 @@ def main() -> None:
         pairs = [("synthetic", a, b) for i, a in enumerate(labs) for b in labs[i + 1:]]
     for task, a, b in pairs:
         (ra, na), (rb, nb) = groups[(task, a)], groups[(task, b)]
-        cols = [c for c in rated(na) if c in rated(nb)]
+        cols = rated(na, nb)
         xa, xb = ra[:, cols].mean(1), rb[:, cols].mean(1)
         d, lo, hi = stats.diff_ci(xa, xb, n_boot=args.reps)
         rd, rlo, rhi = rliable_diff(xa[:, None], xb[:, None], args.reps)

@@ -8,10 +8,14 @@ from conftest import ROOT
 from prcg_minimal.experiments import results_doc
 
 
+def _learning_curves_file(root, name: str, text: str) -> None:
+    """Write results_root/learning_curves/NAME (a compare.csv or walltime.csv of the test's own)."""
+    (root / "learning_curves").mkdir(parents=True)
+    (root / "learning_curves" / name).write_text(text)
+
+
 def test_refresh_replaces_only_marked_blocks(tmp_path):
-    fig = tmp_path / "results" / "learning_curves"
-    fig.mkdir(parents=True)
-    (fig / "compare.csv").write_text(
+    _learning_curves_file(tmp_path / "results", "compare.csv",
         "task,a,b,fidelity,measure,seeds_a,seeds_b,iqm_diff,ci_low,ci_high\n"
         "door,\"PRCG(4,20)\",RCG,kinematic,\"success, exps 2,3,5,6\",2,2,0.25,-0.1,0.5\n"
         "door,\"PRCG(4,20)\",RCG,kinematic,\"success, exp 2\",2,2,0.5,0.0,1.0\n")
@@ -27,9 +31,7 @@ def test_refresh_replaces_only_marked_blocks(tmp_path):
 
 
 def test_a_compare_marker_may_name_several_measures_separated_by_semicolons(tmp_path):
-    fig = tmp_path / "learning_curves"
-    fig.mkdir()
-    (fig / "compare.csv").write_text(
+    _learning_curves_file(tmp_path, "compare.csv",
         "task,a,b,fidelity,measure,seeds_a,seeds_b,iqm_diff,ci_low,ci_high,solved_a,solved_b\n"
         "grasp,\"PRCG(4,20)\",RCG,physics,\"success, exps 2,3,5,6\",10,10,0.2,0.1,0.3,,\n"
         "key,\"PRCG(4,20)\",RCG,kinematic,\"success, exps 5,6\",20,20,0.14,0.02,0.28,,\n"
@@ -48,9 +50,7 @@ def test_unknown_marker_kind_raises():
 
 
 def test_halfwidths_list_only_comparisons_with_enough_seeds_and_their_paired_width(tmp_path):
-    fig = tmp_path / "learning_curves"
-    fig.mkdir()
-    (fig / "compare.csv").write_text(
+    _learning_curves_file(tmp_path, "compare.csv",
         "task,a,b,fidelity,measure,seeds_a,seeds_b,iqm_diff,ci_low,ci_high,solved_a,paired_seeds,paired_low,"
         "paired_high\n"
         "key,\"PRCG(4,20)\",RCG,kinematic,\"success, exps 5,6\",20,20,0.2,0.08,0.3,,20,0.1,0.26\n"
@@ -64,10 +64,8 @@ def test_halfwidths_list_only_comparisons_with_enough_seeds_and_their_paired_wid
         results_doc.render("halfwidths learning_curves 30", tmp_path)
 
 
-def test_walltime_table_gives_each_method_and_the_job_time_of_each_task(tmp_path):
-    fig = tmp_path / "learning_curves"
-    fig.mkdir()
-    (fig / "walltime.csv").write_text(
+def test_walltime_table_gives_each_method_and_the_training_hours_of_each_task(tmp_path):
+    _learning_curves_file(tmp_path, "walltime.csv",
         "task,method,seeds,train_minutes_mean,train_minutes_median,train_hours_total,env_steps_mean\n"
         "key,RCG,20,6.0,5.0,2.0,411200.0\n"
         "key,\"PRCG(4,20)\",20,18.0,15.5,6.0,1644800.0\n"

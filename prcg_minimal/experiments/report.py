@@ -36,9 +36,15 @@ import numpy as np
 from prcg_minimal import evaluate
 from prcg_minimal.experiments import csvio, plots, provenance, registry, runs, stats
 
-# the paper's claims as differences (a - b), each over the experiments it names (PRCG Sec. 5.2)
 STABILITY_EXPS = (3, 6)  # Q3 names Experiments 3 and 6
 MIN_RUNS = 2  # a difference needs this many runs on each side: over one run a bootstrap resamples nothing
+ONE_EXPERIMENT = "success, exp "  # compare.csv's measure for one rated experiment of a claim ("success, exp 5")
+
+
+def trial_experiments(exps, *episodes) -> list:
+    """The experiments of `exps` that are one trial in every run of every group (episodes: (runs, 6) episodes per
+    experiment, one array a group): door and key 1-3. A claim's score averages the others; a trial is seeds solved."""
+    return [e for e in exps if all((np.asarray(n)[:, e - 1] == 1).all() for n in episodes)]
 
 
 def drawdown(curve) -> float:
@@ -161,11 +167,11 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             key = {"task": task, "a": a, "b": b, "fidelity": fid}
             # door and key Experiments 1-3 are one deterministic trial per seed: they are counted as seeds solved
             # (solved_diff_ci), never averaged with the 100-episode rates of the others (docs/design.md)
-            trials = [e for e in exps if (na[:, e - 1] == 1).all() and (nb[:, e - 1] == 1).all()]
+            trials = trial_experiments(exps, na, nb)
             rated = [e for e in exps if e not in trials]
             # the claim's score, then each of its experiments alone (where it has more than one: else the same row)
             for name, cols in ([("success, exps " + ",".join(map(str, rated)), [e - 1 for e in rated])] if rated
-                               else []) + [(f"success, exp {e}", [e - 1]) for e in rated if len(rated) > 1]:
+                               else []) + [(f"{ONE_EXPERIMENT}{e}", [e - 1]) for e in rated if len(rated) > 1]:
                 # the run is the unit: its mean over the measure's experiments is its one score
                 cmp_rows.append(compare_row(key, name, ra[:, cols].mean(1), rb[:, cols].mean(1), sa, sb))
             for e in trials:
@@ -325,7 +331,7 @@ def markdown_compare(figure: str, results_root="results", measures=None, claims_
     for r in csvio.read_csv(path):
         if measures is not None and r["measure"] not in measures:
             continue
-        if claims_only and r["measure"].startswith("success, exp "):
+        if claims_only and r["measure"].startswith(ONE_EXPERIMENT):
             continue
         solved = f" ({r['solved_a']} vs {r['solved_b']})" if r.get("solved_a") else ""
         paired = (_interval(r, "paired_diff", "paired_low", "paired_high") + f" ({r['paired_seeds']} seeds)"
@@ -342,7 +348,7 @@ def markdown_halfwidths(figure: str, results_root="results", min_seeds: int = 10
     path = Path(results_root) / figure / "compare.csv"
     rows = [r for r in (csvio.read_csv(path) if path.exists() else [])
             if r.get("ci_low") not in (None, "") and not r.get("solved_a")
-            and not r["measure"].startswith("success, exp ")  # a claim's score, not one experiment of it
+            and not r["measure"].startswith(ONE_EXPERIMENT)  # a claim's score, not one experiment of it
             and min(int(r["seeds_a"]), int(r["seeds_b"])) >= min_seeds]
     if not rows:
         return f"(no comparison of {figure} with {min_seeds} runs a side or more yet)"
@@ -357,13 +363,13 @@ def markdown_halfwidths(figure: str, results_root="results", min_seeds: int = 10
 
 
 def markdown_walltime(figure: str, results_root="results") -> str:
-    """A markdown table of results/FIGURE/walltime.csv: per task and method the runs, the median training wall time
-    of one run and the job time of all of them (hours), and per task the job time of every method together."""
+    """results/FIGURE/walltime.csv per task and method: runs, median training wall minutes of one, and training wall
+    hours of all summed (a wait inside a run, e.g. a paused queue, counts; evaluation does not); per task the sum."""
     path = Path(results_root) / figure / "walltime.csv"
     if not path.exists():
         return f"(no run times for {figure} yet)"
     rows = csvio.read_csv(path)
-    lines = ["| task | method | runs | minutes per run (median) | job hours | env steps per run |",
+    lines = ["| task | method | runs | train minutes per run (median) | train hours, runs summed | env steps per run |",
              "|---|---|---|---|---|---|"]
     for task in dict.fromkeys(r["task"] for r in rows):
         mine = [r for r in rows if r["task"] == task]
