@@ -86,10 +86,11 @@ def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
     assert head["iqm_diff"] == pytest.approx(stats.iqm(a) - stats.iqm(b))
     assert head["ci_low"] is None and head["verdict"] == "exploratory"
     assert head["scores_a"] == "0.900 0.700 1.000" and head["seeds_a"] == head["seeds_b"] == 3
-    # the one-trial experiments: seeds solved out of S, and Newcombe's interval of the difference
+    # the one-trial experiments: seeds solved out of S; under 5 seeds a side exploratory too, so the counts and
+    # their difference without Newcombe's interval
     one = cmp[("PRCG(4,20)", "RCG", "seeds solved, exp 2")]
-    assert (one["solved_a"], one["solved_b"]) == ("2/3", "1/3")
-    assert (one["iqm_diff"], one["ci_low"], one["ci_high"]) == pytest.approx(stats.solved_diff_ci(2, 3, 1, 3))
+    assert (one["solved_a"], one["solved_b"], one["verdict"]) == ("2/3", "1/3", "exploratory")
+    assert one["iqm_diff"] == pytest.approx(stats.solved_diff_ci(2, 3, 1, 3)[0]) and one["ci_low"] is None
     cov = {(r["method"], r["metric"]): r for r in tab["coverage"]}
     assert cov[("RCG", "coverage_union")]["iqm"] == pytest.approx(0.4)  # 0.3, 0.4, 0.5: one number per run
     assert (root / "learning_curves" / "final.csv").exists() and (root / "learning_curves" / "compare.csv").exists()
@@ -112,7 +113,7 @@ def test_markdown_shows_seeds_solved_on_one_trial_experiments(door_runs):
     cells = [c.strip() for c in rcg.split("|")[1:-1]]
     assert cells[3:6] == ["2/3", "1/3", "0/3"] and cells[6] == "0.30 (runs 0.20-0.40)"  # exp 4: 0.2, 0.4, 0.3
     cmp = report.markdown_compare("learning_curves", root, measures=("seeds solved, exp 2",)).splitlines()
-    assert len(cmp) == 2 + 1 and "seeds solved, exp 2 (2/3 vs 1/3)" in cmp[2] and "+0.33 [" in cmp[2]
+    assert len(cmp) == 2 + 1 and "seeds solved, exp 2 (2/3 vs 1/3) | +0.33 (exploratory) | exploratory |" in cmp[2]
     head = report.markdown_compare("learning_curves", root, measures=("success, exps 5,6",)).splitlines()[2]
     assert "+0.57 (exploratory; runs a: 0.900 0.700 1.000; b: 0.200 0.400 0.300) | exploratory | - |" in head
     claims = [line.split(" | ")[3] for line in report.markdown_compare("learning_curves", root,

@@ -19,8 +19,7 @@ The run (one seed) is the unit of every interval (stats.py says why):
     results/FIGURE/walltime.csv   training wall time per run (mean, median) and in all, env steps per run
     results/FIGURE/compare.csv    the paper's claims (registry.COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
-markdown(), markdown_compare(), markdown_halfwidths() and markdown_walltime() render them for the notebooks and the
-docs; the fidelities' agreement on the same episodes is agreement.py's.
+markdown(), markdown_compare(), markdown_halfwidths(), markdown_walltime() render them (agreement.py: the fidelities).
 
 A run's final.csv (one row per policy and fidelity): task, method, seed, iteration, fidelity, policy, selected,
 selection_score, episodes, exp1..exp6 (success rates), n1..n6 (episodes per experiment), out1..out6 (outcomes
@@ -61,9 +60,8 @@ def _run_drawdown(root: Path, spec, exps) -> float:
 
 
 def _ci_row(values, **key) -> dict:
-    """One table row: the IQM over runs of one number per run, its 95% bootstrap interval over runs (none below
-    stats.MIN_INTERVAL_RUNS runs, where the percentile interval's coverage falls well short of 95%, nor where every
-    resample is equal) and the runs' range."""
+    """One table row: the IQM over runs of one number per run, its 95% bootstrap interval over runs (none under
+    stats.MIN_INTERVAL_RUNS runs, where its coverage falls well short, nor where every resample is equal), the range."""
     v = np.asarray(values, float)
     mid, lo, hi = stats.bootstrap_ci(v)
     if stats.shown_verdict(lo, hi, len(v)):
@@ -177,9 +175,10 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             for e in trials:
                 ka, kb = int((ra[:, e - 1] >= 0.5).sum()), int((rb[:, e - 1] >= 0.5).sum())
                 d, lo, hi = stats.solved_diff_ci(ka, len(ra), kb, len(rb))
+                word = stats.verdict(lo, hi, len(ra), len(rb))
+                lo, hi = (None, None) if word == "exploratory" else (lo, hi)  # under 5 seeds a side: the counts only
                 cmp_rows.append({**key, "measure": f"seeds solved, exp {e}", "seeds_a": len(ra), "seeds_b": len(rb),
-                                 "iqm_diff": d, "ci_low": lo, "ci_high": hi,
-                                 "verdict": stats.verdict(lo, hi, len(ra), len(rb)),
+                                 "iqm_diff": d, "ci_low": lo, "ci_high": hi, "verdict": word,
                                  "solved_a": f"{ka}/{len(ra)}", "solved_b": f"{kb}/{len(rb)}"})
         if figure not in ("initial_positions", "training_strategies"):
             continue
@@ -231,8 +230,7 @@ def figures(figure: str, done: list, results_root: Path) -> list:
             fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
             plots.plot_experiment_curves(axes, curves)
             fig.suptitle(f"{task}: success rate of the reported policy (IQM over seeds, 95% bootstrap band or, under "
-                         f"{stats.MIN_INTERVAL_RUNS} seeds, the runs; "
-                         "10 test episodes per point)")
+                         f"{stats.MIN_INTERVAL_RUNS} seeds, the runs; 10 test episodes per point)")
             fig.tight_layout()
             p = out / f"curves_{task}.png"
             fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
@@ -313,6 +311,8 @@ def _interval(r: dict, key: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_
         return f"{d} [{float(r[lo]):+.2f}, {float(r[hi]):+.2f}]"
     if r.get("verdict") == "no spread":
         return f"{d} (every resample equal: no interval)"
+    if r.get("solved_a"):  # seeds solved: the measure's "(k/S vs k/S)" are the runs
+        return f"{d} (exploratory)"
     return f"{d} (exploratory; runs a: {r.get('scores_a', '')}; b: {r.get('scores_b', '')})"
 
 
