@@ -18,7 +18,13 @@ def quotes(text: str) -> set:
 
 
 def table_rows(root: Path) -> set:
-    return set(table_verdicts(root))
+    """Every interval a compare.csv prints: the unpaired one of each row and, where given, its paired one."""
+    paired = set()
+    for f in root.glob("results/*/compare.csv"):
+        with open(f) as fh:
+            paired |= {f"{float(r['paired_diff']):+.2f} [{float(r['paired_low']):+.2f}, {float(r['paired_high']):+.2f}]"
+                       for r in csv.DictReader(fh) if r.get("paired_low") not in (None, "")}
+    return set(table_verdicts(root)) | paired
 
 
 def table_verdicts(root: Path) -> dict:
@@ -91,6 +97,11 @@ def test_a_stale_quote_is_caught(tmp_path):
     assert rows == {"+0.32 [+0.02, +0.51]"}  # rounded as the report prints it
     prose = {"now": "key +0.32 [+0.02,\n +0.51] kinematic", "old": "key +0.30 [-0.09, +0.57]"}
     assert stale_quotes(prose, rows) == {"old": ["+0.30 [-0.09, +0.57]"]}
+    # a row's paired interval, where it has one, is quoted as well
+    (tmp_path / "results" / "fig" / "compare.csv").write_text(
+        "task,a,b,iqm_diff,ci_low,ci_high,paired_diff,paired_low,paired_high\n"
+        "key,A,B,0.3249,0.0151,0.514,0.28,0.101,0.452\nkey,A,C,0.1,0.0,0.2,,,\n")
+    assert table_rows(tmp_path) == {"+0.32 [+0.02, +0.51]", "+0.28 [+0.10, +0.45]", "+0.10 [+0.00, +0.20]"}
 
 
 def prose(where: str) -> dict:
