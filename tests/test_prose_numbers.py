@@ -17,27 +17,33 @@ def quotes(text: str) -> set:
     return {f"{a} [{b}, {c}]" for a, b, c in QUOTE.findall(" ".join(text.split()))}
 
 
-def table_rows(root: Path) -> set:
-    """Every interval a compare.csv prints: the unpaired one of each row and, where given, its paired one."""
-    paired = set()
+def printed(r: dict, d: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_high") -> str:
+    """A compare.csv interval as report.markdown_compare prints it: "+0.32 [+0.02, +0.51]"."""
+    return f"{float(r[d]):+.2f} [{float(r[lo]):+.2f}, {float(r[hi]):+.2f}]"
+
+
+def compare_rows(root: Path) -> list:
+    """Every row of every results/*/compare.csv."""
+    out = []
     for f in root.glob("results/*/compare.csv"):
         with open(f) as fh:
-            paired |= {f"{float(r['paired_diff']):+.2f} [{float(r['paired_low']):+.2f}, {float(r['paired_high']):+.2f}]"
-                       for r in csv.DictReader(fh) if r.get("paired_low") not in (None, "")}
-    return set(table_verdicts(root)) | paired
+            out += list(csv.DictReader(fh))
+    return out
+
+
+def table_rows(root: Path) -> set:
+    """Every interval a compare.csv prints: the unpaired one of each row and, where given, its paired one."""
+    return set(table_verdicts(root)) | {printed(r, "paired_diff", "paired_low", "paired_high")
+                                        for r in compare_rows(root) if r.get("paired_low") not in (None, "")}
 
 
 def table_verdicts(root: Path) -> dict:
     """{"+0.32 [+0.02, +0.51]": the verdict words of the rows that print so} over every compare.csv (rows without
     an interval, the exploratory ones, print none; a table from before the verdict column gives no word)."""
     out: dict = {}
-    for f in root.glob("results/*/compare.csv"):
-        with open(f) as fh:
-            for r in csv.DictReader(fh):
-                if r.get("ci_low") in (None, ""):
-                    continue
-                key = f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}]"
-                out.setdefault(key, set()).update({r["verdict"]} if r.get("verdict") else set())
+    for r in compare_rows(root):
+        if r.get("ci_low") not in (None, ""):
+            out.setdefault(printed(r), set()).update({r["verdict"]} if r.get("verdict") else set())
     return out
 
 

@@ -211,6 +211,12 @@ def test_the_verdict_rule(lo, hi, na, nb, word):
     assert stats.verdict(lo, hi, na, nb) == word
 
 
+def test_worded_prints_an_interval_only_where_the_method_gives_one():
+    assert stats.worded(0.01, 0.30, 5, 5) == ("ahead", 0.01, 0.30)
+    assert stats.worded(0.1, 0.3, 3, 5) == ("exploratory", None, None)  # the words, no interval
+    assert stats.worded(0.2, 0.2, 5, 5) == ("no spread", None, None)    # every resample equal
+
+
 @pytest.mark.parametrize("n", [5, 10, 20])
 def test_the_seeds_solved_difference_covers_at_the_seed_counts_in_use(n):
     """Newcombe's interval of a difference of seeds solved, exact coverage (every outcome ka, kb weighted by its

@@ -118,7 +118,7 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
 
 def _r(x: float):
     """A bound rounded for the CSV; none (an empty cell) where the runs are too few for an interval."""
-    return round(x, 3) if x == x else ""
+    return "" if x is None or x != x else round(x, 3)
 
 
 def summarize(rows: list) -> tuple[list, list]:
@@ -150,9 +150,7 @@ def summarize(rows: list) -> tuple[list, list]:
         for score in ("far", "uniform"):
             xa, xb = [float(r[score]) for r in by[a]], [float(r[score]) for r in by[b]]
             d, lo, hi = stats.diff_ci(xa, xb)
-            word = stats.shown_verdict(lo, hi, len(xa), len(xb)) or stats.verdict(lo, hi, len(xa), len(xb))
-            if word in ("exploratory", "no spread"):
-                lo = hi = float("nan")
+            word, lo, hi = stats.worded(lo, hi, len(xa), len(xb))
             row = {"a": ARMS[a], "b": ARMS[b], "score": score, "runs_a": len(xa), "runs_b": len(xb),
                    "iqm_diff": round(d, 3), "ci_low": _r(lo), "ci_high": _r(hi), "verdict": word,
                    "scores_a": " ".join(f"{v:.2f}" for v in xa), "scores_b": " ".join(f"{v:.2f}" for v in xb)}

@@ -101,9 +101,7 @@ def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
     zero width (every resample equal)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     d, lo, hi = stats.diff_ci(a, b)
-    word = stats.shown_verdict(lo, hi, len(a), len(b)) or stats.verdict(lo, hi, len(a), len(b))
-    if word in ("exploratory", "no spread"):
-        lo = hi = None
+    word, lo, hi = stats.worded(lo, hi, len(a), len(b))
     row = {**key, "measure": measure, "seeds_a": len(a), "seeds_b": len(b), "iqm_diff": d, "ci_low": lo,
            "ci_high": hi, "verdict": word, "scores_a": " ".join(f"{v:.3f}" for v in a),
            "scores_b": " ".join(f"{v:.3f}" for v in b)}
@@ -175,8 +173,7 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             for e in trials:
                 ka, kb = int((ra[:, e - 1] >= 0.5).sum()), int((rb[:, e - 1] >= 0.5).sum())
                 d, lo, hi = stats.solved_diff_ci(ka, len(ra), kb, len(rb))
-                word = stats.verdict(lo, hi, len(ra), len(rb))
-                lo, hi = (None, None) if word == "exploratory" else (lo, hi)  # under 5 seeds a side: the counts only
+                word, lo, hi = stats.worded(lo, hi, len(ra), len(rb))  # under 5 seeds a side: the counts only
                 cmp_rows.append({**key, "measure": f"seeds solved, exp {e}", "seeds_a": len(ra), "seeds_b": len(rb),
                                  "iqm_diff": d, "ci_low": lo, "ci_high": hi, "verdict": word,
                                  "solved_a": f"{ka}/{len(ra)}", "solved_b": f"{kb}/{len(rb)}"})

@@ -20,7 +20,8 @@ Statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statistical
   beside (docs/design.md says which the verdicts use);
 - where an experiment is one deterministic trial per seed (door and key, Experiments 1-3), the seeds solved out
   of S per method, and their difference with Newcombe's score interval (solved_diff_ci);
-- words from intervals by one rule (verdict): "ahead" only where the interval excludes zero.
+- words from intervals by one rule (verdict): "ahead" only where the interval excludes zero; worded() gives the
+  word with the interval, or none where it may not be shown.
 
     per_run: (runs,)      one score per run: bootstrap_ci, diff_ci
     curves:  (runs, T)    one learning curve per run: iqm_band resamples whole runs, jointly over T
@@ -185,6 +186,13 @@ def shown_verdict(low: float, high: float, *runs: int) -> str | None:
     if min(runs) < MIN_INTERVAL_RUNS:
         return "exploratory"
     return "no spread" if high - low < 1e-12 else None
+
+
+def worded(low: float, high: float, runs_a: int, runs_b: int) -> tuple:
+    """(word, low, high) of a difference as the tables print it: the verdict word, and the interval only where it may
+    be shown (shown_verdict); under MIN_INTERVAL_RUNS runs a side or at zero width (None, None) instead."""
+    word = shown_verdict(low, high, runs_a, runs_b)
+    return (word, None, None) if word else (verdict(low, high, runs_a, runs_b), low, high)
 
 
 def iqm_band(curves, n_boot: int = 1000, alpha: float = 0.05,
