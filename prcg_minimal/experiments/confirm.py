@@ -1,0 +1,211 @@
+"""The confirmatory replication of docs/design.md section 5b: does swapping critics add to having four models?
+
+Project dependencies: prcg_minimal.experiments.provenance, .report (a run's reported policy row).
+
+The plan is fixed before its runs (design.md 5b); this module holds it as constants and computes it only when
+every planned run is in (no interim look):
+
+    runs      key PRCG(4,20) and RCG best-of-4, 200 iterations, seeds 20-59, trained at the pinned commit,
+              exported to results/confirm/runs/NAME/ (apart from results/runs/, so the main tables do not
+              pool them), each provenance.json stamped with `started_at` from its run folder
+    H1        Experiment 3 solved (one deterministic trial per seed), kinematic: Fisher's exact test,
+              two-sided; Newcombe's interval of the difference of the shares solved
+    H2        mean success over Experiments 5 and 6, kinematic, one score per run: permutation test of the
+              difference of means, two-sided; percentile bootstrap interval of the difference of means
+    family    Holm over {H1, H2} at alpha 0.05; intervals at the Bonferroni level 1 - alpha / 2
+
+    python -m prcg_minimal.experiments.confirm import PINNED_RESULTS PINNED_RUNS   # copy and stamp exports
+    python -m prcg_minimal.experiments.confirm report                              # the table, or "waiting"
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import shutil
+from math import comb
+from pathlib import Path
+from statistics import NormalDist
+
+import numpy as np
+
+from prcg_minimal.experiments import provenance, report, stats
+
+TASK, ITERATIONS, FIDELITY = "key", 200, "kinematic"
+ARMS = {"PRCG(4,20)": "key_prcg-m4-K20_it200", "RCG best-of-4": "key_rcg-best-m4_it200"}  # a - b in this order
+SEEDS = tuple(range(20, 60))
+PINNED_COMMIT = "8ba9314a70adfe87aa855a378c90c8b6c7a42ac8"
+ALPHA = 0.05
+FAMILY = ("H1", "H2")
+PLAN_HEADING = "## 5b. The confirmatory replication"  # design.md's section; its first commit dates the plan
+ROOT = "results/confirm"
+N_PERM, N_BOOT = 100_000, 10_000
+H1_EXP, H2_EXPS = 3, (5, 6)
+LEVEL_BAND = stats.LEVEL_BAND
+
+
+def planned_names() -> list:
+    return [f"{prefix}_s{s}" for s in SEEDS for prefix in ARMS.values()]
+
+
+# --- the runs: copy a pinned export and stamp its start ------------------------------------------------------
+
+def started_at(run_dir: str | Path) -> str:
+    """The run's start, UTC ISO 8601: the modification time of its run folder's run.json, which train_run writes
+    before iteration 0 (a resume rewrites it, so the stamp is never earlier than the start)."""
+    path = Path(run_dir) / "run.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{run_dir}: no run.json, so no start time; is this a run folder?")
+    t = path.stat().st_mtime
+    return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def import_run(export_dir: str | Path, run_dir: str | Path, root: str | Path = ROOT) -> Path:
+    """Copy results/runs/NAME/ of a pinned worktree to root/runs/NAME/, adding `started_at` (from run_dir) to its
+    provenance.json. Refuses a run outside the plan or one not trained at the pinned commit."""
+    export_dir, run_dir = Path(export_dir), Path(run_dir)
+    if export_dir.name not in planned_names():
+        raise ValueError(f"{export_dir.name} is not a run of the confirmatory plan (design.md 5b)")
+    prov = provenance.read(export_dir)
+    if prov is None or prov.get("source") != "recorded":
+        raise ValueError(f"{export_dir}: no recorded provenance.json")
+    bad = [c for c in prov["trained_at"] if c["commit"] != PINNED_COMMIT or c["dirty"]]
+    if bad:
+        raise ValueError(f"{export_dir.name}: trained at {bad}, not at the clean pinned commit {PINNED_COMMIT[:7]}")
+    dest = Path(root) / "runs" / export_dir.name
+    if dest.exists():
+        shutil.rmtree(dest)
+    shutil.copytree(export_dir, dest)
+    prov["started_at"] = started_at(run_dir)
+    (dest / provenance.FILE).write_text(json.dumps(prov, indent=1))
+    return dest
+
+
+# --- the tests -----------------------------------------------------------------------------------------------
+
+def fisher_exact(ka: int, na: int, kb: int, nb: int) -> float:
+    """Two-sided p-value of Fisher's exact test on the 2x2 table [[ka, na - ka], [kb, nb - kb]]: the total
+    probability, under the hypergeometric law with the margins fixed, of every table no more likely than this one."""
+    k, n = ka + kb, na + nb
+    probs = {x: comb(na, x) * comb(nb, k - x) / comb(n, k) for x in range(max(0, k - nb), min(k, na) + 1)}
+    return float(min(1.0, sum(p for p in probs.values() if p <= probs[ka] * (1 + 1e-7))))
+
+
+def permutation_p(a, b, n_perm: int = N_PERM, seed: int = 0) -> float:
+    """Two-sided permutation p-value of mean(a) - mean(b): the share of random relabellings of the pooled runs
+    whose |difference| is at least the observed one, counting the observed labelling ((hits + 1) / (n + 1))."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    x, rng = np.concatenate([a, b]), np.random.default_rng(seed)
+    obs = abs(a.mean() - b.mean())
+    hits = 0
+    for start in range(0, n_perm, 10_000):  # (chunk, runs) relabellings at a time
+        idx = rng.permuted(np.tile(np.arange(len(x)), (min(10_000, n_perm - start), 1)), axis=1)
+        d = x[idx[:, :len(a)]].mean(1) - x[idx[:, len(a):]].mean(1)
+        hits += int((np.abs(d) >= obs - 1e-12).sum())
+    return (hits + 1) / (n_perm + 1)
+
+
+def boot_mean_diff(a, b, level: float, n_boot: int = N_BOOT, seed: int = 0) -> tuple:
+    """(low, high): the percentile bootstrap interval at `level` of mean(a) - mean(b), each arm's runs resampled
+    on their own."""
+    a, b, rng = np.asarray(a, float), np.asarray(b, float), np.random.default_rng(seed)
+    d = (a[rng.integers(0, len(a), (n_boot, len(a)))].mean(1) - b[rng.integers(0, len(b), (n_boot, len(b)))].mean(1))
+    lo, hi = np.percentile(d, [100 * (1 - level) / 2, 100 * (1 + level) / 2])
+    return float(lo), float(hi)
+
+
+def holm(pvalues: list) -> list:
+    """Holm's step-down adjusted p-values, in the given order: sort ascending, multiply the j-th smallest (from 0)
+    by (k - j), carry the running maximum, cap at 1."""
+    k = len(pvalues)
+    order = np.argsort(pvalues, kind="stable")
+    adj, run = [0.0] * k, 0.0
+    for j, i in enumerate(order):
+        run = max(run, min(1.0, (k - j) * pvalues[i]))
+        adj[i] = run
+    return adj
+
+
+def called(p_adj: float, low: float, high: float, level_band: float | None = None) -> str:
+    """The plan's words for one hypothesis: 'confirmed: ahead' / 'reversed' where the adjusted p is below alpha
+    (the sign from the interval's middle); else 'level' where the interval lies within +/- level_band (H2 only),
+    else 'not confirmed at this power'."""
+    if p_adj < ALPHA:
+        return "confirmed: ahead" if low + high > 0 else "reversed"
+    if level_band is not None and -level_band <= low and high <= level_band:
+        return "level"
+    return "not confirmed at this power"
+
+
+# --- the analysis --------------------------------------------------------------------------------------------
+
+def scores(root: str | Path = ROOT, seeds=SEEDS, runs_dir: str = "runs") -> dict:
+    """{arm: {seed: (Experiment 3 solved 0/1, mean success over Experiments 5 and 6)}} of the exported runs."""
+    out: dict = {}
+    for arm, prefix in ARMS.items():
+        out[arm] = {}
+        for s in seeds:
+            path = Path(root) / runs_dir / f"{prefix}_s{s}" / "final.csv"
+            if path.exists():
+                row = report.reported_row(path, FIDELITY)
+                out[arm][s] = (float(float(row[f"exp{H1_EXP}"]) >= 0.5),
+                               float(np.mean([float(row[f"exp{e}"]) for e in H2_EXPS])))
+    return out
+
+
+def analyse(root: str | Path = ROOT) -> dict:
+    """The plan's table once all of SEEDS are in for both arms, else {"complete": False, "in": {arm: n}}."""
+    sc = scores(root)
+    have = {arm: len(v) for arm, v in sc.items()}
+    if any(n < len(SEEDS) for n in have.values()):
+        return {"complete": False, "in": have, "of": len(SEEDS)}
+    (na, a), (nb, b) = [(arm, np.array([sc[arm][s] for s in SEEDS])) for arm in ARMS]
+    ka, kb, n = int(a[:, 0].sum()), int(b[:, 0].sum()), len(SEEDS)
+    level = 1 - ALPHA / len(FAMILY)
+    z = NormalDist().inv_cdf(1 - (1 - level) / 2)  # 2.24 at the 97.5% level
+    d1, lo1, hi1 = stats.solved_diff_ci(ka, n, kb, n, z=z)
+    p = [fisher_exact(ka, n, kb, n), permutation_p(a[:, 1], b[:, 1])]
+    lo2, hi2 = boot_mean_diff(a[:, 1], b[:, 1], level)
+    adj = holm(p)
+    rows = [{"hypothesis": "H1", "measure": f"exp {H1_EXP} seeds solved", "a": na, "b": nb,
+             "a_value": f"{ka}/{n}", "b_value": f"{kb}/{n}", "diff": d1, "ci_low": lo1, "ci_high": hi1,
+             "p": p[0], "p_holm": adj[0], "called": called(adj[0], lo1, hi1)},
+            {"hypothesis": "H2", "measure": "mean success, exps 5,6", "a": na, "b": nb,
+             "a_value": f"{a[:, 1].mean():.3f}", "b_value": f"{b[:, 1].mean():.3f}",
+             "diff": float(a[:, 1].mean() - b[:, 1].mean()), "ci_low": lo2, "ci_high": hi2,
+             "p": p[1], "p_holm": adj[1], "called": called(adj[1], lo2, hi2, LEVEL_BAND)}]
+    return {"complete": True, "level": level, "rows": rows}
+
+
+def markdown(root: str | Path = ROOT) -> str:
+    res = analyse(root)
+    if not res["complete"]:
+        ins = ", ".join(f"{arm} {n}/{res['of']}" for arm, n in res["in"].items())
+        return f"Waiting for the planned runs ({ins} exported); nothing is tested before all are in."
+    lines = [f"| hypothesis | measure | PRCG(4,20) | RCG best-of-4 | difference [{100 * res['level']:.1f}%] | p | "
+             "p (Holm) | called |", "|---|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        lines.append(f"| {r['hypothesis']} | {r['measure']} | {r['a_value']} | {r['b_value']} | {r['diff']:+.3f} "
+                     f"[{r['ci_low']:+.3f}, {r['ci_high']:+.3f}] | {r['p']:.4f} | {r['p_holm']:.4f} | {r['called']} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m prcg_minimal.experiments.confirm", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    i = sub.add_parser("import", help="copy a pinned worktree's exports of the plan's runs and stamp their start")
+    i.add_argument("pinned_results", help="the worktree's results/ (its runs/NAME/ exports)")
+    i.add_argument("pinned_runs", help="the worktree's run folders (runs/full)")
+    sub.add_parser("report", help="the confirmatory table, or how many runs are in")
+    args = ap.parse_args(argv)
+    if args.command == "import":
+        for name in planned_names():
+            src = Path(args.pinned_results) / "runs" / name
+            if (src / "summary.json").exists() and not (Path(ROOT) / "runs" / name).exists():
+                print(f"imported {import_run(src, Path(args.pinned_runs) / name)}")
+        return
+    print(markdown())
+
+
+if __name__ == "__main__":
+    main()

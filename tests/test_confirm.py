@@ -1,0 +1,126 @@
+"""The confirmatory replication (design.md 5b): its tests against closed-form answers, its refusal to look early,
+and the check that every one of its runs started after the plan was committed."""
+import datetime
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from prcg_minimal.experiments import confirm, csvio
+
+ROOT = confirm.Path(__file__).resolve().parents[1]
+
+
+def test_fisher_exact_matches_closed_form_tables():
+    # the lady tasting tea: 3 of 4 cups right each way, two-sided p = (1 + 16 + 16 + 1) / 70
+    assert confirm.fisher_exact(3, 4, 1, 4) == pytest.approx(34 / 70)
+    # [[1, 9], [11, 3]]: the tables at least as extreme are x in {0, 1} and {9, 10} of C(24, 12) labellings
+    from math import comb
+    tail = sum(comb(10, x) * comb(14, 12 - x) for x in (0, 1, 9, 10)) / comb(24, 12)
+    assert confirm.fisher_exact(1, 10, 11, 14) == pytest.approx(tail)
+    assert confirm.fisher_exact(5, 10, 5, 10) == pytest.approx(1.0)
+    assert confirm.fisher_exact(14, 20, 6, 20) == pytest.approx(confirm.fisher_exact(6, 20, 14, 20))
+
+
+def test_holm_adjusts_step_down_in_the_given_order():
+    assert confirm.holm([0.01, 0.04]) == pytest.approx([0.02, 0.04])
+    assert confirm.holm([0.04, 0.01]) == pytest.approx([0.04, 0.02])
+    assert confirm.holm([0.03, 0.02]) == pytest.approx([0.04, 0.04])  # the running maximum
+    assert confirm.holm([0.6, 0.7]) == pytest.approx([1.0, 1.0])
+
+
+def test_permutation_p_matches_the_exact_count():
+    # a = [1, 2, 3], b = [4, 5, 6]: of the C(6, 3) = 20 labellings only this one and its mirror reach |3|
+    p = confirm.permutation_p([1, 2, 3], [4, 5, 6], n_perm=40_000)
+    assert p == pytest.approx(0.1, abs=0.01)
+    assert confirm.permutation_p([0.3] * 5, [0.3] * 5, n_perm=1000) == 1.0
+
+
+def test_bootstrap_interval_holds_the_difference_and_widens_with_level():
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(0.4, 0.1, 40), rng.normal(0.3, 0.1, 40)
+    lo95, hi95 = confirm.boot_mean_diff(a, b, 0.95)
+    lo99, hi99 = confirm.boot_mean_diff(a, b, 0.99)
+    assert lo99 < lo95 < a.mean() - b.mean() < hi95 < hi99
+
+
+@pytest.mark.parametrize("p, lo, hi, band, word", [
+    (0.01, 0.1, 0.5, None, "confirmed: ahead"), (0.01, -0.5, -0.1, None, "reversed"),
+    (0.2, -0.3, 0.4, None, "not confirmed at this power"), (0.2, -0.04, 0.04, 0.05, "level"),
+    (0.2, -0.04, 0.04, None, "not confirmed at this power"), (0.05, 0.1, 0.5, None, "not confirmed at this power")])
+def test_called_words_each_outcome(p, lo, hi, band, word):
+    assert confirm.called(p, lo, hi, band) == word
+
+
+def _fake_run(root, name, seed, exp3, rate):
+    d = root / "runs" / name
+    d.mkdir(parents=True)
+    csvio.write_rows(d / "final.csv", [{"fidelity": "kinematic", "selected": "True", "seed": seed, "exp3": exp3,
+                                        "exp5": rate, "exp6": rate}])
+
+
+def test_nothing_is_tested_before_every_planned_run_is_in(tmp_path):
+    for s in confirm.SEEDS[:-1]:
+        for prefix in confirm.ARMS.values():
+            _fake_run(tmp_path, f"{prefix}_s{s}", s, 1.0, 0.5)
+    res = confirm.analyse(tmp_path)
+    assert res == {"complete": False, "in": {arm: len(confirm.SEEDS) - 1 for arm in confirm.ARMS},
+                   "of": len(confirm.SEEDS)}
+    assert confirm.markdown(tmp_path).startswith("Waiting for the planned runs")
+
+
+def test_a_complete_family_is_tested_and_holm_adjusted(tmp_path):
+    rng = np.random.default_rng(0)
+    (pa, a), (pb, b) = confirm.ARMS.items()
+    for s in confirm.SEEDS:
+        _fake_run(tmp_path, f"{a}_s{s}", s, float(s % 10 < 7), 0.40 + 0.05 * rng.standard_normal())
+        _fake_run(tmp_path, f"{b}_s{s}", s, float(s % 10 < 3), 0.30 + 0.05 * rng.standard_normal())
+    res = confirm.analyse(tmp_path)
+    h1, h2 = res["rows"]
+    assert (h1["a_value"], h1["b_value"]) == ("28/40", "12/40")
+    assert h1["p"] == pytest.approx(confirm.fisher_exact(28, 40, 12, 40))
+    assert [h1["p_holm"], h2["p_holm"]] == pytest.approx(confirm.holm([h1["p"], h2["p"]]))
+    assert h1["called"] == h2["called"] == "confirmed: ahead"
+    assert h2["ci_low"] < h2["diff"] < h2["ci_high"]
+
+
+def test_import_refuses_runs_outside_the_plan_or_the_pinned_commit(tmp_path):
+    with pytest.raises(ValueError, match="not a run of the confirmatory plan"):
+        confirm.import_run(tmp_path / "key_prcg-m4-K20_it200_s3", tmp_path)
+    src = tmp_path / "export" / "key_prcg-m4-K20_it200_s20"
+    src.mkdir(parents=True)
+    (src / "provenance.json").write_text(json.dumps({"source": "recorded", "trained_at": [
+        {"commit": confirm.PINNED_COMMIT, "dirty": True, "iteration": 0}]}))
+    with pytest.raises(ValueError, match="not at the clean pinned commit 8ba9314"):
+        confirm.import_run(src, tmp_path, tmp_path / "dest")
+
+
+def test_import_stamps_the_run_folders_start(tmp_path):
+    src, run = tmp_path / "export" / "key_rcg-best-m4_it200_s21", tmp_path / "run"
+    src.mkdir(parents=True)
+    run.mkdir()
+    (src / "provenance.json").write_text(json.dumps({"source": "recorded", "trained_at": [
+        {"commit": confirm.PINNED_COMMIT, "dirty": False, "iteration": 0}]}))
+    (run / "run.json").write_text("{}")
+    dest = confirm.import_run(src, run, tmp_path / "dest")
+    stamp = json.loads((dest / "provenance.json").read_text())["started_at"]
+    assert abs(datetime.datetime.fromisoformat(stamp).timestamp() - (run / "run.json").stat().st_mtime) < 1.0
+
+
+def _plan_commit_date() -> datetime.datetime:
+    out = subprocess.run(["git", "-C", str(ROOT), "log", "--reverse", "--format=%cI", "-S", confirm.PLAN_HEADING,
+                          "--", "docs/design.md"], capture_output=True, text=True, check=True).stdout.split()
+    assert out, f"no commit adds {confirm.PLAN_HEADING!r} to docs/design.md"
+    return datetime.datetime.fromisoformat(out[0])
+
+
+def test_every_confirmatory_run_started_after_the_plan_was_committed():
+    plan = _plan_commit_date()
+    assert confirm.PLAN_HEADING in (ROOT / "docs" / "design.md").read_text()
+    runs = sorted((ROOT / confirm.ROOT / "runs").glob("*/provenance.json"))
+    for path in runs:
+        prov = json.loads(path.read_text())
+        assert path.parent.name in confirm.planned_names(), path.parent.name
+        assert all(c["commit"] == confirm.PINNED_COMMIT and not c["dirty"] for c in prov["trained_at"])
+        assert datetime.datetime.fromisoformat(prov["started_at"]) > plan, (path.parent.name, prov["started_at"])
