@@ -57,7 +57,7 @@ def started_at(run_dir: str | Path) -> str:
     if not path.exists():
         raise FileNotFoundError(f"{run_dir}: no run.json, so no start time; is this a run folder?")
     t = path.stat().st_mtime
-    return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).isoformat(timespec="seconds")
+    return datetime.datetime.fromtimestamp(t, datetime.UTC).isoformat(timespec="seconds")
 
 
 def import_run(export_dir: str | Path, run_dir: str | Path, root: str | Path = ROOT) -> Path:
