@@ -18,8 +18,7 @@ start the top-left cell's, so the way round is about five cells.
 - The six experiments start at the centres of the near (bottom corridor, middle), mid (the bend) and far
   (top-left) cells; the variable ones add +-0.3 to x and y.
 - Walks: from the goal starts every first step of a SampleNearby walk lands inside the success disc, where the
-  episode ends; the maze's RCG settings (prcg_minimal.experiments.registry) let walks pass through a success
-  (rcg.RCGConfig.walk_through_success).
+  episode ends; the walks pass through a success (rcg.RCGConfig.walk_through_success, the default).
 """
 from __future__ import annotations
 

@@ -30,20 +30,26 @@ through env.unwrapped. Decisions, each a parameter a user can change:
 - The reward is the sparse indicator of is_success(self), and a success ends the episode (terminated) when
   terminate_on_success: RCG's R(pi, s0) is then the discounted probability of reaching the goal. The inner env's
   own termination (a fallen hopper) also ends it, with reward 0.
-- Goal regions and SampleNearby: rcg.sample_nearby stops a walk where the env terminates, so with
-  terminate_on_success a walk that starts inside a success region wider than one step would stop at its first
-  step and never leave it. rcg.RCGConfig(walk_through_success=True) lets the walks pass through; the env
-  keeps its one rule (the first success ends the episode and pays 1), so a return stays at most 1.
+- Goal regions and SampleNearby: a success ends the episode, but rcg.sample_nearby's walks pass through it
+  (rcg.RCGConfig.walk_through_success, on by default), so a success region wider than one step does not trap the
+  walks at the goal; the env keeps its one rule (the first success ends the episode and pays 1), so a return
+  stays at most 1.
 - Where the simulator state lives: `sim` is the MujocoEnv whose qpos and qvel make the start (default
   env.unwrapped; a Gymnasium-Robotics maze keeps its point in env.unwrapped.point_env), and `observe(self)`
   builds the observation after a start is set (default sim._get_obs()).
 - A goal-conditioned env's dict observation is flattened into one Box: observation, then desired goal.
-- is_feasible defaults to: finite, the right length, and qpos inside the model's joint ranges where they are
-  limited. eval_start(level, variable, rng) needs eval_starts={"near": s, "mid": s, "far": s}: the fixed
+- Feasible: finite, the right length, and qpos inside the model's joint ranges where they are limited, and
+  is_feasible(s) where one is given; reset refuses a start outside a limited joint's range. A bad argument is
+  refused at construction in one line naming it.
+- info: the inner env's keys that start with "reward" (its dense reward terms, which the sparse task ignores)
+  are dropped; info["is_success"] is the task's success.
+- reset() without a start and without start_sampler begins at a goal state; the first step of such an episode
+  warns (once): a baseline trained so succeeds at once and learns nothing. eval_start(level, variable, rng) needs eval_starts={"near": s, "mid": s, "far": s}: the fixed
   experiments start there, the variable ones add a uniform perturbation of +-perturb_scale to qpos.
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import gymnasium as gym
@@ -59,10 +65,20 @@ class StartStateEnv(gym.Env):
                  extra_dim: int = 0, get_extra: Callable | None = None,
                  set_extra: Callable | None = None, sim=None, observe: Callable | None = None,
                  start_sampler: Callable | None = None):
+        if not isinstance(getattr(env, "unwrapped", None), gym.Env):
+            raise ValueError(f"env must be a Gymnasium env (gym.make(...)); got {type(env).__name__}")
         base = env.unwrapped if sim is None else sim
         if not callable(getattr(base, "set_state", None)) or not hasattr(base, "data"):
             raise ValueError(f"StartStateEnv needs a MuJoCo env with set_state(qpos, qvel); "
                              f"{type(base).__name__} has none")
+        if not callable(is_success):
+            raise ValueError(f"is_success must be a function env -> bool (your success predicate); got {is_success!r}")
+        for name, fn in (("is_feasible", is_feasible), ("start_sampler", start_sampler), ("observe", observe)):
+            if fn is not None and not callable(fn):
+                raise ValueError(f"{name} must be a function or None; got {fn!r}")
+        if goal_states is None or np.size(goal_states) == 0:
+            raise ValueError("goal_states must hold at least one start (a list of [qpos, qvel] vectors); got "
+                             f"{goal_states!r}")
         if not (np.isfinite(perturb_scale) and perturb_scale >= 0):
             raise ValueError(f"perturb_scale must be a finite number >= 0; got {perturb_scale!r}")
         if extra_dim and (get_extra is None or set_extra is None):
@@ -72,6 +88,7 @@ class StartStateEnv(gym.Env):
         self.start_dim = self.nq + self.nv + self.extra_dim
         self.start_layout = f"qpos ({self.nq}), qvel ({self.nv})" + (f", extra ({extra_dim})" if extra_dim else "")
         self.goal = np.stack([self._check_start(s, "goal_states") for s in np.atleast_2d(goal_states)])
+        self._warned_goal_reset, self._unasked_goal = False, False
         self._is_success, self._is_feasible = is_success, is_feasible
         self.perturb_scale, self.eval_starts = float(perturb_scale), eval_starts
         self.terminate_on_success = terminate_on_success
@@ -105,18 +122,29 @@ class StartStateEnv(gym.Env):
             raise ValueError(f"{name} must have {self.start_dim} numbers ({self.start_layout}); got {len(s)}")
         if not np.isfinite(s).all():
             raise ValueError(f"{name} must be finite; got {np.round(s, 4).tolist()}")
+        out = self._outside_joint_range(s)
+        if out:
+            raise ValueError(f"{name} puts {out}")
         return s
 
+    def _outside_joint_range(self, s) -> str:
+        """'' where every limited joint's qpos lies inside its range, else which joint leaves it and where."""
+        model = self.sim.model
+        for j in np.flatnonzero(model.jnt_limited.astype(bool)):
+            if model.jnt_type[j] not in (2, 3):  # slide and hinge joints carry one qpos with a range
+                continue
+            q, (lo, hi) = s[model.jnt_qposadr[j]], model.jnt_range[j]
+            if not lo <= q <= hi:
+                name = model.joint(j).name or f"#{j}"
+                return f"joint {name!r} at {q:.4g}, outside its range [{lo:.4g}, {hi:.4g}]"
+        return ""
+
     def is_feasible(self, s) -> bool:
+        """Finite, the right length, every limited joint inside its range, and is_feasible(s) where one is given."""
         s = np.asarray(s, dtype=np.float64).reshape(-1)
-        if len(s) != self.start_dim or not np.isfinite(s).all():
+        if len(s) != self.start_dim or not np.isfinite(s).all() or self._outside_joint_range(s):
             return False
-        if self._is_feasible is not None:
-            return bool(self._is_feasible(s))
-        limited = self.sim.model.jnt_limited.astype(bool)
-        adr, rng = self.sim.model.jnt_qposadr[limited], self.sim.model.jnt_range[limited]
-        q = s[adr]
-        return bool(np.all((q >= rng[:, 0]) & (q <= rng[:, 1])))
+        return bool(self._is_feasible(s)) if self._is_feasible is not None else True
 
     def eval_start(self, level: str, variable: bool, rng: np.random.Generator) -> np.ndarray:
         if not self.eval_starts or level not in self.eval_starts:
@@ -137,6 +165,8 @@ class StartStateEnv(gym.Env):
         options = dict(options or {})
         obs, info = self.inner.reset(seed=seed)
         start = options.get("start")
+        # RCG and the experiments always name a start; plain PPO does not, and would train at the goal (step warns)
+        self._unasked_goal = start is None and self.start_sampler is None
         if start is None:
             start = (self.start_sampler(self.np_random) if self.start_sampler is not None
                      else self.goal[self.np_random.integers(len(self.goal))])
@@ -152,10 +182,16 @@ class StartStateEnv(gym.Env):
         return obs, {**info, "is_success": bool(self._is_success(self))}
 
     def step(self, action):
+        if self._unasked_goal and not self._warned_goal_reset:
+            warnings.warn("StartStateEnv: an episode began at a goal state (reset() without a start and without "
+                          "start_sampler): a policy trained this way succeeds at once and learns nothing; pass "
+                          "start_sampler for a baseline", RuntimeWarning, stacklevel=2)
+            self._warned_goal_reset = True
         obs, _, terminated, truncated, info = self.inner.step(action)
         success = bool(self._is_success(self))
         if success and self.terminate_on_success:
             terminated = True
+        info = {k: v for k, v in info.items() if not k.startswith("reward")}  # the inner env's dense reward terms
         return self._obs(obs), float(success), bool(terminated), bool(truncated), {**info, "is_success": success}
 
     def render(self):

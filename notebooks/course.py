@@ -71,4 +71,4 @@ def point_setup():
     from prcg_minimal import ppo, rcg
 
     ppo_cfg = dataclasses.replace(ppo.PPOConfig.tiny(batch_steps=1024), bootstrap_truncation=False)
-    return (lambda: gym.make("prcg/Point-v0")), ppo_cfg, rcg.RCGConfig.tiny(n_new=100, n_old=50)
+    return (lambda: gym.make("prcg/Point-v0")), ppo_cfg, rcg.RCGConfig.tiny(n_new=100, n_old=50, **rcg.PAPER_FILTER)

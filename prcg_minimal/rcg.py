@@ -30,8 +30,8 @@ prove it draws the same distributions).
 
 Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
 - Noise. Procedure 1 says a ~ N(0, Sigma); Florensa's code drew uniform random actions. We use a
-  Gaussian with std `sigma` per action dimension (in the env's normalized action units), clipped to the
-  action box, and say so in the config.
+  Gaussian with std `sigma` times each action dimension's half-range, clipped to the action box, and say so
+  in the config.
 - R(pi, s0) "is calculated based on the rewards and the values outputted by the critic" (PRCG Sec. 4.1):
   the mean, over the episodes that started at s0, of the lambda-return at t = 0 under the learner's
   current critic (before this iteration's update). This is what makes a swapped critic change the
@@ -47,11 +47,15 @@ Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
   visited states with env.is_feasible (our envs never leave a feasible state; the check guards other
   envs); batch_step guarantees feasibility itself.
 - Goal regions wider than a step. Where success alone ends an episode and the success region is wider than
-  the walks' steps (the U-maze's disc of radius 0.45), every walk from a goal start would stop at its first
-  step and the pool would never leave the goal. `walk_through_success=True` lets a walk go on through a
-  termination that is a success (info["is_success"]), as Florensa's Brownian walks pass through the goal;
-  the episodes themselves still end and pay at the first success, so R(pi, s0) stays in [0, 1]. Off by
-  default: on the KUKA tasks a success comes with an attempt, after which the state is no start to walk from.
+  the walks' steps (the U-maze's disc of radius 0.45), a walk that stopped at a success would stop at its
+  first step from every goal start and the pool would never leave the goal. So a walk goes on through a
+  termination that is a success (info["is_success"]; `walk_through_success`, on by default), as Florensa's
+  Brownian walks pass through the goal; the episodes themselves still end and pay at the first success, so
+  R(pi, s0) stays in [0, 1]. PAPER_FILTER turns it off on the KUKA tasks: a success there comes with an
+  attempt, after which the state is no start to walk from.
+- A stalled curriculum says why. After `stall_iterations` iterations without a new pool start, one warning
+  names the likeliest cause from the last iteration: every walk ended at its first step, the walks' states
+  were infeasible, every candidate start scored R >= R_max (too easy) or R <= R_min (too hard).
 - If the filter keeps no start, the next SampleNearby grows from starts drawn from the pool instead (an empty
   set of starts would end the curriculum).
 - Starts that no episode used in this batch get no estimate and are not kept. The batch is exactly
@@ -62,6 +66,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,32 +78,50 @@ except ImportError:  # copied beside ppo.py into another project
     import ppo
 
 
+# PRCG's filter for the KUKA tasks (PRCG Sec. 5.1): a 10-step horizon, where R ~ gamma^(t-1) of a success at
+# step t, so (0.93, 0.96) keeps the starts solved in about 4-7 steps; their walks stop at a success (an attempt).
+# experiments/registry.py gives the KUKA tasks and the point task these settings.
+PAPER_FILTER = {"r_min": 0.93, "r_max": 0.96, "walk_through_success": False}
+
+
 @dataclass(frozen=True)
 class RCGConfig:
-    """Reverse-curriculum settings; defaults are PRCG Sec. 5.1 and Florensa et al. (2017)."""
+    """Reverse-curriculum settings; defaults are Florensa et al. (2017), which suit a task of your own (README,
+    "Your own task"); PAPER_FILTER holds PRCG's departures for the KUKA tasks.
+
+    The unit of R (r_min, r_max): a discounted success probability. With the sparse 0/1 reward of a success,
+    R(pi, s0) ~ P(success from s0) * gamma^(t - 1) for a success at step t; while t stays well under
+    1 / (1 - gamma) (100 steps at gamma 0.99) R reads as the share of episodes from s0 that succeed, so the
+    default band keeps the starts solved between 10% and 90% of the time. A start solved for sure in t steps has
+    R = gamma^(t - 1): the band keeps it from t = 1 + ln(r_max) / ln(gamma) (11.5 steps at 0.9 and 0.99) to
+    t = 1 + ln(r_min) / ln(gamma) (230 steps)."""
 
     n_new: int = 200
     """N_new: starts drawn from SampleNearby per iteration (Florensa et al. 2017)."""
     n_old: int = 100
     """N_old: starts replayed from the pool per iteration (Florensa et al. 2017)."""
-    r_min: float = 0.93
-    """R_min of the filter R_min < R < R_max (PRCG Sec. 5.1; Florensa used 0.1)."""
-    r_max: float = 0.96
-    """R_max of the filter (PRCG Sec. 5.1; Florensa used 0.9)."""
+    r_min: float = 0.1
+    """R_min of the filter R_min < R < R_max (Florensa et al. 2017; PRCG Sec. 5.1 used 0.93, PAPER_FILTER)."""
+    r_max: float = 0.9
+    """R_max of the filter (Florensa et al. 2017; PRCG Sec. 5.1 used 0.96, PAPER_FILTER)."""
     n_visited: int = 10_000
     """M: states visited by the Brownian walks of one SampleNearby call (Florensa et al. 2017)."""
     horizon: int = 50
     """T_B: the longest Brownian walk from one seed (Florensa et al. 2017)."""
     sigma: float = 0.3
-    """Std of the Gaussian walk actions in normalized action units (ours: the best of 0.1 / 0.3 / 1.0 in grasp
-    probes, results/grasp_probes.csv; the paper gives no value; Florensa drew uniform actions)."""
+    """Std of the Gaussian walk actions as a fraction of each action dimension's half-range (high - low) / 2, so
+    the same number suits an action box of any scale (ours: the best of 0.1 / 0.3 / 1.0 on the grasp task, whose
+    box is [-1, 1]; the paper gives no value; Florensa drew uniform actions)."""
     return_estimate: str = "critic"
     """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc' (Monte Carlo)."""
-    walk_through_success: bool = False
-    """Whether a SampleNearby walk goes on through a termination that is a success (see the module docstring;
-    ours: True for the U-maze, False for the KUKA tasks and the point task)."""
+    walk_through_success: bool = True
+    """Whether a SampleNearby walk goes on through a termination that is a success, as Florensa's Brownian walks
+    pass through the goal (see the module docstring; PAPER_FILTER: False on the KUKA tasks, where a success comes
+    with an attempt)."""
     dedup_decimals: int = 6
     """Starts equal after rounding to this many decimals count as one in the pool (near-duplicates)."""
+    stall_iterations: int = 5
+    """After this many iterations in a row without a new start in the pool, a warning says why (0: never)."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -114,6 +137,7 @@ class RCGConfig:
         need(self.sigma > 0, "sigma", "> 0")
         need(self.return_estimate in ("critic", "mc"), "return_estimate", "'critic' or 'mc'")
         need(0 <= self.dedup_decimals <= 12, "dedup_decimals", "in [0, 12]")
+        need(self.stall_iterations >= 0, "stall_iterations", ">= 0")
 
     @classmethod
     def tiny(cls, **kw) -> RCGConfig:
@@ -166,27 +190,73 @@ class StartPool:
 # ---------------------------------------------------------------------------------------------------
 # Procedure 1: SampleNearby
 # ---------------------------------------------------------------------------------------------------
-def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Generator) -> np.ndarray:
+def walk_scale(space, sigma: float) -> np.ndarray:
+    """(act_dim,) std of the walk actions: sigma times each dimension's half-range (float64, so that a [-1, 1] box
+    gives sigma itself)."""
+    return sigma * (space.high.astype(np.float64) - space.low.astype(np.float64)) / 2.0
+
+
+MAX_WALK_STEPS = 20  # SampleNearby gives up after this many walk steps per state it must record
+
+
+def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Generator,
+                  stats: dict | None = None) -> np.ndarray:
     """(n_new, start_dim) feasible states reached by Gaussian random walks from `starts` (Procedure 1).
 
-    env: the unwrapped env (a walk of T_B = 50 steps outlives the registered T_max = 10).
+    env: the unwrapped env (a walk of T_B = 50 steps outlives the registered T_max = 10). stats: if given, filled
+    with the walks' counts ({"walks", "first_step_ends", "steps", "infeasible"}) for the stall warning.
     """
     space = env.action_space
-    low, high = space.low, space.high
-    visited = []
+    low, high, scale = space.low, space.high, walk_scale(space, cfg.sigma)
+    visited, walks, first, steps, infeasible = [], 0, 0, 0, 0
     while len(visited) < cfg.n_visited:
+        if steps > MAX_WALK_STEPS * cfg.n_visited:
+            raise RuntimeError(f"SampleNearby: {steps} walk steps found only {len(visited)} feasible states of the "
+                               f"{cfg.n_visited} it needs ({infeasible} infeasible): check env.is_feasible on the "
+                               "states your env's step reaches")
         env.reset(options={"start": starts[rng.integers(len(starts))]})
-        for _ in range(cfg.horizon):
-            a = np.clip(rng.normal(0.0, cfg.sigma, size=space.shape), low, high).astype(space.dtype)
+        walks += 1
+        for t in range(cfg.horizon):
+            a = np.clip(rng.normal(0.0, scale, size=space.shape), low, high).astype(space.dtype)
             _, _, terminated, _, info = env.step(a)
+            steps += 1
             s = env.get_start()
             if env.is_feasible(s):
                 visited.append(s)
+            else:
+                infeasible += 1
             stop = terminated and not (cfg.walk_through_success and info.get("is_success", False))
             if stop or len(visited) >= cfg.n_visited:  # Procedure 1: walk until terminated
+                first += int(stop and t == 0)
                 break
+    if stats is not None:
+        stats.update(walks=walks, first_step_ends=first, steps=steps, infeasible=infeasible)
     visited = np.stack(visited)
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
+
+
+def stall_reason(returns: np.ndarray, cfg: RCGConfig, walk: dict | None) -> str:
+    """Why a filter keeps nothing new, in the user's terms, from the last iteration's walks and estimates."""
+    if walk and walk["walks"] and walk["first_step_ends"] >= 0.9 * walk["walks"]:
+        return (f"{walk['first_step_ends']} of {walk['walks']} walks ended at their first step: the goal states lie "
+                "in a region where the episode terminates (a success region wider than one step?); "
+                "RCGConfig(walk_through_success=True) lets walks pass through a success")
+    if walk and walk["steps"] and walk["infeasible"] >= 0.5 * walk["steps"]:
+        return (f"{walk['infeasible']} of {walk['steps']} walk states were infeasible (env.is_feasible): the walks "
+                "leave the feasible set; check is_feasible, or shorten the walks (horizon, sigma)")
+    r = returns[np.isfinite(returns)]
+    if len(r) == 0:
+        return "no candidate start was evaluated (no episode began at one): raise PPOConfig.batch_steps"
+    hi, lo = float(np.mean(r >= cfg.r_max)), float(np.mean(r <= cfg.r_min))
+    if hi >= 0.9:
+        return (f"{hi:.0%} of the candidate starts scored R >= R_max = {cfg.r_max} (too easy: solved at once); "
+                "raise r_max, or walk further (horizon, sigma) so that the candidates get harder")
+    if lo >= 0.9:
+        return (f"{lo:.0%} of the candidate starts scored R <= R_min = {cfg.r_min} (too hard: hardly ever solved); "
+                "lower r_min, or walk less far (horizon, sigma); R ~ P(success) * gamma^(t-1) for a success at "
+                "step t, so a task of long episodes needs a lower band")
+    return (f"no new start in R_min = {cfg.r_min} < R < R_max = {cfg.r_max}: {hi:.0%} of the candidates above, "
+            f"{lo:.0%} below, the rest already in the pool")
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -237,6 +307,8 @@ class RCGLearner:
         self.pool.add(goal, 0)
         self.starts = goal.copy()
         self.good, self.batch = goal[:0], None  # this iteration's good starts; its rollouts
+        self.walk_stats: dict | None = None        # the last SampleNearby's counts (the plain path fills them)
+        self.stalled = 0                           # iterations in a row without a new pool start
 
     def collect(self, iteration: int) -> dict:
         """Alg. 1, l. 6-12 for this learner; the PPO update is left to `update` (l. 13-14)."""
@@ -253,6 +325,10 @@ class RCGLearner:
                                  cfg.return_estimate == "mc")                    # l. 10
         good = select_starts(starts, rews, cfg.r_min, cfg.r_max)                 # l. 11
         n_added = self.pool.add(good, iteration)                                 # l. 12
+        self.stalled = 0 if n_added else self.stalled + 1
+        if cfg.stall_iterations and self.stalled == cfg.stall_iterations:
+            warnings.warn(f"RCG: no new start in {self.stalled} iterations (pool {len(self.pool)}): "
+                          f"{stall_reason(rews, cfg, self.walk_stats)}", RuntimeWarning, stacklevel=2)
         # An empty filter result would leave SampleNearby nothing to grow from: draw from the pool then.
         self.starts = good if len(good) else self.pool.sample(max(1, cfg.n_old), self.rng)
         self.good, self.batch = good, batch
@@ -265,7 +341,8 @@ class RCGLearner:
 
     def sample_nearby(self, starts: np.ndarray) -> np.ndarray:
         """Alg. 1, l. 6: Procedure 1 from these starts (fast/lockstep.py replaces this method)."""
-        return sample_nearby(self.env.unwrapped, starts, self.cfg, self.rng)
+        self.walk_stats = {}
+        return sample_nearby(self.env.unwrapped, starts, self.cfg, self.rng, self.walk_stats)
 
     def rollouts(self, starts: np.ndarray) -> ppo.Batch:
         """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the batch end

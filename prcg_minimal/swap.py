@@ -10,7 +10,8 @@ file and the imports fall back to `rcg` / `ppo`.
         if iteration % K == 0:                                                      (l. 15)
             a random perfect matching of the m models into m/2 pairs (i, j)         (l. 16)
             swap C_i and C_j                                                        (l. 17)
-    the final policy: the best of the m actors in the environment (Sec. 4.2; evaluate.select_best)
+    the final policy: the best of the m actors in the environment (Sec. 4.2; evaluate.select_best, on
+                      selection episodes: copy evaluate.py too, it needs numpy alone)
 
 A critic travels with its Adam state and its observation normalizer (the normalizer is a buffer of the
 critic module), so after a swap actor A_i trains next to the critic that C_j's history shaped, and that
@@ -200,14 +201,24 @@ def log_row(it: int, event: str, rows: list, ups: list, update_s: float) -> dict
     return row
 
 
+def progress_line(row: dict, cfg: PRCGConfig, seconds: float) -> str:
+    """One iteration in one short line: every learner's pool size, good starts kept and training success."""
+    per = lambda k, f: "/".join(format(row[f"{k}_{n}"], f) for n in range(cfg.m))  # noqa: E731
+    swaps = f" swap {row['swaps']}" if row["swaps"] else ""
+    return (f"it {row['iteration']}/{cfg.iterations} pool {per('pool', 'd')} good {per('good', 'd')} "
+            f"success {per('train_success', '.2f')}{swaps} ({seconds:.1f} s)")
+
+
 def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = None,
-          ppo_cfg: ppo.PPOConfig | None = None, hooks: Hooks | None = None, exchange=None, fast=None):
+          ppo_cfg: ppo.PPOConfig | None = None, hooks: Hooks | None = None, exchange=None, fast=None,
+          verbose: bool = False):
     """Alg. 1: train cfg.m RCG learners with cfg.strategy. Returns (history: one dict per iteration, learners).
 
     env_fn() -> an env with the start-state API (one per learner). hooks: see Hooks (None: none). exchange:
     replaces the swap (baselines.AsyncExchange, ARCG): exchange.start(learners) before a new run, then
     exchange(it, learners) -> event text every iteration. fast: None (the plain path) or a
     prcg_minimal.fast.path.FastPath, which supplies the learner class and the team (lockstep, stacked, workers).
+    verbose: print progress_line after every iteration. A learner whose pool stops growing warns why (rcg.py).
     """
     rcg_cfg, ppo_cfg, hooks = rcg_cfg or rcg.RCGConfig(), ppo_cfg or ppo.PPOConfig(), hooks or Hooks()
     learners, team_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg,
@@ -219,6 +230,7 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
             else Team(cfg, learners, rcg_cfg, team_rng))
     try:
         for it in range(len(history) + 1, cfg.iterations + 1):                        # l. 4
+            t_it = time.perf_counter()
             frac = 1.0 - (it - 1) / cfg.iterations if ppo_cfg.lr_schedule == "linear" else 1.0
             rows, ups, update_s = team.step(it, frac)                                 # l. 5-14
             pairs = []
@@ -229,6 +241,8 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
             if exchange is not None:
                 event = exchange(it, team.local())
             history.append(log_row(it, event, rows, ups, update_s))
+            if verbose:
+                print(progress_line(history[-1], cfg, time.perf_counter() - t_it), flush=True)
             if hooks.end_iteration(history, team, team_rng, exchange):
                 break
         return history, team.local()

@@ -129,7 +129,7 @@ def _task(task: str):
 @pytest.mark.parametrize("task, broken", [("point", HalfStepEnv), ("grasp", KeptCubeEnv)])
 def test_lockstep_sample_nearby_draws_the_plain_start_distribution(task, broken):
     env, base, seeds = _task(task)
-    cfg = rcg.RCGConfig(n_new=1500, n_visited=3000, horizon=10, sigma=0.3)
+    cfg = rcg.RCGConfig(n_new=1500, n_visited=3000, horizon=10, sigma=0.3, **rcg.PAPER_FILTER)  # as the figures
     plain = rcg.sample_nearby(base, seeds, cfg, np.random.default_rng(1))
     fast = lockstep.sample_nearby_lockstep(base, seeds, cfg, np.random.default_rng(2))
     bad = lockstep.sample_nearby_lockstep(broken(base), seeds, cfg, np.random.default_rng(2))
@@ -195,7 +195,7 @@ def test_walks_pass_through_a_success_only_where_the_config_says(walk):
     # from the middle of LineEnv's success region (|x| < 0.05) every first step of sigma 0.1 lands inside it
     env, seeds = LineEnv(), np.array([[0.0]])
     kw = dict(n_new=200, n_visited=800, horizon=20, sigma=0.1)
-    stopped = walk(env, seeds, rcg.RCGConfig.tiny(**kw), np.random.default_rng(0))
+    stopped = walk(env, seeds, rcg.RCGConfig.tiny(walk_through_success=False, **kw), np.random.default_rng(0))
     through = walk(env, seeds, rcg.RCGConfig.tiny(walk_through_success=True, **kw), np.random.default_rng(0))
     # stopping at the first success, only the rare walk whose first step leaves the region gets out (|a| > 2.5 sd)
     assert np.mean(np.abs(stopped) > 0.05) < 0.15

@@ -93,3 +93,81 @@ def test_returns_per_start_refuses_a_batch_without_critic_values():
                                          r"ppo.evaluate_values\(critic, batch\) first"):
         rcg.returns_per_start(b, 1, gamma=0.99, lam=0.95)
     assert rcg.returns_per_start(b, 1, gamma=0.99, lam=0.95, monte_carlo=True).tolist() == [0.0]
+
+
+class _Line(gym.Env):
+    """x' = clip(x + 0.2 a, -1, 1); success (reward 1, terminated) where |x'| < radius; the goal start x = 0; a
+    feasibility rule of the test's choosing: the smallest task on which each kind of stalled curriculum is built."""
+
+    def __init__(self, feasible=lambda s: True, radius=0.05):
+        self.radius = radius
+        self.observation_space = gym.spaces.Box(-1, 1, (1,), np.float32)
+        self.action_space = gym.spaces.Box(-1, 1, (1,), np.float32)
+        self.x, self.feasible = 0.0, feasible
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x = float(options["start"][0]) if options and "start" in options else 0.0
+        return np.array([self.x], np.float32), {}
+
+    def step(self, action):
+        self.x = float(np.clip(self.x + 0.2 * float(np.asarray(action).reshape(-1)[0]), -1, 1))
+        win = abs(self.x) < self.radius
+        return np.array([self.x], np.float32), float(win), win, False, {"is_success": win}
+
+    def get_start(self):
+        return np.array([self.x])
+
+    def goal_starts(self):
+        return np.array([[0.0]])
+
+    def is_feasible(self, s):
+        return bool(self.feasible(s))
+
+
+def _stall_warnings(iterations=6, feasible=lambda s: True, radius=0.05, **kw):
+    cfg = rcg.RCGConfig.tiny(stall_iterations=2, **kw)
+    ln = rcg.RCGLearner(lambda: gym.wrappers.TimeLimit(_Line(feasible, radius), 10), ppo.PPOConfig.tiny(batch_steps=128),
+                        cfg, np.random.SeedSequence(0))
+    with pytest.warns(RuntimeWarning) as caught:
+        for it in range(1, iterations + 1):
+            ln.collect(it)
+            ln.update(1.0)
+    return [str(w.message) for w in caught if str(w.message).startswith("RCG: no new start")]
+
+
+@pytest.mark.parametrize("kw, feasible, says", [
+    # a success region of radius 0.5 against steps of sd 0.02: every walk from the goal ends at its first step
+    (dict(walk_through_success=False, sigma=0.1, radius=0.5), None, "walks ended at their first step"),
+    (dict(r_min=-2.0, r_max=-1.0), None, "R >= R_max = -1.0 (too easy"),
+    (dict(r_min=1.5, r_max=2.0), None, "R <= R_min = 1.5 (too hard"),
+    # the feasible states all lie in the success region, which the walks pass through and leave
+    (dict(sigma=1.0, radius=0.5), lambda s: abs(s[0]) < 0.1, "walk states were infeasible")])
+def test_a_stalled_curriculum_says_why(kw, feasible, says):
+    msgs = _stall_warnings(feasible=feasible or (lambda s: True), **kw)
+    assert msgs and says in msgs[0], msgs
+
+
+def test_a_growing_curriculum_warns_nothing():
+    ln = rcg.RCGLearner(lambda: gym.wrappers.TimeLimit(_Line(), 10), ppo.PPOConfig.tiny(batch_steps=128),
+                        rcg.RCGConfig.tiny(stall_iterations=2), np.random.SeedSequence(0))
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        for it in range(1, 4):
+            row = ln.collect(it)
+            ln.update(1.0)
+            assert row["added"] > 0
+
+
+def test_sample_nearby_refuses_a_task_whose_walks_are_never_feasible():
+    cfg = rcg.RCGConfig.tiny()
+    with pytest.raises(RuntimeError, match=r"SampleNearby: \d+ walk steps found only 0 feasible states of the 200"):
+        rcg.sample_nearby(_Line(lambda s: False), np.array([[0.0]]), cfg, np.random.default_rng(0))
+
+
+def test_walk_noise_scales_with_the_action_box():
+    wide = gym.spaces.Box(-3.0, 3.0, (2,), np.float32)
+    np.testing.assert_allclose(rcg.walk_scale(wide, 0.3), [0.9, 0.9], rtol=1e-12)
+    unit = gym.spaces.Box(-1.0, 1.0, (7,), np.float32)
+    assert (rcg.walk_scale(unit, 0.3) == 0.3).all()  # exactly: the KUKA tasks' walks are unchanged

@@ -160,3 +160,63 @@ def test_the_readme_use_runs_with_the_copied_files_alone(standalone):
     out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "envs/start_state.py"],
                      code + "print('OK', len(hist), hist[-1]['pool_0'] >= 1)\n")
     assert "OK 2 True" in out
+
+
+def _base():
+    return gym.make("InvertedPendulum-v5").unwrapped
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(goal_states=[]), "goal_states must hold at least one start (a list of [qpos, qvel] vectors); got []"),
+    (dict(goal_states=np.zeros((0, 4))), "goal_states must hold at least one start"),
+    (dict(goal_states=None), "goal_states must hold at least one start (a list of [qpos, qvel] vectors); got None"),
+    (dict(is_success=None), "is_success must be a function env -> bool (your success predicate); got None"),
+    (dict(is_success=True), "is_success must be a function env -> bool (your success predicate); got True"),
+    (dict(start_sampler=3), "start_sampler must be a function or None; got 3"),
+    (dict(goal_states=[[5.0, 0.0, 0.0, 0.0]]), "goal_states puts joint 'slider' at 5, outside its range [-1, 1]"),
+])
+def test_bad_wrapper_arguments_are_refused_at_construction(kw, message):
+    args = {"goal_states": [np.zeros(4)], "is_success": lambda e: False, **kw}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        StartStateEnv(_base(), **args)
+
+
+@pytest.mark.parametrize("env", [3, "InvertedPendulum-v5", None])
+def test_a_non_env_is_refused(env):
+    with pytest.raises(ValueError, match=r"env must be a Gymnasium env \(gym.make\(...\)\); got "):
+        StartStateEnv(env, goal_states=[np.zeros(4)], is_success=lambda e: False)
+
+
+def test_a_start_outside_a_limited_joint_is_refused_and_infeasible():
+    env = _pendulum()
+    s = np.array([0.0, 2.0, 0.0, 0.0])  # the hinge's range is [-pi/2, pi/2]
+    assert not env.is_feasible(s)
+    with pytest.raises(ValueError, match=re.escape("start puts joint 'hinge' at 2, outside its range [-1.571, 1.571]")):
+        env.reset(options={"start": s})
+    picky = _pendulum(is_feasible=lambda s: True)  # a predicate of the user's own does not lift the joint ranges
+    assert not picky.is_feasible(s)
+
+
+def test_dense_reward_terms_of_the_inner_env_are_dropped():
+    base = gym.make("Reacher-v5").unwrapped
+    env = StartStateEnv(base, goal_states=[np.zeros(base.model.nq + base.model.nv)], is_success=lambda e: False)
+    env.reset(seed=0, options={"start": env.goal_starts()[0]})
+    _, reward, _, _, info = env.step(env.action_space.sample())
+    assert reward == 0.0 and not any(k.startswith("reward") for k in info) and info["is_success"] is False
+
+
+def test_an_episode_at_an_unasked_goal_warns_once_that_a_baseline_learns_nothing_there():
+    import warnings
+    env, a = _pendulum(), np.zeros(1, np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.reset(seed=0)  # RCG seeds its env so, then names a start before every episode: no warning
+        env.reset(seed=1, options={"start": np.zeros(4)})
+        env.step(a)
+    env.reset(seed=2)
+    with pytest.warns(RuntimeWarning, match="an episode began at a goal state"):
+        env.step(a)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.reset(seed=3)
+        env.step(a)  # once

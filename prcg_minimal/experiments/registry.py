@@ -41,11 +41,13 @@ TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/K
          "key": "prcg/KukaKey-v0", "pointmaze": "prcg/PointMaze-v0"}
 PLANAR = ("point", "pointmaze")  # tasks with one fidelity, whose starts begin with the point's x, y
 PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200, "pointmaze": 100}  # maze: our choice
-# Where a task departs from the RCGConfig / PPOConfig defaults (PRCG Sec. 5.1's settings for the KUKA tasks).
-# The U-maze takes the reverse curriculum paper's band for it (Florensa et al. 2017: 0.1 < R < 0.9), Gaussian walk
-# noise of sigma 1 (clipped to the action box) with walks that pass through the goal disc, fewer walk states per
-# call, and small nets (a 6-number observation); docs/design.md says why.
-TASK_RCG = {"pointmaze": {"r_min": 0.1, "r_max": 0.9, "sigma": 1.0, "n_visited": 2000, "walk_through_success": True}}
+# Where a task departs from the RCGConfig / PPOConfig defaults. The KUKA tasks and the point task take PRCG Sec. 5.1's
+# filter (rcg.PAPER_FILTER: the band 0.93 < R < 0.96 for a 10-step horizon, walks that stop at a success). The mazes
+# keep the defaults' band and walks (Florensa et al. 2017: 0.1 < R < 0.9, walks through the goal disc) with Gaussian
+# walk noise of sigma 1 (clipped to the action box), fewer walk states per call, and small nets (a 6-number
+# observation); docs/design.md says why.
+TASK_RCG = {**{t: dict(swap.rcg.PAPER_FILTER) for t in ("point", "grasp", "door", "key")},
+            **{t: {"sigma": 1.0, "n_visited": 2000} for t in ("pointmaze",)}}
 TASK_PPO = {"pointmaze": {"hidden": (64, 64)}}
 
 

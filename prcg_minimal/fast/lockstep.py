@@ -112,7 +112,8 @@ def sample_nearby_lockstep(env, starts: np.ndarray, cfg: rcg.RCGConfig, rng: np.
     age = np.zeros(W, dtype=np.int64)
     order = _InOrder(W, cfg.n_visited)
     while not order.complete():
-        a = np.clip(rng.normal(0.0, cfg.sigma, size=(len(s), *space.shape)), space.low, space.high)
+        a = np.clip(rng.normal(0.0, rcg.walk_scale(space, cfg.sigma), size=(len(s), *space.shape)), space.low,
+                    space.high)
         s, _, _, term, success = env.batch_step(s, a.astype(space.dtype))
         if cfg.walk_through_success:
             term = term & ~np.asarray(success, dtype=bool)
