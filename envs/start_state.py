@@ -44,8 +44,9 @@ through env.unwrapped. Decisions, each a parameter a user can change:
 - info: the inner env's keys that start with "reward" (its dense reward terms, which the sparse task ignores)
   are dropped; info["is_success"] is the task's success.
 - reset() without a start and without start_sampler begins at a goal state; the first step of such an episode
-  warns (once): a baseline trained so succeeds at once and learns nothing. eval_start(level, variable, rng) needs eval_starts={"near": s, "mid": s, "far": s}: the fixed
-  experiments start there, the variable ones add a uniform perturbation of +-perturb_scale to qpos.
+  warns (once): a baseline trained so succeeds at once and learns nothing.
+- eval_start(level, variable, rng) needs eval_starts={"near": s, "mid": s, "far": s}: the fixed experiments start
+  there, the variable ones add a uniform perturbation of +-perturb_scale to qpos.
 """
 from __future__ import annotations
 

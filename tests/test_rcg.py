@@ -127,8 +127,8 @@ class _Line(gym.Env):
 
 def _stall_warnings(iterations=6, feasible=lambda s: True, radius=0.05, **kw):
     cfg = rcg.RCGConfig.tiny(stall_iterations=2, **kw)
-    ln = rcg.RCGLearner(lambda: gym.wrappers.TimeLimit(_Line(feasible, radius), 10), ppo.PPOConfig.tiny(batch_steps=128),
-                        cfg, np.random.SeedSequence(0))
+    ln = rcg.RCGLearner(lambda: gym.wrappers.TimeLimit(_Line(feasible, radius), 10),
+                        ppo.PPOConfig.tiny(batch_steps=128), cfg, np.random.SeedSequence(0))
     with pytest.warns(RuntimeWarning) as caught:
         for it in range(1, iterations + 1):
             ln.collect(it)
