@@ -153,13 +153,24 @@ def test_start_state_runs_alone_in_an_empty_folder(standalone):
     assert out.strip().endswith("ok (4,)")
 
 
-def test_the_readme_use_runs_with_the_copied_files_alone(standalone):
+def test_the_readme_use_grows_its_curriculum_and_acts_with_the_copied_files_alone(standalone):
     readme = (ROOT / "README.md").read_text()
-    start = readme.index("import gymnasium as gym, numpy as np\nimport swap")
-    code = readme[start: readme.index("```", start)].replace("iterations=50", "iterations=2")
-    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "envs/start_state.py"],
-                     code + "print('OK', len(hist), hist[-1]['pool_0'] >= 1)\n")
-    assert "OK 2 True" in out
+    start = readme.index("import gymnasium as gym, numpy as np, torch\nimport evaluate")
+    code = readme[start: readme.index("```", start)]
+    assert "iterations=10" in code
+    code = code.replace("iterations=10", "iterations=6")
+    check = ("far = evaluate.run_experiment(policies[best], env_fn(), 6, 20)\n"
+             "goal = {tuple(g) for g in env.unwrapped.goal_starts()}\n"
+             "outside = [s for s in pool if abs(s[1]) >= 0.05 and tuple(s) not in goal]\n"
+             "print('CHECK', len(outside), far)\n")
+    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "prcg_minimal/evaluate.py",
+                      "envs/start_state.py"], code + check)
+    assert "it 6/6 pool " in out  # the progress lines
+    n_outside, far = out.split("CHECK ")[1].split()
+    assert int(n_outside) >= 50, out  # the pool left the success region
+    # the reported model succeeds from tilted starts the goal states do not hold (an untrained actor: 0 of 20)
+    assert float(far) >= 0.5, out
+    assert "brought the pole upright: True" in out, out
 
 
 def _base():
