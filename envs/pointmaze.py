@@ -1,5 +1,6 @@
 """The reverse-curriculum paper's point-mass U-maze as an RCG task: Gymnasium-Robotics' PointMaze_UMaze-v3 with the
-start-state API of envs/start_state.py.
+start-state API of envs/start_state.py; and the same for its Medium and Large mazes, where success may also ask the
+point to stop in the goal disc (parking).
 
 Project dependencies: envs.start_state (and gymnasium-robotics for the maze itself).
 
@@ -17,6 +18,9 @@ start the top-left cell's, so the way round is about five cells.
 - Feasible: the point in a free cell at least MARGIN from every wall, speed within the maze's limit (5).
 - The six experiments start at the centres of the near (bottom corridor, middle), mid (the bend) and far
   (top-left) cells; the variable ones add +-0.3 to x and y.
+- The Medium and Large mazes (MAZES): the goal is the top-left cell's centre, the far start the bottom-right
+  cell's, near and mid the cells a third and two thirds of the way along the shortest path of cells between them.
+  `park_speed`: success also needs the point's speed below it (it must stop in the disc, not pass through).
 - Walks: from the goal starts every first step of a SampleNearby walk lands inside the success disc, where the
   episode ends; the walks pass through a success (rcg.RCGConfig.walk_through_success, the default).
 """
@@ -33,21 +37,76 @@ MAP = [[1, 1, 1, 1, 1], [1, 0, 0, 0, 1], [1, 1, 1, 0, 1], [1, 0, 0, 0, 1], [1, 1
 GOAL = np.array([-1.0, -1.0])
 EVAL_XY = {"near": (0.0, -1.0), "mid": (1.0, 0.0), "far": (-1.0, 1.0)}
 RADIUS, MARGIN, MAX_SPEED, PERTURB = 0.45, 0.15, 5.0, 0.3
+# maze: (Gymnasium-Robotics env id, its time limit, goal cell, far cell) as (row, col), row 0 the top
+MAZES = {"umaze": ("PointMaze_UMaze-v3", 300, (3, 1), (1, 1)), "medium": ("PointMaze_Medium-v3", 600, (1, 1), (6, 6)),
+         "large": ("PointMaze_Large-v3", 800, (1, 1), (7, 10))}
 
 
-def _start(xy, v=(0.0, 0.0)) -> np.ndarray:
+def maze_map(maze: str) -> list:
+    """The maze's cells (1: wall), row 0 the top, as Gymnasium-Robotics draws it."""
+    if maze not in MAZES:
+        raise ValueError(f"maze must be one of {sorted(MAZES)}; got {maze!r}")
+    from gymnasium_robotics.envs.maze import maps
+
+    return {"umaze": maps.U_MAZE, "medium": maps.MEDIUM_MAZE, "large": maps.LARGE_MAZE}[maze]
+
+
+def cell_xy(maze: str, cell) -> np.ndarray:
+    """The centre of cell (row, col) in the point's x, y (cells of side 1, the map centred on 0)."""
+    m = maze_map(maze)
+    return np.array([cell[1] + 0.5 - len(m[0]) / 2, len(m) / 2 - (cell[0] + 0.5)])
+
+
+def _path(m: list, a, b) -> list:
+    """The shortest path of free cells from a to b (breadth-first, neighbours in the order down, up, right, left)."""
+    prev, todo = {tuple(a): None}, [tuple(a)]
+    while todo:
+        cur = todo.pop(0)
+        if cur == tuple(b):
+            break
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nxt = (cur[0] + dr, cur[1] + dc)
+            if m[nxt[0]][nxt[1]] == 0 and nxt not in prev:
+                prev[nxt] = cur
+                todo.append(nxt)
+    path, cur = [], tuple(b)
+    while cur is not None:
+        path.append(cur)
+        cur = prev[cur]
+    return path[::-1]
+
+
+def layout(maze: str) -> dict:
+    """{"goal": xy, "near": xy, "mid": xy, "far": xy} of a maze (the U-maze: GOAL and EVAL_XY)."""
+    if maze == "umaze":
+        return {"goal": GOAL.copy(), **{k: np.array(v) for k, v in EVAL_XY.items()}}
+    _, _, goal, far = MAZES[maze]
+    path = _path(maze_map(maze), goal, far)
+    n = len(path) - 1
+    return {"goal": cell_xy(maze, goal), "near": cell_xy(maze, path[round(n / 3)]),
+            "mid": cell_xy(maze, path[round(2 * n / 3)]), "far": cell_xy(maze, far)}
+
+
+def _start(xy, v=(0.0, 0.0), goal=GOAL) -> np.ndarray:
     """The start vector of the point at xy with velocity v."""
-    return np.concatenate([np.asarray(xy, float), np.asarray(v, float), GOAL])
+    return np.concatenate([np.asarray(xy, float), np.asarray(v, float), goal])
 
 
-def make_env(start: str = "goal") -> StartStateEnv:
-    """The maze with the start-state API, without its time limit (the registration adds the maze's 300 steps).
+def make_env(start: str = "goal", maze: str = "umaze", park_speed: float | None = None) -> StartStateEnv:
+    """The maze with the start-state API, without its time limit (the registration adds the maze's own).
 
     start: where an episode begins when reset names no start: "goal" (a goal start, RCG's default), "far" (the far
     test start perturbed by +-PERTURB, the distribution of Experiment 6) or "uniform" (uniform over the feasible
-    positions of the free cells, at rest); the last two are how plain PPO trains without a curriculum."""
+    positions of the free cells, at rest); the last two are how plain PPO trains without a curriculum.
+    maze: one of MAZES. park_speed: None (success: inside the goal disc) or the speed the point must be below there."""
     if start not in ("goal", "far", "uniform"):
         raise ValueError(f"start must be 'goal', 'far' or 'uniform'; got {start!r}")
+    if maze not in MAZES:
+        raise ValueError(f"maze must be one of {sorted(MAZES)}; got {maze!r}")
+    if park_speed is not None and not park_speed > 0:
+        raise ValueError(f"park_speed must be None or > 0; got {park_speed!r}")
+    spots = layout(maze)
+    goal_xy = spots["goal"]
     import contextlib
     import io
 
@@ -56,7 +115,7 @@ def make_env(start: str = "goal") -> StartStateEnv:
         import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
-    inner = gym.make("PointMaze_UMaze-v3", continuing_task=True, reset_target=False).unwrapped
+    inner = gym.make(MAZES[maze][0], continuing_task=True, reset_target=False).unwrapped
     maze = inner.maze
 
     def free(xy) -> bool:
@@ -68,23 +127,29 @@ def make_env(start: str = "goal") -> StartStateEnv:
         return True
 
     def feasible(s) -> bool:
-        return bool(free(s[:2]) and np.linalg.norm(s[2:4]) <= MAX_SPEED and np.allclose(s[4:6], GOAL))
+        return bool(free(s[:2]) and np.linalg.norm(s[2:4]) <= MAX_SPEED and np.allclose(s[4:6], goal_xy))
 
     def set_goal(env, g):
         inner.goal = np.asarray(g, float).copy()
         inner.update_target_site_pos()
 
+    half = np.array([maze.map_width, maze.map_length]) / 2 - 1  # the free cells lie within the outer walls
+
     def uniform(rng):
-        while True:  # rejection sampling over the square that holds the free cells
-            xy = rng.uniform(-1.5, 1.5, 2)
+        while True:  # rejection sampling over the rectangle that holds the free cells
+            xy = rng.uniform(-half, half)
             if free(xy):
-                return _start(xy)
+                return _start(xy, goal=goal_xy)
+
+    def success(w) -> bool:
+        near = np.linalg.norm(w.sim.data.qpos[:2] - inner.goal) <= RADIUS
+        return bool(near and (park_speed is None or np.linalg.norm(w.sim.data.qvel[:2]) < park_speed))
 
     offsets = [(0, 0), (0.2, 0), (-0.2, 0), (0, 0.2), (0, -0.2)]
     env = StartStateEnv(
-        inner, goal_states=[_start(GOAL + o) for o in offsets],
-        is_success=lambda w: bool(np.linalg.norm(w.sim.data.qpos[:2] - inner.goal) <= RADIUS),
-        is_feasible=feasible, perturb_scale=PERTURB, eval_starts={k: _start(v) for k, v in EVAL_XY.items()},
+        inner, goal_states=[_start(goal_xy + o, goal=goal_xy) for o in offsets], is_success=success,
+        is_feasible=feasible, perturb_scale=PERTURB,
+        eval_starts={k: _start(spots[k], goal=goal_xy) for k in ("near", "mid", "far")},
         extra_dim=2, get_extra=lambda w: inner.goal.copy(), set_extra=set_goal,
         sim=inner.point_env, observe=lambda w: inner._get_obs(inner.point_env._get_obs()[0]))
     # "far" is Experiment 6's own start distribution, drawn by eval_start

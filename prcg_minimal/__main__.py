@@ -129,13 +129,14 @@ def _maze(args) -> None:
     from prcg_minimal.experiments import own_task
 
     torch.set_num_threads(1)
+    arms = args.arms.split(",") if args.arms else tuple(own_task.ARMS)
+    bad = [a for a in arms if a not in own_task.ARMS]
+    if bad:
+        raise ValueError(f"--arms must name arms of {sorted(own_task.ARMS)}; got {bad}")
+    runs, results = args.runs or f"runs/{args.task}", args.results or f"results/{args.task}"
     if not args.summarize_only:
-        arms = args.arms.split(",") if args.arms else tuple(own_task.ARMS)
-        bad = [a for a in arms if a not in own_task.ARMS]
-        if bad:
-            raise ValueError(f"--arms must name arms of {sorted(own_task.ARMS)}; got {bad}")
-        own_task.sweep(args.seeds, args.runs, budget=args.budget or own_task.BUDGET, arms=arms)
-    arms, diffs = own_task.summarize_folder(args.runs, args.results)
+        own_task.sweep(args.seeds, runs, budget=args.budget or own_task.BUDGET, arms=arms, task=args.task)
+    arms, diffs = own_task.summarize_folder(runs, results, task=args.task)
 
     def span(r, k):  # an interval, or a word where there are too few runs for one
         lo, hi = (r[f"{k}low"], r[f"{k}high"]) if k else (r["ci_low"], r["ci_high"])
@@ -251,12 +252,15 @@ def main(argv=None) -> None:
     q.add_argument("--runs", default="runs/full", help="where run folders (checkpoints) live")
     q.add_argument("--results", default="results", help="where results/runs/NAME/ exports go")
     q.set_defaults(fn=_queue)
-    z = sub.add_parser("maze", help="the U-maze result: PPO from the far start, PPO from uniform starts, RCG and "
-                                    "PRCG(4,20) at one budget of env steps (results/pointmaze)")
+    z = sub.add_parser("maze", help="a maze result: PPO from the far start, PPO from uniform starts, RCG and "
+                                    "PRCG(4,20) at one budget of env steps (results/TASK)")
+    z.add_argument("--task", default="pointmaze", choices=["pointmaze", "maze-park", "maze-large"],
+                   help="pointmaze: the U-maze; maze-park: the Medium maze, stopped in the goal disc; maze-large: "
+                        "the Large maze, reaching the goal disc")
     z.add_argument("--seeds", type=_nonneg, nargs="+", default=[0, 1, 2, 3, 4], help="seeds to train (default 0-4)")
     z.add_argument("--budget", type=_positive, default=None, help="env steps per run (default own_task.BUDGET)")
-    z.add_argument("--runs", default="runs/pointmaze", help="where the run folders go")
-    z.add_argument("--results", default="results/pointmaze", help="where runs.csv, arms.csv, compare.csv go")
+    z.add_argument("--runs", default=None, help="where the run folders go (default runs/TASK)")
+    z.add_argument("--results", default=None, help="where runs.csv, arms.csv, compare.csv go (default results/TASK)")
     z.add_argument("--arms", default=None, help="comma-separated arms to train (default all: ppo-far,ppo-uniform,"
                                                 "rcg,prcg)")
     z.add_argument("--summarize-only", action="store_true", help="train nothing; summarize the run folders")

@@ -70,3 +70,16 @@ def test_prcg_reports_its_best_of_four_on_the_selection_episodes_and_plays_no_te
     assert len(scores) == 4 and row["policy"] == list(pols)[best]
     header = (tmp_path / "prcg_s1" / "progress.csv").read_text().splitlines()[0].split(",")
     assert not [c for c in header if c[:3] == "exp" and c[3].isdigit() or c == "chosen"]  # no test episode
+
+
+@pytest.mark.parametrize("task", ["maze-park", "maze-large"])
+def test_the_other_mazes_train_and_are_judged_like_the_u_maze(task, tmp_path):
+    row = own_task.train_arm("rcg", 0, 4000, tmp_path, tiny=True, n_test=3, task=task)
+    assert 0.0 <= row["far"] <= 1.0 and row["far_fixed"] in (0.0, 1.0) and row["env_steps"] <= 4000
+    info = json.loads((tmp_path / "rcg_s0" / "run.json").read_text())
+    assert info["task"] == task
+
+
+def test_a_maze_task_must_be_a_maze():
+    with pytest.raises(ValueError, match=r"task must be one of \['pointmaze', 'maze-park', 'maze-large'\]; got 'key'"):
+        own_task.judge(lambda o: o[:2], task="key")

@@ -90,3 +90,39 @@ def test_a_maze_without_a_point_sim_is_refused():
     with pytest.raises(ValueError, match="StartStateEnv needs a MuJoCo env with set_state\\(qpos, qvel\\); "
                                          "PointMazeEnv has none"):
         StartStateEnv(inner, goal_states=[np.zeros(4)], is_success=lambda w: False)
+
+
+def test_the_medium_and_large_mazes_put_goal_and_far_start_in_opposite_corners():
+    for maze, goal, far in (("medium", (-2.5, 2.5), (2.5, -2.5)), ("large", (-4.5, 3.0), (4.5, -3.0))):
+        spots = pointmaze.layout(maze)
+        np.testing.assert_allclose(spots["goal"], goal)
+        np.testing.assert_allclose(spots["far"], far)
+        m = pointmaze.maze_map(maze)
+        path = pointmaze._path(m, pointmaze.MAZES[maze][2], pointmaze.MAZES[maze][3])
+        # a path of free cells, each a neighbour of the last, from the goal cell to the far cell
+        assert all(m[r][c] == 0 for r, c in path)
+        assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(path, path[1:]))
+        # near and mid lie on that path, in order of their distance along it
+        cells = [tuple(pointmaze.cell_xy(maze, c)) for c in path]
+        assert cells.index(tuple(spots["near"])) < cells.index(tuple(spots["mid"])) < len(cells) - 1
+
+
+def test_parking_needs_the_point_stopped_in_the_goal_disc():
+    env = gym.make("prcg/PointMazeMediumPark-v0")
+    u = env.unwrapped
+    g = pointmaze.layout("medium")["goal"]
+    assert env.spec.max_episode_steps == 600
+    for v, parked in (((0.0, 0.0), True), ((1.0, 0.0), False), ((0.3, 0.2), True)):
+        env.reset(seed=0, options={"start": pointmaze._start(g, v=v, goal=g)})
+        assert u._is_success(u) is parked, v
+    reach = gym.make("prcg/PointMazeLarge-v0")
+    reach.reset(seed=0, options={"start": pointmaze._start(pointmaze.layout("large")["goal"], v=(1.0, 0.0),
+                                                           goal=pointmaze.layout("large")["goal"])})
+    assert reach.unwrapped._is_success(reach.unwrapped) and reach.spec.max_episode_steps == 800
+
+
+def test_a_bad_maze_or_parking_speed_is_refused():
+    with pytest.raises(ValueError, match=r"maze must be one of \['large', 'medium', 'umaze'\]; got 'huge'"):
+        pointmaze.make_env(maze="huge")
+    with pytest.raises(ValueError, match=r"park_speed must be None or > 0; got -1"):
+        pointmaze.make_env(park_speed=-1)

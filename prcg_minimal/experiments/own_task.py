@@ -29,7 +29,7 @@ import torch
 from prcg_minimal import evaluate, ppo
 from prcg_minimal.experiments import csvio, provenance, registry, runs, stats
 
-TASK = "pointmaze"
+TASK = "pointmaze"  # the default maze task; registry.MAZES lists them
 ARMS = {"ppo-far": "PPO from the far start", "ppo-uniform": "PPO from uniform starts", "rcg": "RCG",
         "prcg": "PRCG(4,20)"}
 BUDGET = 405_600    # env steps per run: 100 RCG iterations of 2056 rollout steps and 2000 walk states
@@ -38,53 +38,60 @@ N_SELECT = 10       # selection episodes per level for PRCG's best of 4
 COMPARE = [("rcg", "ppo-far"), ("rcg", "ppo-uniform"), ("prcg", "rcg")]
 
 
-def uniform_test_starts(n: int, seed: int = evaluate.TEST_SEED) -> np.ndarray:
+def _maze_task(task: str) -> str:
+    if task not in registry.MAZES:
+        raise ValueError(f"task must be one of {list(registry.MAZES)}; got {task!r}")
+    return task
+
+
+def uniform_test_starts(n: int, seed: int = evaluate.TEST_SEED, task: str = TASK) -> np.ndarray:
     """(n, 6) test starts drawn uniformly over the free cells (the maze's own uniform sampler, a fixed seed)."""
-    env = gym.make(registry.TASKS[TASK], start="uniform")
+    env = gym.make(registry.TASKS[_maze_task(task)], start="uniform")
     try:
         return np.stack([env.unwrapped.start_sampler(np.random.default_rng([seed, i])) for i in range(n)])
     finally:
         env.close()
 
 
-def judge(policy, n_test: int = N_TEST) -> dict:
+def judge(policy, n_test: int = N_TEST, task: str = TASK) -> dict:
     """A policy's test success: far (Experiment 6's rate), far_fixed (Experiment 3's one trial), uniform."""
-    env = registry.env_fn_for(TASK)()
+    env = registry.env_fn_for(_maze_task(task))()
     try:
         far = evaluate.experiment_outcomes(policy, env, 6, n_test)
         fixed = evaluate.experiment_outcomes(policy, env, 3, 1)
-        uni = evaluate.run_episodes(policy, env, uniform_test_starts(n_test), evaluate.TEST_SEED)
+        uni = evaluate.run_episodes(policy, env, uniform_test_starts(n_test, task=task), evaluate.TEST_SEED)
     finally:
         env.close()
     return {"far": float(far.mean()), "far_fixed": float(fixed.mean()), "uniform": float(uni.mean())}
 
 
-def iterations_for(budget: int, m: int, tiny: bool = False) -> int:
+def iterations_for(budget: int, m: int, tiny: bool = False, task: str = TASK) -> int:
     """RCG iterations of m models that spend `budget` env steps (rollouts and recorded walk states)."""
-    rcg_cfg, ppo_cfg = registry.rcg_config(TASK, tiny), registry.ppo_config(TASK, tiny)
+    rcg_cfg, ppo_cfg = registry.rcg_config(task, tiny), registry.ppo_config(task, tiny)
     return max(1, budget // (m * (ppo_cfg.batch_steps + rcg_cfg.n_visited)))
 
 
 def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool = False, tiny: bool = False,
-              n_test: int = N_TEST) -> dict:
+              n_test: int = N_TEST, task: str = TASK) -> dict:
     """Train one arm with one seed for `budget` env steps into out/ARM_sSEED; returns its row (the test success,
     the env steps spent, the training seconds). Curriculum arms leave a run folder (runs.train_run); PPO arms
     their actor's tensors in actor.pt and run.json (arm, start, PPOConfig, the env's record, code and versions).
-    tiny: the tiny presets (tests)."""
+    tiny: the tiny presets (tests). task: one of registry.MAZES."""
+    _maze_task(task)
     if arm not in ARMS:
         raise ValueError(f"arm must be one of {sorted(ARMS)}; got {arm!r}")
     folder = Path(out) / f"{arm}_s{seed}"
     t0 = time.perf_counter()
     if arm.startswith("ppo"):
         start = arm.split("-")[1]
-        cfg = registry.ppo_config(TASK, tiny)
-        hist, agent = ppo.train(cfg, lambda: gym.make(registry.TASKS[TASK], start=start), seed, budget,
+        cfg = registry.ppo_config(task, tiny)
+        hist, agent = ppo.train(cfg, lambda: gym.make(registry.TASKS[task], start=start), seed, budget,
                                 verbose=verbose)
         train_s = time.perf_counter() - t0
         folder.mkdir(parents=True, exist_ok=True)
         torch.save({"actor": agent.actor.state_dict()}, folder / "actor.pt")
-        probe = gym.make(registry.TASKS[TASK], start=start)
-        info = {"task": TASK, "method": arm, "start": start, "seed": seed, "budget": budget, "tiny": tiny,
+        probe = gym.make(registry.TASKS[task], start=start)
+        info = {"task": task, "method": arm, "start": start, "seed": seed, "budget": budget, "tiny": tiny,
                 "ppo": dataclasses.asdict(cfg), "env": provenance.env_record(probe),
                 **provenance.training_record(None, 0)}
         probe.close()
@@ -93,25 +100,25 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
     else:
         method = arm
         m = 1 if arm == "rcg" else 4
-        its = iterations_for(budget, m, tiny)
+        its = iterations_for(budget, m, tiny, task)
         n_select = 2 if tiny else N_SELECT
         # eval_every=0: no test episodes during training; judge() plays them once, on the reported policy only
-        hist, learners, _ = runs.train_run(TASK, method, folder, seed=seed, iterations=its, eval_every=0,
+        hist, learners, _ = runs.train_run(task, method, folder, seed=seed, iterations=its, eval_every=0,
                                            eval_episodes=n_select, verbose=verbose, tiny=tiny)
         train_s = time.perf_counter() - t0
         pols = runs.policies(method, [ln.agent for ln in learners])
         # PRCG's best of 4 on the selection episodes, which share none with the test set; one model needs no env
-        env = registry.env_fn_for(TASK)() if runs.needs_selection(method, list(pols)) else None
+        env = registry.env_fn_for(task)() if runs.needs_selection(method, list(pols)) else None
         try:
             chosen, _ = runs.choose(method, pols, env, n_select)
         finally:
             if env is not None:
                 env.close()
         policy = pols[chosen]
-        walk = registry.rcg_config(TASK, tiny).n_visited * m * its
+        walk = registry.rcg_config(task, tiny).n_visited * m * its
         steps = int(sum(r["env_steps"] for r in hist)) + walk
     row = {"arm": arm, "seed": seed, "policy": chosen, "env_steps": steps, "train_s": round(train_s, 1),
-           **judge(policy, n_test)}
+           **judge(policy, n_test, task)}
     (folder / "row.json").write_text(json.dumps(row, indent=1))
     return row
 
@@ -163,14 +170,15 @@ def summarize(rows: list) -> tuple[list, list]:
     return arms, diffs
 
 
-def sweep(seeds, out: str | Path, budget: int = BUDGET, arms=tuple(ARMS), verbose: bool = True) -> list:
+def sweep(seeds, out: str | Path, budget: int = BUDGET, arms=tuple(ARMS), verbose: bool = True,
+          task: str = TASK) -> list:
     """Train every arm with every seed into out/ (a run whose row.json exists is kept, so two processes can share
     the seeds and a stopped sweep goes on). Returns the rows of this call's runs."""
     rows = []
     for seed in seeds:
         for arm in arms:
             done = Path(out) / f"{arm}_s{seed}" / "row.json"
-            row = json.loads(done.read_text()) if done.exists() else train_arm(arm, seed, budget, out)
+            row = json.loads(done.read_text()) if done.exists() else train_arm(arm, seed, budget, out, task=task)
             rows.append(row)
             if verbose:
                 print(f"{arm:12s} seed {seed}: far {row['far']:.2f} (fixed {row['far_fixed']:.0f}) uniform "
@@ -178,7 +186,7 @@ def sweep(seeds, out: str | Path, budget: int = BUDGET, arms=tuple(ARMS), verbos
     return rows
 
 
-def summarize_folder(out: str | Path, results: str | Path) -> tuple[list, list]:
+def summarize_folder(out: str | Path, results: str | Path, task: str = TASK) -> tuple[list, list]:
     """Read every run's row.json under out/ and write runs.csv, arms.csv and compare.csv to `results`."""
     rows = [json.loads(p.read_text()) for p in sorted(Path(out).glob("*_s*/row.json"))]
     if not rows:
@@ -193,7 +201,7 @@ def summarize_folder(out: str | Path, results: str | Path) -> tuple[list, list]:
     pools = collect_pools(out)
     if pools:
         np.savez_compressed(results / "pools.npz", **pools)
-        good_starts_png(pools, results / "good_starts.png", rows=rows)
+        good_starts_png(pools, results / "good_starts.png", rows=rows, task=task)
     return arms_rows, diffs
 
 
@@ -215,23 +223,29 @@ def collect_pools(out: str | Path) -> dict:
     return pools
 
 
-def draw_maze(ax) -> None:
-    """The U-maze's walls (grey), its goal disc (red) and the far test start (black cross), in the point's x, y."""
+MAZE_OF = {"pointmaze": "umaze", "maze-park": "medium", "maze-large": "large"}  # task -> envs.pointmaze.MAZES
+
+
+def draw_maze(ax, task: str = TASK) -> None:
+    """A maze's walls (grey), its goal disc (red) and the far test start (black cross), in the point's x, y."""
     import matplotlib.pyplot as plt
 
     from envs import pointmaze
 
-    for r, row in enumerate(pointmaze.MAP):
+    maze = MAZE_OF[_maze_task(task)]
+    cells, spots = pointmaze.maze_map(maze), pointmaze.layout(maze)
+    w, h = len(cells[0]) / 2, len(cells) / 2
+    for r, row in enumerate(cells):
         for c, wall in enumerate(row):
             if wall:
-                ax.add_patch(plt.Rectangle((c - 2.5, 1.5 - r), 1, 1, color="0.7"))
-    ax.add_patch(plt.Circle(pointmaze.GOAL, pointmaze.RADIUS, color="red", alpha=0.3))
-    ax.plot(*pointmaze.EVAL_XY["far"], "kx", ms=9, mew=2)
-    ax.set_xlim(-2.5, 2.5), ax.set_ylim(-2.5, 2.5), ax.set_aspect("equal")
+                ax.add_patch(plt.Rectangle((c - w, h - 1 - r), 1, 1, color="0.7"))
+    ax.add_patch(plt.Circle(spots["goal"], pointmaze.RADIUS, color="red", alpha=0.3))
+    ax.plot(*spots["far"], "kx", ms=9, mew=2)
+    ax.set_xlim(-w, w), ax.set_ylim(-h, h), ax.set_aspect("equal")
 
 
 def good_starts_png(pools: dict, png: str | Path, arm: str = "rcg", iterations=(5, 20, 50, None),
-                    rows: list | None = None) -> Path:
+                    rows: list | None = None, task: str = TASK) -> Path:
     """Top: the good starts of one curriculum run (the lowest seed of `arm`) found by each of `iterations` (None: the
     end), over the maze, the counterpart of the reverse curriculum paper's maze figure. Bottom: every seed's final
     pool, titled with its success from the far start (rows: the runs' rows, for those titles)."""
@@ -250,13 +264,13 @@ def good_starts_png(pools: dict, png: str | Path, arm: str = "rcg", iterations=(
     xy, found = pools[f"{keys[0]}_xy"], pools[f"{keys[0]}_found"]
     for ax, it in zip(axes[0], iterations):
         keep = found <= (it if it is not None else found.max())
-        ax.set_axis_on(), draw_maze(ax)
+        ax.set_axis_on(), draw_maze(ax, task)
         ax.scatter(*xy[keep].T, c=found[keep], cmap="viridis", s=3, vmin=0, vmax=max(1, int(found.max())))
         ax.set_title(f"{ARMS[arm]} seed {keys[0].split('_s')[1]}, by iteration {it or int(found.max())}:\n"
                      f"{int(keep.sum())} good starts", fontsize=8)
     for ax, key in zip(axes[1], keys):
         xy, found = pools[f"{key}_xy"], pools[f"{key}_found"]
-        ax.set_axis_on(), draw_maze(ax)
+        ax.set_axis_on(), draw_maze(ax, task)
         ax.scatter(*xy.T, c=found, cmap="viridis", s=3, vmin=0, vmax=max(1, int(found.max())))
         note = f", far start success {far[key]:.2f}" if key in far else ""
         ax.set_title(f"seed {key.split('_s')[1]}: {len(xy)} good starts\n{note.lstrip(', ')}", fontsize=8)

@@ -10,6 +10,8 @@ tasks).
     door     prcg/KukaDoor-v0      kinematic | physics
     key      prcg/KukaKey-v0       kinematic | physics
     pointmaze prcg/PointMaze-v0    -  (Gymnasium-Robotics' U-maze through envs/start_state.py)
+    maze-park prcg/PointMazeMediumPark-v0  -  (the Medium maze; success: stopped in the goal disc)
+    maze-large prcg/PointMazeLarge-v0      -  (the Large maze; success: in the goal disc)
 
     method     models            exchange every K iterations           reported by     label (the paper's name)
     rcg        1                 none (RCG, Florensa et al. 2017)       the one model   RCG
@@ -38,17 +40,19 @@ import envs  # noqa: F401  (registers the prcg/ tasks)
 from prcg_minimal import swap
 
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
-         "key": "prcg/KukaKey-v0", "pointmaze": "prcg/PointMaze-v0"}
-PLANAR = ("point", "pointmaze")  # tasks with one fidelity, whose starts begin with the point's x, y
-PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200, "pointmaze": 100}  # maze: our choice
+         "key": "prcg/KukaKey-v0", "pointmaze": "prcg/PointMaze-v0", "maze-park": "prcg/PointMazeMediumPark-v0",
+         "maze-large": "prcg/PointMazeLarge-v0"}
+MAZES = ("pointmaze", "maze-park", "maze-large")  # the U-maze; the Medium maze, parking; the Large maze, reaching
+PLANAR = ("point", *MAZES)  # tasks with one fidelity, whose starts begin with the point's x, y
+PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200, **{t: 100 for t in MAZES}}  # mazes: ours
 # Where a task departs from the RCGConfig / PPOConfig defaults. The KUKA tasks and the point task take PRCG Sec. 5.1's
 # filter (rcg.PAPER_FILTER: the band 0.93 < R < 0.96 for a 10-step horizon, walks that stop at a success). The mazes
 # keep the defaults' band and walks (Florensa et al. 2017: 0.1 < R < 0.9, walks through the goal disc) with Gaussian
 # walk noise of sigma 1 (clipped to the action box), fewer walk states per call, and small nets (a 6-number
 # observation); docs/design.md says why.
 TASK_RCG = {**{t: dict(swap.rcg.PAPER_FILTER) for t in ("point", "grasp", "door", "key")},
-            **{t: {"sigma": 1.0, "n_visited": 2000} for t in ("pointmaze",)}}
-TASK_PPO = {"pointmaze": {"hidden": (64, 64)}}
+            **{t: {"sigma": 1.0, "n_visited": 2000} for t in MAZES}}
+TASK_PPO = {t: {"hidden": (64, 64)} for t in MAZES}
 
 
 @dataclass(frozen=True)
