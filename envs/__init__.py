@@ -17,7 +17,8 @@ _TASKS = {
 }
 # the mazes keep Gymnasium-Robotics' own time limits; the Medium maze's success is parking (speed below 0.5)
 _STEPS = {"prcg/PointMaze-v0": 300, "prcg/PointMazeMediumPark-v0": 600, "prcg/PointMazeLarge-v0": 800}
-_KWARGS = {"prcg/PointMazeMediumPark-v0": {"maze": "medium", "park_speed": 0.5}, "prcg/PointMazeLarge-v0": {"maze": "large"}}
+_KWARGS = {"prcg/PointMazeMediumPark-v0": {"maze": "medium", "park_speed": 0.5},
+           "prcg/PointMazeLarge-v0": {"maze": "large"}}
 for _env_id, _entry in _TASKS.items():
     if _env_id not in gymnasium.registry:  # guard: re-importing (or reloading) the package must not warn
         gymnasium.register(id=_env_id, entry_point=_entry, max_episode_steps=_STEPS.get(_env_id, 10),
