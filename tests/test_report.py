@@ -254,3 +254,21 @@ def test_runs_of_one_method_with_other_tolerances_are_not_pooled(door_runs):
     with pytest.raises(ValueError, match=r"^door RCG: runs trained with different settings cannot be pooled: "
                                          r"door_rcg-m1_it200_s0, door_rcg-m1_it200_s2; door_rcg-m1_it200_s1$"):
         report.tables("learning_curves", done, root)
+
+
+def test_unequal_bounds_are_never_printed_equal():
+    assert report.bounds(0.66, 0.8) == "[0.66, 0.80]"
+    assert report.bounds(0.9975, 1.0) == "[0.9975, 1.0000]"
+    assert report.bounds(1.0, 1.0) == "[1.00, 1.00]"
+    assert report.bounds(-0.001, 0.002, "+") == "[-0.0010, +0.0020]"
+
+
+def test_q3_counts_one_trial_experiments_as_seeds_that_lost_a_solve(tmp_path):
+    # key-like episodes: Experiment 3 one trial per seed, Experiment 6 a rate over 100 episodes
+    n = np.array([[1, 1, 1, 100, 100, 100]] * 3)
+    assert report.stability(n) == ([6], [3])
+    assert report.stability(np.full((3, 6), 100)) == ([3, 6], [])  # grasp: both rated
+    spec = type("Spec", (), {"name": "r"})()
+    for curve, lost in (([0, 1, 1, 0], True), ([0, 1, 0, 1], False), ([0, 0, 0, 0], False)):
+        csvio.write_rows(tmp_path / "runs" / "r" / "curves.csv", [{"exp3_rep": v} for v in curve])
+        assert report._run_lost(tmp_path, spec, 3) is lost

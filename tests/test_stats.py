@@ -206,7 +206,13 @@ def test_solved_diff_ci_is_newcombes_interval():
 @pytest.mark.parametrize("lo,hi,na,nb,word", [
     (0.01, 0.30, 5, 5, "ahead"), (-0.30, -0.01, 20, 20, "behind"), (-0.04, 0.05, 10, 10, "level"),
     (-0.06, 0.04, 10, 10, "no difference detected"), (-0.2, 0.3, 20, 5, "no difference detected"),
-    (0.1, 0.3, 3, 5, "exploratory"), (0.0, 0.3, 5, 5, "no difference detected")])
+    (0.1, 0.3, 3, 5, "exploratory"), (0.0, 0.3, 5, 5, "no difference detected"),
+    # bounds at zero up to float noise touch it; past the tolerance they decide
+    (6.8e-18, 0.3, 10, 10, "no difference detected"), (-6.8e-18, 0.3, 10, 10, "no difference detected"),
+    (2e-6, 0.3, 10, 10, "ahead"), (-0.3, -1e-17, 10, 10, "no difference detected"), (-0.3, -2e-6, 10, 10, "behind"),
+    # the level margin, either side, up to float noise
+    (-0.05 - 1e-16, 0.05 + 1e-16, 10, 10, "level"), (-0.05 + 1e-16, 0.05 - 1e-16, 10, 10, "level"),
+    (-0.05 - 2e-6, 0.04, 10, 10, "no difference detected"), (-0.04, 0.05 + 2e-6, 10, 10, "no difference detected")])
 def test_the_verdict_rule(lo, hi, na, nb, word):
     assert stats.verdict(lo, hi, na, nb) == word
 

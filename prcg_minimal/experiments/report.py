@@ -59,6 +59,19 @@ def _run_drawdown(root: Path, spec, exps) -> float:
     return float(np.mean([drawdown([float(r[f"exp{e}_rep"]) for r in rows]) for e in exps]))
 
 
+def _run_lost(root: Path, spec, e: int) -> bool:
+    """Whether a one-trial experiment's curve was solved at some evaluation and is not at the end: Q3 in seeds."""
+    c = [float(r[f"exp{e}_rep"]) for r in csvio.read_csv(root / "runs" / spec.name / "curves.csv")]
+    return max(c) >= 0.5 > c[-1]
+
+
+def stability(*episodes) -> tuple[list, list]:
+    """Q3's experiments split by the rule: (rated ones, whose curves' drawdown is averaged; one-trial ones, whose 0/1
+    curves count as seeds that lost a solve). episodes: as for trial_experiments."""
+    trials = trial_experiments(STABILITY_EXPS, *episodes)
+    return [e for e in STABILITY_EXPS if e not in trials], trials
+
+
 def _ci_row(values, **key) -> dict:
     """One table row: the IQM over runs of one number per run, its 95% bootstrap interval over runs (none under
     stats.MIN_INTERVAL_RUNS runs, where its coverage falls well short, nor where every resample is equal), the range."""
@@ -139,8 +152,13 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
         for k in ("coverage_union", "coverage_mean_model", "reach_p90", "reach_max"):
             cov_rows.append(_ci_row([s[k] for _, s in members], task=task, method=label, metric=k))
         if figure == "training_strategies":  # Q3: the curves' stability on the claim's experiments
-            cov_rows.append(_ci_row([_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in members], task=task,
-                                    method=label, metric="drawdown_exps" + "".join(map(str, STABILITY_EXPS))))
+            rated, trials = stability(per[(task, label, "kinematic")][1])
+            cov_rows.append(_ci_row([_run_drawdown(root, sp, rated) for sp, _ in members], task=task,
+                                    method=label, metric="drawdown_exps" + "".join(map(str, rated))))
+            for e in trials:
+                lost = [_run_lost(root, sp, e) for sp, _ in members]
+                cov_rows.append({"task": task, "method": label, "metric": f"solve_lost_exp{e}",
+                                 "seeds": len(lost), "solved": f"{sum(lost)}/{len(lost)}"})
         for k in ("coverage_at", "reach_p90_at"):
             for t in sorted({t for _, s in members for t in s.get(k, {})}, key=int):
                 vals = [s[k][t] for _, s in members if t in s.get(k, {})]
@@ -186,9 +204,17 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             key = {"task": task, "a": a, "b": b, "fidelity": "-"}
             sa, sb = [sp.seed for sp, _ in ga], [sp.seed for sp, _ in gb]
             if figure == "training_strategies":  # Q3: "common pools are less stable": a - b < 0 means a is steadier
-                cmp_rows.append(compare_row(key, "curve drawdown, exps " + ",".join(map(str, STABILITY_EXPS)),
-                                            [_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in ga],
-                                            [_run_drawdown(root, sp, STABILITY_EXPS) for sp, _ in gb], sa, sb))
+                rated, trials = stability(per[(task, a, "kinematic")][1], per[(task, b, "kinematic")][1])
+                cmp_rows.append(compare_row(key, "curve drawdown, exps " + ",".join(map(str, rated)),
+                                            [_run_drawdown(root, sp, rated) for sp, _ in ga],
+                                            [_run_drawdown(root, sp, rated) for sp, _ in gb], sa, sb))
+                for e in trials:  # seeds that lost a solve of a one-trial experiment, counted like seeds solved
+                    ka, kb = (sum(_run_lost(root, sp, e) for sp, _ in g) for g in (ga, gb))
+                    d, lo, hi = stats.solved_diff_ci(ka, len(ga), kb, len(gb))
+                    word, lo, hi = stats.worded(lo, hi, len(ga), len(gb))
+                    cmp_rows.append({**key, "measure": f"seeds that lost a solve, exp {e}", "seeds_a": len(ga),
+                                     "seeds_b": len(gb), "iqm_diff": d, "ci_low": lo, "ci_high": hi,
+                                     "verdict": word, "solved_a": f"{ka}/{len(ga)}", "solved_b": f"{kb}/{len(gb)}"})
             for k, short in (("coverage_at", "coverage"), ("reach_p90_at", "reach p90")):
                 for t in sorted(set.intersection(*(set(s.get(k, {})) for _, s in ga + gb)), key=int):
                     cmp_rows.append(compare_row(key, f"{short} @ it {t}", [s[k][t] for _, s in ga],
@@ -266,12 +292,18 @@ def figures(figure: str, done: list, results_root: Path) -> list:
     return paths
 
 
+def bounds(lo: float, hi: float, sign: str = "") -> str:
+    """'[0.66, 0.80]' with two decimals, or four where two would print unequal bounds as equal ([0.9975, 1.0000])."""
+    digits = 4 if round(lo, 2) == round(hi, 2) and lo != hi else 2
+    return f"[{lo:{sign}.{digits}f}, {hi:{sign}.{digits}f}]"
+
+
 def _rate_cell(r: dict) -> str:
     """'0.77 [0.66, 0.80]': IQM [95% CI] over runs; below stats.MIN_INTERVAL_RUNS runs '0.26 (runs 0.14-0.36)',
     the IQM and the range of the runs, since no interval is claimed there."""
     if r.get("ci_low") in (None, ""):
         return f"{float(r['iqm']):.2f} (runs {float(r['run_min']):.2f}-{float(r['run_max']):.2f})"
-    return f"{float(r['iqm']):.2f} [{float(r['ci_low']):.2f}, {float(r['ci_high']):.2f}]"
+    return f"{float(r['iqm']):.2f} {bounds(float(r['ci_low']), float(r['ci_high']))}"
 
 
 def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -> str:
@@ -305,7 +337,7 @@ def _interval(r: dict, key: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_
     """'+0.12 [+0.03, +0.20]'; where no interval was written, the runs themselves or 'every resample equal'."""
     d = f"{float(r[key]):+.2f}"
     if r.get(lo) not in (None, ""):
-        return f"{d} [{float(r[lo]):+.2f}, {float(r[hi]):+.2f}]"
+        return f"{d} {bounds(float(r[lo]), float(r[hi]), '+')}"
     if r.get("verdict") == "no spread":
         return f"{d} (every resample equal: no interval)"
     if r.get("solved_a"):  # seeds solved: the measure's "(k/S vs k/S)" are the runs

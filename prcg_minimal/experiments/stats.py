@@ -163,19 +163,22 @@ def solved_diff_ci(ka: int, na: int, kb: int, nb: int, z: float = 1.959964) -> t
 MIN_INTERVAL_RUNS = 5  # fewer runs per arm: exploratory, no 95% interval (its coverage falls well below 95%)
 LEVEL_BAND = 0.05      # "level": the whole interval within +/- this
 MIN_PAIRED_RUNS = 10   # fewer common seeds: no paired interval (its coverage falls short at 5)
+EDGE_EPS = 1e-6        # a bound this close to 0 or to +/- LEVEL_BAND counts as on it (float noise decides no word)
 
 
 def verdict(low: float, high: float, runs_a: int, runs_b: int) -> str:
     """The word for a difference a - b with 95% interval [low, high]: 'exploratory' (fewer than
     MIN_INTERVAL_RUNS runs on a side), 'ahead' (low > 0), 'behind' (high < 0), 'level' (the interval inside
-    +/- LEVEL_BAND), else 'no difference detected' (the interval excludes differences beyond max(-low, high))."""
+    +/- LEVEL_BAND, its edges included), else 'no difference detected' (the interval excludes differences beyond
+    max(-low, high)). A bound within EDGE_EPS of 0 or of +/- LEVEL_BAND counts as on it: a lower bound of 1e-17
+    (zero up to the rounding of a bootstrap percentile) touches zero, and 0.05 + 1e-16 is the level margin."""
     if min(runs_a, runs_b) < MIN_INTERVAL_RUNS:
         return "exploratory"
-    if low > 0:
+    if low > EDGE_EPS:
         return "ahead"
-    if high < 0:
+    if high < -EDGE_EPS:
         return "behind"
-    if -LEVEL_BAND <= low and high <= LEVEL_BAND:
+    if -LEVEL_BAND - EDGE_EPS <= low and high <= LEVEL_BAND + EDGE_EPS:
         return "level"
     return "no difference detected"
 
