@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from prcg_minimal.experiments import confirm, csvio
+from prcg_minimal.experiments import confirm, csvio, stats
 
 ROOT = confirm.Path(__file__).resolve().parents[1]
 
@@ -21,13 +21,6 @@ def test_fisher_exact_matches_closed_form_tables():
     assert confirm.fisher_exact(1, 10, 11, 14) == pytest.approx(tail)
     assert confirm.fisher_exact(5, 10, 5, 10) == pytest.approx(1.0)
     assert confirm.fisher_exact(14, 20, 6, 20) == pytest.approx(confirm.fisher_exact(6, 20, 14, 20))
-
-
-def test_holm_adjusts_step_down_in_the_given_order():
-    assert confirm.holm([0.01, 0.04]) == pytest.approx([0.02, 0.04])
-    assert confirm.holm([0.04, 0.01]) == pytest.approx([0.04, 0.02])
-    assert confirm.holm([0.03, 0.02]) == pytest.approx([0.04, 0.04])  # the running maximum
-    assert confirm.holm([0.6, 0.7]) == pytest.approx([1.0, 1.0])
 
 
 def test_permutation_p_matches_the_exact_count():
@@ -80,7 +73,7 @@ def test_a_complete_family_is_tested_and_holm_adjusted(tmp_path):
     h1, h2 = res["rows"]
     assert (h1["a_value"], h1["b_value"]) == ("28/40", "12/40")
     assert h1["p"] == pytest.approx(confirm.fisher_exact(28, 40, 12, 40))
-    assert [h1["p_holm"], h2["p_holm"]] == pytest.approx(confirm.holm([h1["p"], h2["p"]]))
+    assert [h1["p_holm"], h2["p_holm"]] == pytest.approx(stats.holm([h1["p"], h2["p"]]))
     assert h1["called"] == h2["called"] == "confirmed: ahead"
     assert h2["ci_low"] < h2["diff"] < h2["ci_high"]
 

@@ -256,3 +256,23 @@ def test_a_one_sample_interval_is_the_percentile_interval_widened_about_its_esti
     assert blo.tolist() == pytest.approx([lo, lo]) and bhi.tolist() == pytest.approx([hi, hi])
     _, lo, hi = stats.bootstrap_ci([0.0, 1.0, 1.0, 1.0, 1.0])  # widened past 1: kept within the runs
     assert hi == 1.0 and 0.0 <= lo
+
+
+def test_holm_adjusts_step_down_in_the_given_order():
+    assert stats.holm([0.01, 0.04]) == pytest.approx([0.02, 0.04])
+    assert stats.holm([0.04, 0.01]) == pytest.approx([0.04, 0.02])
+    assert stats.holm([0.03, 0.02]) == pytest.approx([0.04, 0.04])  # the running maximum
+    assert stats.holm([0.6, 0.7]) == pytest.approx([1.0, 1.0])
+    # nine comparisons: the smallest is multiplied by 9, the next by 8, ...
+    assert stats.holm([0.001, 0.004, 0.03] + [0.5] * 6)[:3] == pytest.approx([0.009, 0.032, 0.21])
+
+
+def test_diff_p_agrees_with_the_interval_it_shares_resamples_with():
+    rng = np.random.default_rng(3)
+    for shift in (0.0, 0.05, 0.2):
+        a, b = rng.normal(0.5 + shift, 0.1, 10), rng.normal(0.5, 0.1, 10)
+        _, lo, hi = stats.diff_ci(a, b)
+        p = stats.diff_p(a, b)
+        assert (lo > 0 or hi < 0) == (p < 0.05) or abs(p - 0.05) < 0.003
+    assert stats.diff_p([1.0] * 5, [0.0] * 5) == pytest.approx(2 / 2001)  # every resample above zero
+    assert stats.diff_p([0.5] * 5, [0.5] * 5) == 1.0

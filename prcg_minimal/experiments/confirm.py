@@ -12,7 +12,7 @@ every planned run is in (no interim look):
               two-sided; Newcombe's interval of the difference of the shares solved
     H2        mean success over Experiments 5 and 6, kinematic, one score per run: permutation test of the
               difference of means, two-sided; percentile bootstrap interval of the difference of means
-    family    Holm over {H1, H2} at alpha 0.05; intervals at the Bonferroni level 1 - alpha / 2
+    family    Holm over {H1, H2} at alpha 0.05 (stats.holm); intervals at the Bonferroni level 1 - alpha / 2
 
     python -m prcg_minimal.experiments.confirm import PINNED_RESULTS PINNED_RUNS   # copy and stamp exports
     python -m prcg_minimal.experiments.confirm report                              # the table, or "waiting"
@@ -114,18 +114,6 @@ def boot_mean_diff(a, b, level: float, n_boot: int = N_BOOT, seed: int = 0) -> t
     return float(lo), float(hi)
 
 
-def holm(pvalues: list) -> list:
-    """Holm's step-down adjusted p-values, in the given order: sort ascending, multiply the j-th smallest (from 0)
-    by (k - j), carry the running maximum, cap at 1."""
-    k = len(pvalues)
-    order = np.argsort(pvalues, kind="stable")
-    adj, run = [0.0] * k, 0.0
-    for j, i in enumerate(order):
-        run = max(run, min(1.0, (k - j) * pvalues[i]))
-        adj[i] = run
-    return adj
-
-
 def called(p_adj: float, low: float, high: float, level_band: float | None = None) -> str:
     """The plan's words for one hypothesis: 'confirmed: ahead' / 'reversed' where the adjusted p is below alpha
     (the sign from the interval's middle); else 'level' where the interval lies within +/- level_band (H2 only),
@@ -166,7 +154,7 @@ def analyse(root: str | Path = ROOT) -> dict:
     d1, lo1, hi1 = stats.solved_diff_ci(ka, n, kb, n, z=z)
     p = [fisher_exact(ka, n, kb, n), permutation_p(a[:, 1], b[:, 1])]
     lo2, hi2 = boot_mean_diff(a[:, 1], b[:, 1], level)
-    adj = holm(p)
+    adj = stats.holm(p)
     rows = [{"hypothesis": "H1", "measure": f"exp {H1_EXP} seeds solved", "a": na, "b": nb,
              "a_value": f"{ka}/{n}", "b_value": f"{kb}/{n}", "diff": d1, "ci_low": lo1, "ci_high": hi1,
              "p": p[0], "p_holm": adj[0], "called": called(adj[0], lo1, hi1)},

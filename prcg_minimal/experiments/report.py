@@ -116,7 +116,7 @@ def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
     d, lo, hi = stats.diff_ci(a, b)
     word, lo, hi = stats.worded(lo, hi, len(a), len(b))
     row = {**key, "measure": measure, "seeds_a": len(a), "seeds_b": len(b), "iqm_diff": d, "ci_low": lo,
-           "ci_high": hi, "verdict": word, "scores_a": " ".join(f"{v:.3f}" for v in a),
+           "ci_high": hi, "verdict": word, "p_boot": stats.diff_p(a, b), "scores_a": " ".join(f"{v:.3f}" for v in a),
            "scores_b": " ".join(f"{v:.3f}" for v in b)}
     common = sorted(set(seeds_a) & set(seeds_b))
     if len(common) >= stats.MIN_PAIRED_RUNS:

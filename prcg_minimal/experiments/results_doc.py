@@ -1,6 +1,6 @@
 """docs/results.md and docs/design.md: the prose is written by hand, every marked table is generated from results/.
 
-Project dependencies: prcg_minimal.experiments.report, .agreement.
+Project dependencies: prcg_minimal.experiments.report, .agreement, .headline.
 
 A table lives between two markers; `refresh` regenerates what is between them and leaves the rest alone:
 
@@ -9,6 +9,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: fidelity -->                         agreement.markdown_fidelity()
     <!-- report: halfwidths FIGURE [MIN_SEEDS] -->    report.markdown_halfwidths(FIGURE, min_seeds=MIN_SEEDS or 10)
     <!-- report: walltime FIGURE -->                  report.markdown_walltime(FIGURE)
+    <!-- report: headline -->                         headline.markdown(): the nine bold verdicts, Holm
     ... generated lines ...
     <!-- /report -->
 
@@ -20,7 +21,7 @@ import re
 import sys
 from pathlib import Path
 
-from prcg_minimal.experiments import agreement, report
+from prcg_minimal.experiments import agreement, headline, report
 
 _BLOCK = re.compile(r"(<!-- report: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- /report -->)", re.S)
 
@@ -30,6 +31,8 @@ def render(spec: str, results_root="results") -> str:
     kind, _, rest = spec.strip().partition(" ")
     if kind == "fidelity":
         return agreement.markdown_fidelity(results_root)
+    if kind == "headline":
+        return headline.markdown(results_root)
     figure, _, arg = rest.strip().partition(" ")
     if kind == "final":
         return report.markdown(figure, results_root, fidelity=arg or "kinematic")
@@ -41,7 +44,7 @@ def render(spec: str, results_root="results") -> str:
         return report.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     if kind == "walltime":
         return report.markdown_walltime(figure, results_root)
-    raise ValueError(f"results_doc: a marker's kind must be final, compare, fidelity, halfwidths or walltime; got "
+    raise ValueError(f"results_doc: a marker's kind must be final, compare, fidelity, headline, halfwidths or walltime; got "
                      f"{spec!r}")
 
 

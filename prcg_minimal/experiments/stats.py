@@ -121,6 +121,31 @@ def diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
     return float(iqm(xa) - iqm(xb)), float(lo), float(hi)
 
 
+def diff_p(a, b, n_boot: int = 2000, rng: np.random.Generator | None = None) -> float:
+    """Two-sided bootstrap p-value of IQM(a) - IQM(b) = 0 from the resamples diff_ci draws (the same generator gives
+    the same resamples): twice the smaller share of resampled differences on either side of zero, as (k + 1) /
+    (n_boot + 1) so that it is never 0. The 1 - alpha interval excludes zero about where p < alpha."""
+    xa, xb = _per_run(a, "a"), _per_run(b, "b")
+    _check(n_boot, 0.05)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    boots = _boot_iqm(xa, n_boot, rng) - _boot_iqm(xb, n_boot, rng)
+    k = min(int((boots <= 0).sum()), int((boots >= 0).sum()))
+    return float(min(1.0, 2 * (k + 1) / (n_boot + 1)))
+
+
+def holm(pvalues) -> list:
+    """Holm's step-down adjusted p-values, in the given order: sort ascending, multiply the j-th smallest (from 0) by
+    (k - j), carry the running maximum, cap at 1. Rejecting where the adjusted p < alpha controls the family-wise
+    error at alpha."""
+    p = [float(v) for v in pvalues]
+    order = np.argsort(p, kind="stable")
+    adj, run = [0.0] * len(p), 0.0
+    for j, i in enumerate(order):
+        run = max(run, min(1.0, (len(p) - j) * p[i]))
+        adj[i] = run
+    return adj
+
+
 def paired_diff_ci(a, b, n_boot: int = 2000, alpha: float = 0.05,
                    rng: np.random.Generator | None = None) -> tuple[float, float, float]:
     """(mean of a - b, low, high) over paired runs: a[i] and b[i] come from the same seed (their learner 0 shares
