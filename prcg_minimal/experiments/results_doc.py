@@ -44,8 +44,8 @@ def render(spec: str, results_root="results") -> str:
         return report.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     if kind == "walltime":
         return report.markdown_walltime(figure, results_root)
-    raise ValueError(f"results_doc: a marker's kind must be final, compare, fidelity, headline, halfwidths or walltime; got "
-                     f"{spec!r}")
+    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, halfwidths or walltime; "
+                     f"got {spec!r}")
 
 
 def refresh(path="docs/results.md", results_root="results") -> int:
