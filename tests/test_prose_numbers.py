@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# a signed difference with its interval, as report.markdown_compare prints it; prose may wrap inside the brackets
+# a signed difference with its interval, as report_md.markdown_compare prints it; prose may wrap inside the brackets
 QUOTE = re.compile(r"([+-]\d\.\d\d) \[([+-]\d\.\d\d), ([+-]\d\.\d\d)\]")
 
 
@@ -18,7 +18,7 @@ def quotes(text: str) -> set:
 
 
 def printed(r: dict, d: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_high") -> str:
-    """A compare.csv interval as report.markdown_compare prints it: "+0.32 [+0.02, +0.51]"."""
+    """A compare.csv interval as report_md.markdown_compare prints it: "+0.32 [+0.02, +0.51]"."""
     return f"{float(r[d]):+.2f} [{float(r[lo]):+.2f}, {float(r[hi]):+.2f}]"
 
 

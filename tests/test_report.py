@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from prcg_minimal import evaluate
-from prcg_minimal.experiments import agreement, csvio, registry, report, stats
+from prcg_minimal.experiments import agreement, csvio, registry, report, report_md, stats
 from prcg_minimal.experiments.registry import RunSpec
 
 
@@ -73,7 +73,7 @@ def test_tables_aggregate_runs_of_the_reported_policy(door_runs):
     assert (r["seeds"], r["episodes"], r["solved"]) == (3, "10", "")
     assert r["iqm"] == pytest.approx(stats.iqm([0.9, 0.7, 1.0])) and r["ci_low"] is None is r["ci_high"]
     assert (r["run_min"], r["run_max"]) == (0.7, 1.0)
-    assert report._rate_cell(r) == "0.87 (runs 0.70-1.00)"
+    assert report_md._rate_cell(r) == "0.87 (runs 0.70-1.00)"
     # Experiment 1 is one trial per seed: seeds solved out of S
     assert final[("RCG", 1)]["solved"] == "2/3" and final[("PRCG(4,20)", 1)]["solved"] == "3/3"
     assert final[("RCG", 3)]["solved"] == "0/3" and final[("RCG", 1)]["episodes"] == "1"
@@ -108,20 +108,20 @@ def test_a_claim_with_one_rated_experiment_gets_one_score_row(door_runs, monkeyp
 def test_markdown_shows_seeds_solved_on_one_trial_experiments(door_runs):
     root, done = door_runs
     report.tables("learning_curves", done, root)
-    md = report.markdown("learning_curves", root).splitlines()
+    md = report_md.markdown("learning_curves", root).splitlines()
     rcg = next(line for line in md if line.startswith("| door | RCG |"))
     cells = [c.strip() for c in rcg.split("|")[1:-1]]
     assert cells[3:6] == ["2/3", "1/3", "0/3"] and cells[6] == "0.30 (runs 0.20-0.40)"  # exp 4: 0.2, 0.4, 0.3
-    cmp = report.markdown_compare("learning_curves", root, measures=("seeds solved, exp 2",)).splitlines()
+    cmp = report_md.markdown_compare("learning_curves", root, measures=("seeds solved, exp 2",)).splitlines()
     assert len(cmp) == 2 + 1 and "seeds solved, exp 2 (2/3 vs 1/3) | +0.33 (exploratory) | exploratory |" in cmp[2]
-    head = report.markdown_compare("learning_curves", root, measures=("success, exps 5,6",)).splitlines()[2]
+    head = report_md.markdown_compare("learning_curves", root, measures=("success, exps 5,6",)).splitlines()[2]
     assert "+0.57 (exploratory; runs a: 0.900 0.700 1.000; b: 0.200 0.400 0.300) | exploratory | - |" in head
-    claims = [line.split(" | ")[3] for line in report.markdown_compare("learning_curves", root,
+    claims = [line.split(" | ")[3] for line in report_md.markdown_compare("learning_curves", root,
                                                                          claims_only=True).splitlines()[2:]]
     assert "success, exps 5,6" in claims and "seeds solved, exp 2 (2/3 vs 1/3)" in claims
     assert not [m for m in claims if m.startswith("success, exp ")]  # no single rated experiment
-    assert len(report.markdown_compare("learning_curves", root).splitlines()) > len(claims) + 2
-    assert report.markdown("learning_curves", root, fidelity="physics").count("\n") == 1  # header only
+    assert len(report_md.markdown_compare("learning_curves", root).splitlines()) > len(claims) + 2
+    assert report_md.markdown("learning_curves", root, fidelity="physics").count("\n") == 1  # header only
     assert [p.name for p in report.figures("learning_curves", done, root)] == ["curves_door.png"]
 
 
@@ -257,10 +257,10 @@ def test_runs_of_one_method_with_other_tolerances_are_not_pooled(door_runs):
 
 
 def test_unequal_bounds_are_never_printed_equal():
-    assert report.bounds(0.66, 0.8) == "[0.66, 0.80]"
-    assert report.bounds(0.9975, 1.0) == "[0.9975, 1.0000]"
-    assert report.bounds(1.0, 1.0) == "[1.00, 1.00]"
-    assert report.bounds(-0.001, 0.002, "+") == "[-0.0010, +0.0020]"
+    assert report_md.bounds(0.66, 0.8) == "[0.66, 0.80]"
+    assert report_md.bounds(0.9975, 1.0) == "[0.9975, 1.0000]"
+    assert report_md.bounds(1.0, 1.0) == "[1.00, 1.00]"
+    assert report_md.bounds(-0.001, 0.002, "+") == "[-0.0010, +0.0020]"
 
 
 def test_q3_counts_one_trial_experiments_as_seeds_that_lost_a_solve(tmp_path):

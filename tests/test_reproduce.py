@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from prcg_minimal import __main__ as cli
-from prcg_minimal.experiments import registry, report, reproduce, runs
+from prcg_minimal.experiments import registry, report, report_md, reproduce, runs
 from prcg_minimal.fast.path import FastPath
 
 
@@ -129,13 +129,13 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert {r["verdict"] for r in cmp if r["measure"] == "success, exps 5,6"} == {"exploratory"}  # 2 runs a side
     assert {(r["a"], r["b"]) for r in cmp} == {("PRCG(4,20)", "RCG"), ("PRCG(2,20)", "RCG"),
                                                ("PRCG(4,20)", "RCG best-of-4")}
-    assert len(report.markdown_compare("initial_positions", res).splitlines()) == 2 + 21
-    head = report.markdown_compare("initial_positions", res, measures=("success, exps 5,6",)).splitlines()
+    assert len(report_md.markdown_compare("initial_positions", res).splitlines()) == 2 + 21
+    head = report_md.markdown_compare("initial_positions", res, measures=("success, exps 5,6",)).splitlines()
     assert len(head) == 2 + 3 and all("success, exps 5,6" in line and "exploratory" in line for line in head[2:])
-    md = report.markdown("initial_positions", res).splitlines()
+    md = report_md.markdown("initial_positions", res).splitlines()
     assert len(md) == 2 + 4 and md[4].startswith("| point | PRCG(4,20) | 2 | ")
     assert md[4].count("(runs ") == 3 + 2 and "[" not in md[4]  # 2 runs: each rate with the runs' range, no interval
-    assert "no results for rcg_bias yet" in report.markdown("rcg_bias", res)
+    assert "no results for rcg_bias yet" in report_md.markdown("rcg_bias", res)
     # seeds past --seeds that are exported are aggregated too: a default re-aggregation keeps them
     fewer = reproduce.reproduce("initial_positions", **{**kw, "seeds": 1, "train_runs": False})
     assert fewer["runs"] == fewer["of"] == 8 and sorted(s["seed"] for s in fewer["summaries"]) == [0] * 4 + [1] * 4
@@ -156,7 +156,7 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     assert (d / "final.csv").stat().st_mtime_ns == t_final
     # --no-train aggregates only what is exported: figures share equal runs (PRCG(4,20) here), nothing else
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False})["runs"] == 2
-    dd = [r for r in _rows(res / "training_strategies" / "coverage.csv") if r["metric"] == "drawdown_exps36"]
+    dd = [r for r in _rows(res / "training_strategies" / "coverage.csv") if r["metric"].startswith("drawdown_exps")]
     assert len(dd) == 1 and dd[0]["method"] == "PRCG(4,20)" and dd[0]["seeds"] == "2"
     assert reproduce.reproduce("training_strategies", **{**kw, "train_runs": False, "iterations": 5})["runs"] == 0
     # a clean clone has results/ but no checkpoints: its exported runs are not trained again

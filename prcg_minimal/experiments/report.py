@@ -19,7 +19,7 @@ The run (one seed) is the unit of every interval (stats.py says why):
     results/FIGURE/walltime.csv   training wall time per run (mean, median) and in all, env steps per run
     results/FIGURE/compare.csv    the paper's claims (registry.COMPARE) as differences a - b with 95% intervals
     results/FIGURE/*.png          learning curves, learned initial positions, coverage over iterations
-markdown(), markdown_compare(), markdown_halfwidths(), markdown_walltime() render them (agreement.py: the fidelities).
+report_md.py renders them as markdown (agreement.py: the fidelities).
 
 A run's final.csv (one row per policy and fidelity): task, method, seed, iteration, fidelity, policy, selected,
 selection_score, episodes, exp1..exp6 (success rates), n1..n6 (episodes per experiment), out1..out6 (outcomes
@@ -106,6 +106,13 @@ def _span(n: np.ndarray) -> str:
     return str(int(n.min())) if n.min() == n.max() else f"{int(n.min())}-{int(n.max())}"
 
 
+def _provenance(recorded: dict, task: str, a: str, b: str) -> str:
+    """'recorded' where both arms' runs recorded their training commit (check_poolable keeps a group one kind), else
+    which arm did not: such a row's verdict is read, but not stated in bold."""
+    missing = [m for m in (a, b) if not recorded[(task, m)]]
+    return "recorded" if not missing else "unrecorded: " + ", ".join(missing)
+
+
 def compare_row(key: dict, measure: str, a, b, seeds_a, seeds_b) -> dict:
     """One compare.csv row of a difference a - b (one score per run): the unpaired IQM difference with its 95%
     bootstrap interval, the paired one over the seeds both methods ran (from stats.MIN_PAIRED_RUNS of them), the
@@ -134,9 +141,10 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
     groups: dict = {}
     for spec, summ in done:
         groups.setdefault((spec.task, spec.label), []).append((spec, summ))
-    final_rows, cov_rows, wall_rows, per = [], [], [], {}
+    final_rows, cov_rows, wall_rows, per, recorded = [], [], [], {}, {}
     for (task, label), members in groups.items():
         provenance.check_poolable(f"{task} {label}", [root / "runs" / sp.name for sp, _ in members])
+        recorded[(task, label)] = provenance.read(root / "runs" / members[0][0].name).get("source") == "recorded"
         for fid in ("kinematic", "physics"):
             rows = [r for r in (reported_row(root / "runs" / sp.name / "final.csv", fid) for sp, _ in members) if r]
             if not rows:
@@ -178,7 +186,7 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             rb, nb, sb = per[(task, b, fid)]
             if min(len(ra), len(rb)) < MIN_RUNS:
                 continue
-            key = {"task": task, "a": a, "b": b, "fidelity": fid}
+            key = {"task": task, "a": a, "b": b, "fidelity": fid, "provenance": _provenance(recorded, task, a, b)}
             # door and key Experiments 1-3 are one deterministic trial per seed: they are counted as seeds solved
             # (solved_diff_ci), never averaged with the 100-episode rates of the others (docs/design.md)
             trials = trial_experiments(exps, na, nb)
@@ -201,7 +209,7 @@ def tables(figure: str, done: list, results_root: Path) -> dict:
             ga, gb = groups.get((task, a)), groups.get((task, b))
             if not ga or not gb or min(len(ga), len(gb)) < MIN_RUNS:
                 continue
-            key = {"task": task, "a": a, "b": b, "fidelity": "-"}
+            key = {"task": task, "a": a, "b": b, "fidelity": "-", "provenance": _provenance(recorded, task, a, b)}
             sa, sb = [sp.seed for sp, _ in ga], [sp.seed for sp, _ in gb]
             if figure == "training_strategies":  # Q3: "common pools are less stable": a - b < 0 means a is steadier
                 rated, trials = stability(per[(task, a, "kinematic")][1], per[(task, b, "kinematic")][1])
@@ -290,123 +298,6 @@ def figures(figure: str, done: list, results_root: Path) -> list:
             p = out / f"coverage_{task}.png"
             fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
     return paths
-
-
-def bounds(lo: float, hi: float, sign: str = "") -> str:
-    """'[0.66, 0.80]' with two decimals, or four where two would print unequal bounds as equal ([0.9975, 1.0000])."""
-    digits = 4 if round(lo, 2) == round(hi, 2) and lo != hi else 2
-    return f"[{lo:{sign}.{digits}f}, {hi:{sign}.{digits}f}]"
-
-
-def _rate_cell(r: dict) -> str:
-    """'0.77 [0.66, 0.80]': IQM [95% CI] over runs; below stats.MIN_INTERVAL_RUNS runs '0.26 (runs 0.14-0.36)',
-    the IQM and the range of the runs, since no interval is claimed there."""
-    if r.get("ci_low") in (None, ""):
-        return f"{float(r['iqm']):.2f} (runs {float(r['run_min']):.2f}-{float(r['run_max']):.2f})"
-    return f"{float(r['iqm']):.2f} {bounds(float(r['ci_low']), float(r['ci_high']))}"
-
-
-def markdown(figure: str, results_root="results", fidelity: str = "kinematic") -> str:
-    """A markdown table of results/FIGURE/final.csv: per task and method, the success rate IQM [95% CI] over seeds
-    (under 5 seeds the runs' range instead) on each experiment ("k/S" seeds solved where the experiment is one
-    deterministic trial per seed) and the number of seeds; then coverage and reach, and the mean training wall
-    time."""
-    root = Path(results_root) / figure
-    if not (root / "final.csv").exists():
-        return f"(no results for {figure} yet: run `python -m prcg_minimal reproduce {figure}`)"
-    rows = [r for r in csvio.read_csv(root / "final.csv") if r["fidelity"] == fidelity]
-    cov = {(r["task"], r["method"], r["metric"]): r for r in csvio.read_csv(root / "coverage.csv")}
-    wall = {(r["task"], r["method"]): r for r in csvio.read_csv(root / "walltime.csv")}
-    cell = _rate_cell
-    exp_cell = lambda r: r.get("solved") or cell(r)  # noqa: E731
-    head = ("| task | method | seeds | " + " | ".join(f"Exp {e}" for e in evaluate.EXPERIMENTS)
-            + " | coverage | reach p90 (m) | train min |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for task, method in dict.fromkeys((r["task"], r["method"]) for r in rows):
-        exps = {int(r["experiment"]): r for r in rows if (r["task"], r["method"]) == (task, method)}
-        c, rp = cov.get((task, method, "coverage_union")), cov.get((task, method, "reach_p90"))
-        w = wall.get((task, method))
-        lines.append(f"| {task} | {method} | {exps[1]['seeds']} | "
-                     + " | ".join(exp_cell(exps[e]) for e in sorted(exps))
-                     + f" | {cell(c) if c else '-'} | {cell(rp) if rp else '-'} | "
-                     + (f"{float(w['train_minutes_mean']):.1f}" if w else "-") + " |")
-    return "\n".join(lines)
-
-
-def _interval(r: dict, key: str = "iqm_diff", lo: str = "ci_low", hi: str = "ci_high") -> str:
-    """'+0.12 [+0.03, +0.20]'; where no interval was written, the runs themselves or 'every resample equal'."""
-    d = f"{float(r[key]):+.2f}"
-    if r.get(lo) not in (None, ""):
-        return f"{d} {bounds(float(r[lo]), float(r[hi]), '+')}"
-    if r.get("verdict") == "no spread":
-        return f"{d} (every resample equal: no interval)"
-    if r.get("solved_a"):  # seeds solved: the measure's "(k/S vs k/S)" are the runs
-        return f"{d} (exploratory)"
-    return f"{d} (exploratory; runs a: {r.get('scores_a', '')}; b: {r.get('scores_b', '')})"
-
-
-def markdown_compare(figure: str, results_root="results", measures=None, claims_only: bool = False) -> str:
-    """A markdown table of results/FIGURE/compare.csv: the paper's claims as IQM differences with 95% intervals over
-    runs (a run's score: its mean over the measure's experiments), the verdict word (stats.verdict), the paired
-    per-seed difference beside it, and for one-trial experiments the seeds solved with Newcombe's interval.
-    measures: keep only these measure names (e.g. the headline "success, exps 5,6"); None keeps all.
-    claims_only: drop the rows of one rated experiment ("success, exp 5"), keeping each claim's own score, its
-    seeds solved and the per-run measures (coverage, drawdown): the rows a verdict is read from."""
-    path = Path(results_root) / figure / "compare.csv"
-    if not path.exists():
-        return f"(no comparisons for {figure} yet)"
-    lines = ["| task | a - b | fidelity | measure | IQM difference [95% CI] | verdict | paired mean [95% CI] | "
-             "seeds a / b |", "|---|---|---|---|---|---|---|---|"]
-    for r in csvio.read_csv(path):
-        if measures is not None and r["measure"] not in measures:
-            continue
-        if claims_only and r["measure"].startswith(ONE_EXPERIMENT):
-            continue
-        solved = f" ({r['solved_a']} vs {r['solved_b']})" if r.get("solved_a") else ""
-        paired = (_interval(r, "paired_diff", "paired_low", "paired_high") + f" ({r['paired_seeds']} seeds)"
-                  if r.get("paired_diff") not in (None, "") else "-")
-        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']}{solved} | "
-                     f"{_interval(r)} | {r.get('verdict', '')} | {paired} | {r['seeds_a']} / {r['seeds_b']} |")
-    return "\n".join(lines)
-
-
-def markdown_halfwidths(figure: str, results_root="results", min_seeds: int = 10) -> str:
-    """The 95% half-widths reached by the comparisons of results/FIGURE/compare.csv with at least `min_seeds` runs a
-    side (the ones that were given more seeds), unpaired and paired, one row per claim score and fidelity: the
-    numbers to set beside the half-widths planned before training (docs/design.md, section 5a)."""
-    path = Path(results_root) / figure / "compare.csv"
-    rows = [r for r in (csvio.read_csv(path) if path.exists() else [])
-            if r.get("ci_low") not in (None, "") and not r.get("solved_a")
-            and not r["measure"].startswith(ONE_EXPERIMENT)  # a claim's score, not one experiment of it
-            and min(int(r["seeds_a"]), int(r["seeds_b"])) >= min_seeds]
-    if not rows:
-        return f"(no comparison of {figure} with {min_seeds} runs a side or more yet)"
-    lines = ["| task | a - b | fidelity | measure | seeds a / b | half-width unpaired | paired (seeds) |",
-             "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        paired = (f"{(float(r['paired_high']) - float(r['paired_low'])) / 2:.2f} ({r['paired_seeds']})"
-                  if r.get("paired_low") not in (None, "") else "-")
-        lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | {r['seeds_a']} / "
-                     f"{r['seeds_b']} | {(float(r['ci_high']) - float(r['ci_low'])) / 2:.2f} | {paired} |")
-    return "\n".join(lines)
-
-
-def markdown_walltime(figure: str, results_root="results") -> str:
-    """results/FIGURE/walltime.csv per task and method: runs, median training wall minutes of one, and training wall
-    hours of all summed (a wait inside a run, e.g. a paused queue, counts; evaluation does not); per task the sum."""
-    path = Path(results_root) / figure / "walltime.csv"
-    if not path.exists():
-        return f"(no run times for {figure} yet)"
-    rows = csvio.read_csv(path)
-    lines = ["| task | method | runs | train minutes per run (median) | train hours, runs summed | env steps per run |",
-             "|---|---|---|---|---|---|"]
-    for task in dict.fromkeys(r["task"] for r in rows):
-        mine = [r for r in rows if r["task"] == task]
-        lines += [f"| {task} | {r['method']} | {r['seeds']} | {float(r['train_minutes_median']):.1f} | "
-                  f"{float(r['train_hours_total']):.2f} | {float(r['env_steps_mean']):,.0f} |" for r in mine]
-        lines.append(f"| {task} | **all** | {sum(int(r['seeds']) for r in mine)} |  | "
-                     f"**{sum(float(r['train_hours_total']) for r in mine):.2f}** |  |")
-    return "\n".join(lines)
 
 
 def figure_runs(results_root, figures=("learning_curves",)) -> list:

@@ -1,14 +1,14 @@
 """docs/results.md and docs/design.md: the prose is written by hand, every marked table is generated from results/.
 
-Project dependencies: prcg_minimal.experiments.report, .agreement, .headline.
+Project dependencies: prcg_minimal.experiments.report_md, .agreement, .headline.
 
 A table lives between two markers; `refresh` regenerates what is between them and leaves the rest alone:
 
-    <!-- report: final FIGURE [FIDELITY] -->          report.markdown(FIGURE, fidelity=FIDELITY or kinematic)
-    <!-- report: compare FIGURE [MEASURE[; ...]] -->  report.markdown_compare(FIGURE), only these MEASUREs if given
+    <!-- report: final FIGURE [FIDELITY] -->          report_md.markdown(FIGURE, fidelity=FIDELITY or kinematic)
+    <!-- report: compare FIGURE [MEASURE[; ...]] -->  report_md.markdown_compare(FIGURE), only these MEASUREs if given
     <!-- report: fidelity -->                         agreement.markdown_fidelity()
-    <!-- report: halfwidths FIGURE [MIN_SEEDS] -->    report.markdown_halfwidths(FIGURE, min_seeds=MIN_SEEDS or 10)
-    <!-- report: walltime FIGURE -->                  report.markdown_walltime(FIGURE)
+    <!-- report: halfwidths FIGURE [MIN_SEEDS] -->    report_md.markdown_halfwidths(FIGURE, min_seeds=MIN_SEEDS or 10)
+    <!-- report: walltime FIGURE -->                  report_md.markdown_walltime(FIGURE)
     <!-- report: headline -->                         headline.markdown(): the nine bold verdicts, Holm
     ... generated lines ...
     <!-- /report -->
@@ -21,7 +21,7 @@ import re
 import sys
 from pathlib import Path
 
-from prcg_minimal.experiments import agreement, headline, report
+from prcg_minimal.experiments import agreement, headline, report_md
 
 _BLOCK = re.compile(r"(<!-- report: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- /report -->)", re.S)
 
@@ -35,15 +35,15 @@ def render(spec: str, results_root="results") -> str:
         return headline.markdown(results_root)
     figure, _, arg = rest.strip().partition(" ")
     if kind == "final":
-        return report.markdown(figure, results_root, fidelity=arg or "kinematic")
+        return report_md.markdown(figure, results_root, fidelity=arg or "kinematic")
     if kind == "compare":
         # measure names hold commas ("success, exps 5,6"), so several are separated by ";"
         measures = tuple(m.strip() for m in arg.split(";") if m.strip())
-        return report.markdown_compare(figure, results_root, measures=measures or None)
+        return report_md.markdown_compare(figure, results_root, measures=measures or None)
     if kind == "halfwidths":
-        return report.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
+        return report_md.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     if kind == "walltime":
-        return report.markdown_walltime(figure, results_root)
+        return report_md.markdown_walltime(figure, results_root)
     raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, halfwidths or walltime; "
                      f"got {spec!r}")
 
