@@ -33,9 +33,10 @@ bench: $(BENCH_STAMP)
 notebooks: venv
 	$(BIN)/python -m pytest tests/test_notebooks.py
 
-# JupyterLab on notebooks/; every notebook names the kernel "python3", which ipykernel provides inside the venv
+# JupyterLab on the repository, opened at notebooks/: the notebooks' figures live in ../results/, which the server
+# serves only below its root; every notebook names the kernel "python3", which ipykernel provides inside the venv
 lab: venv
-	$(BIN)/jupyter lab --notebook-dir=notebooks
+	$(BIN)/jupyter lab --notebook-dir=. --ServerApp.default_url=/lab/tree/notebooks
 
 lint: venv
 	$(BIN)/ruff check .

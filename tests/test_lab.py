@@ -71,9 +71,81 @@ def test_the_kernel_of_every_notebook_resolves_to_the_venv_python():
             f"kernel {name!r} comes from {specs[name]['resource_dir']}, outside the venv {sys.prefix}")
 
 
-def test_make_lab_opens_the_notebooks_folder():
+def _lab_rule() -> list:
     text = (ROOT / "Makefile").read_text()
     rule = re.search(r"^lab:(.*)\n\t(.*)$", text, re.M)
     assert rule, "no lab target in the Makefile"
     assert "venv" in rule.group(1).split()
-    assert "jupyter lab" in rule.group(2) and "--notebook-dir=notebooks" in rule.group(2)
+    return rule.group(2).replace("$(BIN)/", "").split()
+
+
+def test_make_lab_serves_the_repository_and_opens_the_notebooks_folder():
+    args = _lab_rule()
+    assert args[:2] == ["jupyter", "lab"] and "--notebook-dir=." in args
+    assert "--ServerApp.default_url=/lab/tree/notebooks" in args
+
+
+IMAGE = re.compile(r"!\[[^\]]*\]\(([^)\s]+)\)|<img [^>]*src=\"([^\"]+)\"")
+
+
+def shown_images() -> dict:
+    """{notebook: the image paths its markdown cells and markdown outputs show}; embedded images need no path."""
+    out = {}
+    for nb in NOTEBOOKS:
+        texts = []
+        for c in json.loads(nb.read_text())["cells"]:
+            texts.append("".join(c["source"]) if c["cell_type"] == "markdown" else "")
+            for o in c.get("outputs", []):
+                texts.append("".join(o.get("data", {}).get("text/markdown", "")))
+        paths = [a or b for t in texts for a, b in IMAGE.findall(t)]
+        out[nb.name] = [p for p in paths if not p.startswith(("http:", "https:", "data:"))]
+    return out
+
+
+def test_every_shown_image_is_a_committed_file_below_the_served_root():
+    tracked = set(subprocess.run(["git", "-C", str(ROOT), "ls-files"], capture_output=True, text=True,
+                                 check=True).stdout.split())
+    for nb, paths in shown_images().items():
+        for p in paths:
+            rel = os.path.normpath(os.path.join("notebooks", p))
+            assert not rel.startswith(".."), (nb, p)
+            assert rel in tracked, f"{nb} shows {p}, which is not a committed file (a fresh clone has no {rel})"
+
+
+@needs_lab
+def test_the_lab_server_started_as_make_lab_does_serves_every_image_a_notebook_shows():
+    import secrets
+    import socket
+    import time
+    import urllib.request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    token = secrets.token_hex(8)
+    args = _lab_rule()
+    cmd = [str(BIN / "jupyter"), *args[1:], "--no-browser", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}",
+           f"--IdentityProvider.token={token}", "--ServerApp.port_retries=0", "--allow-root"]
+    server = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(120):
+            try:
+                urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2)
+                break
+            except OSError:
+                time.sleep(0.5)
+        fetched = 0
+        for nb, paths in shown_images().items():
+            for p in paths:
+                rel = os.path.normpath(os.path.join("notebooks", p)).replace(os.sep, "/")
+                with urllib.request.urlopen(f"{base}/files/{rel}?token={token}", timeout=30) as r:
+                    assert r.status == 200 and len(r.read()) > 0, (nb, p)
+                fetched += 1
+        assert fetched >= 10  # the figures of 02-09
+        with urllib.request.urlopen(f"{base}/lab/tree/notebooks/04_prcg_initial_positions.ipynb?token={token}",
+                                    timeout=30) as r:
+            assert r.status == 200
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
