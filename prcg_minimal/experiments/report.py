@@ -267,15 +267,24 @@ def figures(figure: str, done: list, results_root: Path) -> list:
             fig.savefig(p, dpi=90), plt.close(fig), paths.append(p)
         if figure in ("rcg_bias", "initial_positions", "training_strategies"):
             shown = [(s, summ) for s, summ in members if s.seed == 0] if figure != "rcg_bias" else members[:2]
-            fig, axes = plt.subplots(1, len(shown), figsize=(max(6.5, 4.2 * len(shown)), 4), squeeze=False)
+            # one x and y range for every panel, so that "spreads further" can be judged by eye
+            fig, axes = plt.subplots(1, len(shown), figsize=(max(6.5, 4.2 * len(shown)), 4), squeeze=False,
+                                     sharex=True, sharey=True)
             target = runs.target_position(task)
-            for ax, (s, _) in zip(axes[0], shown):
-                # early starts drawn last, on top: the core the curriculum grew from stays visible
-                pool = sorted(csvio.read_csv(root / "runs" / s.name / "pool.csv"), key=lambda r: -int(r["found"]))
+            # early starts drawn last, on top: the core the curriculum grew from stays visible
+            pools = [sorted(csvio.read_csv(root / "runs" / s.name / "pool.csv"), key=lambda r: -int(r["found"]))
+                     for s, _ in shown]
+            xy = np.array([[float(r["x"]), float(r["y"])] for pool in pools for r in pool] + [list(target[:2])])
+            pad = 0.05 * max(np.ptp(xy, axis=0).max(), 1e-3)
+            for k, (ax, (s, _), pool) in enumerate(zip(axes[0], shown, pools)):
                 pos = np.array([[float(r["x"]), float(r["y"])] for r in pool])
                 sc = plots.plot_initial_positions(ax, pos, np.array([int(r["found"]) for r in pool]),
                                                   f"{s.label} seed {s.seed}", target=target[:2])
-                ax.set_aspect("equal", adjustable="datalim")
+                ax.set_xlim(xy[:, 0].min() - pad, xy[:, 0].max() + pad)
+                ax.set_ylim(xy[:, 1].min() - pad, xy[:, 1].max() + pad)
+                ax.set_aspect("equal", adjustable="box")
+                if k:
+                    ax.set_ylabel("")  # shared y: one label, on the first panel
                 ax.title.set_fontsize(10 if len(shown) <= 3 else 8.5)  # four long titles side by side overlap
             fig.colorbar(sc, ax=axes[0].tolist(), label="iteration found", shrink=0.8)
             fig.suptitle(f"{task}: learned initial positions (gripper x-y, all models' good starts)")
