@@ -30,6 +30,7 @@ def test_the_family_is_nine_rows_holm_adjusted(tmp_path):
     # 0.001 * 9, 0.002 * 8, 0.003 * 7, 0.006 * 6 reject; 0.04 * 5 = 0.2 does not, though its interval excludes zero
     assert [r["holm_verdict"] for r in out] == ["ahead"] * 4 + ["no difference detected"] * 5
     assert "| key | PRCG(4,20) - RCG | kinematic | success, exps 5,6 | 10 / 10 |" in headline.markdown(tmp_path)
+    assert headline.markdown(tmp_path).splitlines()[2].endswith("| ahead | - |")
 
 
 def test_a_table_without_p_values_asks_for_a_re_run(tmp_path):

@@ -9,7 +9,8 @@ Project dependencies: prcg_minimal.experiments.csvio, .stats.
     Holm       stats.holm over the nine; "ahead" / "behind" only where the adjusted p is below 0.05; where it is
                not, the rule's other words ("level", "no difference detected") read from the unadjusted interval
 
-Every other interval docs/results.md quotes (the baselines, PRCG(2,20), one experiment alone, seeds solved, Q1, Q3,
+A row whose arms did not record their training commit (provenance "unrecorded: ...") keeps its word but is not
+stated in bold. Every other interval docs/results.md quotes (the baselines, PRCG(2,20), one experiment alone, seeds solved, Q1, Q3,
 the K search, the mazes) is reported as it is, unadjusted, and is not stated in bold.
 """
 from __future__ import annotations
@@ -61,10 +62,11 @@ def rows(results_root="results") -> list:
 
 
 def markdown(results_root="results") -> str:
-    lines = ["| task | a - b | fidelity | measure | seeds a / b | IQM difference [95%] | p | p (Holm, 9) | verdict |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | a - b | fidelity | measure | seeds a / b | IQM difference [95%] | p | p (Holm, 9) | verdict | "
+             "provenance |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows(results_root):
         iv = f"{float(r['iqm_diff']):+.2f} [{float(r['ci_low']):+.2f}, {float(r['ci_high']):+.2f}]"
         lines.append(f"| {r['task']} | {r['a']} - {r['b']} | {r['fidelity']} | {r['measure']} | {r['seeds_a']} / "
-                     f"{r['seeds_b']} | {iv} | {float(r['p_boot']):.4f} | {r['p_holm']:.4f} | {r['holm_verdict']} |")
+                     f"{r['seeds_b']} | {iv} | {float(r['p_boot']):.4f} | {r['p_holm']:.4f} | {r['holm_verdict']} | "
+                     f"{r.get('provenance') or '-'} |")
     return "\n".join(lines)
