@@ -147,10 +147,30 @@ def actor_input_width(answer, method: str = "ddpg-ai", env_id: str = "InvertedPe
                                       f"{cfg.z_width} = {truth}")
 
 
+def _always_successful(env, base, goal, rng, tries: int = 40) -> bool:
+    """Whether is_success held at every one of `tries` feasible starts drawn ever further from the goal, and after
+    random steps from them."""
+    for k in range(tries):
+        c = goal[k % len(goal)] + rng.normal(0.0, 0.05 * (k + 1), goal.shape[1])
+        if not base.is_feasible(c):
+            continue
+        _, info = env.reset(options={"start": c})
+        if not info.get("is_success", False):
+            return False
+        for _ in range(5):
+            _, _, term, trunc, info = env.step(env.action_space.sample())
+            if not info.get("is_success", False):
+                return False
+            if term or trunc:
+                break
+    return True
+
+
 def start_state_api(answer, seed: int = 0) -> bool:
     """The start-state API that rcg.py uses, on an env of the reader's own: goal_starts() feasible, a start near a
-    goal start round-trips (reset(options={"start": s}) then get_start() gives s back), and a step reports
-    info["is_success"] with the sparse reward equal to it."""
+    goal start round-trips (reset(options={"start": s}) then get_start() gives s back), every goal state satisfies
+    the success predicate, the predicate is not true everywhere, and a step reports info["is_success"] with the
+    sparse reward equal to it."""
     if _unanswered(answer):
         return False
     base = answer.unwrapped
@@ -161,12 +181,23 @@ def start_state_api(answer, seed: int = 0) -> bool:
     if not all(base.is_feasible(g) for g in goal):
         return _say(False, "a goal start is not feasible by the env's own is_feasible")
     rng = np.random.default_rng(seed)
-    s = goal[0] + rng.normal(0.0, 1e-3, goal.shape[1])  # a start near the goal: inside joint ranges
+    # a start near the goal, inside the joint ranges (a goal start may sit on a range's edge)
+    s = next((c for c in (goal[0] + rng.normal(0.0, 1e-3, goal.shape[1]) for _ in range(50)) if base.is_feasible(c)),
+             goal[0])
     answer.reset(seed=seed, options={"start": s})
     back = np.asarray(base.get_start(), dtype=np.float64)
     if back.shape != s.shape or not np.allclose(back, s, atol=1e-8):
         return _say(False, f"reset(options={{'start': s}}) then get_start() gave {np.round(back, 4).tolist()}, "
                            f"not s = {np.round(s, 4).tolist()}")
+    for g in goal:  # a goal state must satisfy the task's own success predicate
+        _, info = answer.reset(seed=seed, options={"start": g})
+        if not info.get("is_success", False):
+            return _say(False, "a goal state does not satisfy your is_success: RCG grows its curriculum from goal "
+                               "states, so each must count as a success (check the predicate, or the goal states)")
+    if _always_successful(answer, base, goal, rng):
+        return _say(False, "is_success held at every start tried, far from the goal too: a predicate that is always "
+                           "true (or true almost everywhere) leaves RCG nothing to learn")
+    answer.reset(seed=seed, options={"start": s})
     _, reward, _, _, info = answer.step(answer.action_space.sample() * 0)
     if "is_success" not in info or float(reward) != float(bool(info["is_success"])):
         return _say(False, "a step must report info['is_success'] and pay the sparse reward 1 exactly then")

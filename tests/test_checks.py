@@ -50,9 +50,177 @@ def test_the_start_state_check_passes_a_wrapped_env_and_fails_a_bare_one(capsys)
     from envs.start_state import StartStateEnv
     base = gym.make("Hopper-v5").unwrapped
     wrapped = StartStateEnv(base, goal_states=[np.concatenate([base.init_qpos, base.init_qvel])],
-                            is_success=lambda env: env.state()[0] > 1.0)
+                            is_success=lambda env: env.state()[1] > 1.2)  # the torso up (rootz 1.25 at rest)
     assert checks.start_state_api(wrapped) is True
     assert capsys.readouterr().out.startswith("right: ")
     assert checks.start_state_api(gym.make("Hopper-v5")) is False
     out = capsys.readouterr().out
     assert out.startswith("wrong: HopperEnv has no goal_starts") and "wrap it in StartStateEnv" in out, out
+
+
+# --- the exercises where the student writes the mechanism (notebooks/mechanisms.py) ---------------------------
+import mechanisms  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def gae_solution(r, v, nv, term, end, gamma, lam):
+    delta = r + gamma * nv * (1 - term) - v
+    adv, last = np.zeros(len(r)), 0.0
+    for t in reversed(range(len(r))):
+        last = delta[t] + gamma * lam * (1 - end[t]) * last
+        adv[t] = last
+    return adv
+
+
+def gae_other_way(r, v, nv, term, end, gamma, lam):  # right, written differently: episode by episode, in closed form
+    adv = np.zeros(len(r))
+    starts = [0] + [i + 1 for i in np.flatnonzero(end)[:-1]]
+    for s, e in zip(starts, np.flatnonzero(end)):
+        delta = r[s:e + 1] + gamma * nv[s:e + 1] * ~term[s:e + 1] - v[s:e + 1]
+        w = (gamma * lam) ** np.arange(e + 1 - s)
+        adv[s:e + 1] = [np.sum(delta[t:] * w[:e + 1 - s - t]) for t in range(e + 1 - s)]
+    return adv
+
+
+def gae_uncut(r, v, nv, term, end, gamma, lam):
+    delta = r + gamma * nv * (1 - term) - v
+    adv, last = np.zeros(len(r)), 0.0
+    for t in reversed(range(len(r))):
+        last = delta[t] + gamma * lam * last
+        adv[t] = last
+    return adv
+
+
+def gae_boot_terminal(r, v, nv, term, end, gamma, lam):
+    return gae_solution(r, v, nv, np.zeros_like(term), end, gamma, lam)
+
+
+def gae_lambda_only(r, v, nv, term, end, gamma, lam):
+    return gae_solution(r, v, nv, term, end, 1.0, lam) * 0 + gae_solution(r, v, nv, term, end, gamma, lam / gamma)
+
+
+def filter_solution(starts, R, r_min, r_max):
+    return starts[(R > r_min) & (R < r_max)]
+
+
+def filter_other_way(starts, R, r_min, r_max):  # right: a list comprehension; NaN fails both comparisons
+    return np.array([s for s, x in zip(starts, R) if r_min < x < r_max]).reshape(-1, starts.shape[1])
+
+
+def matching_solution(m, rng):
+    p = rng.permutation(m)
+    return [(int(p[k]), int(p[k + 1])) for k in range(0, m, 2)]
+
+
+def matching_other_way(m, rng):  # right: pick a partner for the lowest unmatched learner, uniformly
+    left, pairs = list(range(m)), []
+    while left:
+        i = left.pop(0)
+        j = left.pop(int(rng.integers(len(left))))
+        pairs.append((j, i))
+    return pairs
+
+
+def swap_solution(a, b):
+    a.critic, b.critic = b.critic, a.critic
+    a.critic_opt, b.critic_opt = b.critic_opt, a.critic_opt
+
+
+def swap_other_way(a, b):  # right: through a temporary pair
+    tmp = (a.critic, a.critic_opt)
+    a.critic, a.critic_opt = b.critic, b.critic_opt
+    b.critic, b.critic_opt = tmp
+
+
+def swap_without_adam(a, b):
+    a.critic, b.critic = b.critic, a.critic
+
+
+def swap_agents(a, b):
+    a.actor, b.actor = b.actor, a.actor
+    swap_solution(a, b)
+
+
+def swap_copy(a, b):
+    a.critic = b.critic
+    a.critic_opt = b.critic_opt
+
+
+def schedule_solution(iterations, K):
+    return [it for it in range(1, iterations + 1) if it % K == 0]
+
+
+def schedule_other_way(iterations, K):  # right: a stride
+    return list(range(K, iterations + 1, K))
+
+
+WRITE_CASES = [
+    (mechanisms.gae, gae_solution, gae_other_way,
+     [(gae_uncut, "the recursion must stop where an episode ends"),
+      (gae_boot_terminal, "a terminated step has no future"),
+      (gae_lambda_only, "not lambda alone"),
+      (lambda *a: gae_solution(*a)[:-1], "return one advantage per step")]),
+    (mechanisms.band_filter, filter_solution, filter_other_way,
+     [(lambda s, R, lo, hi: s[(R >= lo) & (R <= hi)], "the band is strict"),
+      (lambda s, R, lo, hi: s[~((R <= lo) | (R >= hi))], "must be dropped; NaN compares False"),
+      (lambda s, R, lo, hi: (R > lo) & (R < hi), "return the kept starts themselves"),
+      (lambda s, R, lo, hi: s[::-1][(R[::-1] > lo) & (R[::-1] < hi)], "keep exactly the starts with R_min < R < R_max, in their order")]),
+    (mechanisms.matching, matching_solution, matching_other_way,
+     [(lambda m, rng: [(k, k + 1) for k in range(0, m, 2)], "the matching must be random"),
+      (lambda m, rng: [(int(rng.integers(m)), int(rng.integers(m))) for _ in range(m // 2)], "exactly one pair"),
+      (lambda m, rng: [(int(p[k]), int(p[k + 1])) for p in [np.random.permutation(m)] for k in range(0, m, 2)],
+       "not from np.random's global state"),
+      (lambda m, rng: [(0, int(rng.integers(1, m)))], "m/2 = 3 pairs")]),
+    (mechanisms.critic_swap, swap_solution, swap_other_way,
+     [(swap_without_adam, "Adam state (critic_opt) must travel with it"),
+      (swap_agents, "the actors (and their optimizers) stay"),
+      (swap_copy, "exchange the objects, do not copy"),
+      (lambda a, b: None, "the critics did not move")]),
+    (mechanisms.swap_schedule, schedule_solution, schedule_other_way,
+     [(lambda I, K: list(range(0, I + 1, K)), "iterations count from 1"),
+      (lambda I, K: list(range(K, I, K)), "the last iteration I counts too"),
+      (lambda I, K: [it + 1 for it in range(K, I + 1, K)], "an off-by-one"),
+      (lambda I, K: list(range(1, I + 1, K)), "a swap follows every iteration that is a multiple of K")]),
+]
+WRITE_IDS = [c[0].__name__ for c in WRITE_CASES]
+
+
+@pytest.mark.parametrize("check,solution,other,wrongs", WRITE_CASES, ids=WRITE_IDS)
+def test_a_written_mechanism_check_passes_solutions_and_names_each_mistake(check, solution, other, wrongs, capsys):
+    for right in (solution, other):
+        assert check(right) is True, capsys.readouterr().out
+        assert capsys.readouterr().out.startswith("right: ")
+    for wrong, hint in wrongs:
+        assert check(wrong) is False
+        out = capsys.readouterr().out
+        assert out.startswith("wrong: ") and hint in out, (wrong, out)
+
+
+@pytest.mark.parametrize("check", [c[0] for c in WRITE_CASES], ids=WRITE_IDS)
+def test_an_unwritten_mechanism_says_so(check, capsys):
+    def stub(*args):
+        raise NotImplementedError
+    assert check(stub) is False
+    assert "not written yet" in capsys.readouterr().out
+
+
+def test_a_failing_check_never_prints_the_expected_output(capsys):
+    # the band filter's failure names the case (its inputs) and a hint, not the starts it should have kept
+    mechanisms.band_filter(lambda s, R, lo, hi: s[(R >= lo) & (R <= hi)])
+    out = capsys.readouterr().out
+    assert "kept" not in out.split(":", 1)[1].replace("is not kept", "").replace("never kept", "")
+
+
+@pytest.mark.parametrize("predicate, says", [
+    (lambda env: True, "a predicate that is always true"),
+    (lambda env: False, "a goal state does not satisfy your is_success"),
+    (lambda env: env.state()[1] > 5.0, "a goal state does not satisfy your is_success")])  # goal height 1.25
+def test_the_start_state_check_fails_a_constant_predicate_and_goal_states_that_fail_it(predicate, says, capsys):
+    import gymnasium as gym
+
+    from envs.start_state import StartStateEnv
+    base = gym.make("Hopper-v5").unwrapped
+    env = StartStateEnv(base, goal_states=[np.concatenate([base.init_qpos, base.init_qvel])], is_success=predicate)
+    assert checks.start_state_api(env) is False
+    out = capsys.readouterr().out
+    assert out.startswith("wrong: ") and says in out, out
