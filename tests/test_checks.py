@@ -164,7 +164,8 @@ WRITE_CASES = [
      [(lambda s, R, lo, hi: s[(R >= lo) & (R <= hi)], "the band is strict"),
       (lambda s, R, lo, hi: s[~((R <= lo) | (R >= hi))], "must be dropped; NaN compares False"),
       (lambda s, R, lo, hi: (R > lo) & (R < hi), "return the kept starts themselves"),
-      (lambda s, R, lo, hi: s[::-1][(R[::-1] > lo) & (R[::-1] < hi)], "keep exactly the starts with R_min < R < R_max, in their order")]),
+      (lambda s, R, lo, hi: s[::-1][(R[::-1] > lo) & (R[::-1] < hi)],
+       "keep exactly the starts with R_min < R < R_max, in their order")]),
     (mechanisms.matching, matching_solution, matching_other_way,
      [(lambda m, rng: [(k, k + 1) for k in range(0, m, 2)], "the matching must be random"),
       (lambda m, rng: [(int(rng.integers(m)), int(rng.integers(m))) for _ in range(m // 2)], "exactly one pair"),
@@ -177,10 +178,10 @@ WRITE_CASES = [
       (swap_copy, "exchange the objects, do not copy"),
       (lambda a, b: None, "the critics did not move")]),
     (mechanisms.swap_schedule, schedule_solution, schedule_other_way,
-     [(lambda I, K: list(range(0, I + 1, K)), "iterations count from 1"),
-      (lambda I, K: list(range(K, I, K)), "the last iteration I counts too"),
-      (lambda I, K: [it + 1 for it in range(K, I + 1, K)], "an off-by-one"),
-      (lambda I, K: list(range(1, I + 1, K)), "a swap follows every iteration that is a multiple of K")]),
+     [(lambda n, K: list(range(0, n + 1, K)), "iterations count from 1"),
+      (lambda n, K: list(range(K, n, K)), "the last iteration I counts too"),
+      (lambda n, K: [it + 1 for it in range(K, n + 1, K)], "an off-by-one"),
+      (lambda n, K: list(range(1, n + 1, K)), "a swap follows every iteration that is a multiple of K")]),
 ]
 WRITE_IDS = [c[0].__name__ for c in WRITE_CASES]
 

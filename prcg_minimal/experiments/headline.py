@@ -10,8 +10,8 @@ Project dependencies: prcg_minimal.experiments.csvio, .stats.
                not, the rule's other words ("level", "no difference detected") read from the unadjusted interval
 
 A row whose arms did not record their training commit (provenance "unrecorded: ...") keeps its word but is not
-stated in bold. Every other interval docs/results.md quotes (the baselines, PRCG(2,20), one experiment alone, seeds solved, Q1, Q3,
-the K search, the mazes) is reported as it is, unadjusted, and is not stated in bold.
+stated in bold. Every other interval docs/results.md quotes (the baselines, PRCG(2,20), one experiment alone, seeds
+solved, Q1, Q3, the K search, the mazes) is reported as it is, unadjusted, and is not stated in bold.
 """
 from __future__ import annotations
 
