@@ -188,7 +188,9 @@ def main(argv=None) -> None:
     t.add_argument("--task", required=True, choices=sorted(TASKS))
     t.add_argument("--method", required=True, choices=sorted(METHODS))
     t.add_argument("--m", type=_positive, default=None, help="number of models (method default if omitted)")
-    t.add_argument("--K", type=_positive, default=None, help="exchange every K iterations (default 20; arcg 10)")
+    t.add_argument("--K", type=_positive, default=None,
+                   help="exchange every K iterations (default: the method's own, registry.METHODS: swap.PRCGConfig's "
+                        "K for the prcg methods)")
     t.add_argument("--iterations", type=_positive, default=None, help="default: the paper's (grasp 500, door/key 200)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", required=True, help="run folder")

@@ -1,6 +1,6 @@
 """A run folder: what the harness hangs on swap.train's Hooks (resume, evaluation, progress, checkpoints).
 
-Project dependencies: prcg_minimal.swap (Hooks, state, restore); prcg_minimal.ppo (write_progress).
+Project dependencies: prcg_minimal.swap (Hooks, state, restore); prcg_minimal.experiments.csvio (progress rows).
 
     RUN_DIR/config.json     the three configs, the seed and the code path (meta)
     RUN_DIR/progress.csv    one row per iteration: swap.log_row, the evaluation's columns, timings, ETA
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from prcg_minimal import ppo, swap
-from prcg_minimal.experiments import provenance
+from prcg_minimal import swap
+from prcg_minimal.experiments import csvio, provenance
 
 
 def save_checkpoint(state: dict, path) -> None:
@@ -113,7 +113,7 @@ class RunFolder(swap.Hooks):
         if self.verbose:
             print(progress_line(row, self.cfg), flush=True)
         if self.out is not None:
-            ppo.write_progress(self.out / "progress.csv", history)
+            csvio.write_rows(self.out / "progress.csv", history)
         if self.out is not None and (it == self.last or (self.checkpoint_every and it % self.checkpoint_every == 0)):
             save_checkpoint({"meta": self.meta, **swap.state(history, team.local(), team_rng, exchange)},
                             self.out / "checkpoint.pt")

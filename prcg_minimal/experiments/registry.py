@@ -1,8 +1,8 @@
 """The one registry of the harness: tasks, methods (and how each is reported), figures, their comparisons, and the
 name of a run. Everything that lists tasks, methods, labels or a figure's runs reads it from here.
 
-Project dependencies: prcg_minimal.swap (PRCGConfig; rcg and ppo through it); envs (registration of the prcg/
-tasks).
+Project dependencies: prcg_minimal.swap (PRCGConfig and its default K), .rcg (RCGConfig, PAPER_FILTER), .ppo
+(PPOConfig); envs (registration of the prcg/ tasks).
 
     task     env id                fidelity
     point    prcg/Point-v0         -
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 
 import envs  # noqa: F401  (registers the prcg/ tasks)
-from prcg_minimal import swap
+from prcg_minimal import ppo, rcg, swap
 
 TASKS = {"point": "prcg/Point-v0", "grasp": "prcg/KukaGrasp-v0", "door": "prcg/KukaDoor-v0",
          "key": "prcg/KukaKey-v0", "pointmaze": "prcg/PointMaze-v0", "maze-park": "prcg/PointMazeMediumPark-v0",
@@ -50,7 +50,7 @@ PAPER_ITERATIONS = {"point": 100, "grasp": 500, "door": 200, "key": 200, **{t: 1
 # keep the defaults' band and walks (Florensa et al. 2017: 0.1 < R < 0.9, walks through the goal disc) with Gaussian
 # walk noise of sigma 1 (clipped to the action box), fewer walk states per call, and small nets (a 6-number
 # observation); docs/design.md says why.
-TASK_RCG = {**{t: dict(swap.rcg.PAPER_FILTER) for t in ("point", "grasp", "door", "key")},
+TASK_RCG = {**{t: dict(rcg.PAPER_FILTER) for t in ("point", "grasp", "door", "key")},
             **{t: {"sigma": 1.0, "n_visited": 2000} for t in MAZES}}
 TASK_PPO = {t: {"hidden": (64, 64)} for t in MAZES}
 
@@ -64,7 +64,7 @@ class Method:
     m: int | None
     """The fixed or default number of models (None: 4)."""
     K: int | None
-    """The default exchange period (None: 20; unused by methods that never exchange)."""
+    """The default exchange period (None: PRCGConfig's K; unused by methods that never exchange)."""
     label: str
     """Format of the paper's name, with {m} and {K}."""
     reported: str = "best"
@@ -75,9 +75,9 @@ class Method:
 
 
 METHODS = {"rcg": Method("none", 1, None, "RCG", fixed_m=True),
-           "prcg": Method("critics", 4, 20, "PRCG({m},{K})"),
-           "prcg-i": Method("pools", 4, 20, "PRCG({m},{K})-i"),
-           "prcg-ci": Method("common-critics", 4, 20, "PRCG({m},{K})-ci"),
+           "prcg": Method("critics", 4, swap.PRCGConfig.K, "PRCG({m},{K})"),
+           "prcg-i": Method("pools", 4, swap.PRCGConfig.K, "PRCG({m},{K})-i"),
+           "prcg-ci": Method("common-critics", 4, swap.PRCGConfig.K, "PRCG({m},{K})-ci"),
            "rcg-ci": Method("common-none", 4, None, "RCG({m})-ci"),
            "rcg-best": Method("none", 4, None, "RCG best-of-{m}"),
            "ensemble": Method("none", 2, None, "Ensemble(2)", reported="ensemble", fixed_m=True),
@@ -94,7 +94,7 @@ def method(name: str) -> Method:
 def label(name: str, m: int | None = None, K: int | None = None) -> str:
     """The paper's name of a method with m models and exchange period K: RCG, PRCG(4,20), RCG(4)-ci, ..."""
     spec = method(name)
-    return spec.label.format(m=m if m is not None else spec.m, K=K if K is not None else (spec.K or 20))
+    return spec.label.format(m=m if m is not None else spec.m, K=K if K is not None else (spec.K or swap.PRCGConfig.K))
 
 
 def env_fn_for(task: str, fidelity: str = "kinematic"):
@@ -106,26 +106,26 @@ def env_fn_for(task: str, fidelity: str = "kinematic"):
     return lambda: gym.make(TASKS[task], **kw)
 
 
-def rcg_config(task: str, tiny: bool = False) -> swap.rcg.RCGConfig:
+def rcg_config(task: str, tiny: bool = False) -> rcg.RCGConfig:
     """The RCG settings of a task: the defaults (or the tiny preset) with the task's departures (TASK_RCG)."""
     if task not in TASKS:
         raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
     over = TASK_RCG.get(task, {})
     if tiny:  # the tiny preset keeps its small sizes; a task's band and walk rule still apply
         over = {k: v for k, v in over.items() if k != "n_visited"}
-        return swap.rcg.RCGConfig.tiny(**over)
-    return swap.rcg.RCGConfig(**over)
+        return rcg.RCGConfig.tiny(**over)
+    return rcg.RCGConfig(**over)
 
 
-def ppo_config(task: str, tiny: bool = False, bootstrap_truncation: bool = False) -> swap.ppo.PPOConfig:
+def ppo_config(task: str, tiny: bool = False, bootstrap_truncation: bool = False) -> ppo.PPOConfig:
     """The PPO settings of a task (TASK_PPO over the defaults or the tiny preset); bootstrap_truncation False makes
     T_max the task's horizon (runs.train_run)."""
     if task not in TASKS:
         raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
     over = {**TASK_PPO.get(task, {}), "bootstrap_truncation": bootstrap_truncation}
     if tiny:  # the tiny preset keeps its small nets
-        return swap.ppo.PPOConfig.tiny(**{k: v for k, v in over.items() if k != "hidden"})
-    return swap.ppo.PPOConfig(**over)
+        return ppo.PPOConfig.tiny(**{k: v for k, v in over.items() if k != "hidden"})
+    return ppo.PPOConfig(**over)
 
 
 def method_config(name: str, m: int | None, K: int | None, iterations: int) -> swap.PRCGConfig:
@@ -135,7 +135,7 @@ def method_config(name: str, m: int | None, K: int | None, iterations: int) -> s
         raise ValueError(f"--m must be {spec.m} for method {name!r} (got {m}); "
                          "for RCG with several models and one pool use rcg-ci")
     m = spec.m if spec.fixed_m or m is None else m
-    K = K if K is not None else (spec.K or 20)
+    K = K if K is not None else (spec.K or swap.PRCGConfig.K)
     return swap.PRCGConfig(m=m, K=K, strategy=spec.strategy, iterations=iterations)
 
 
