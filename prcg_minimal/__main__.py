@@ -77,7 +77,7 @@ def _evaluate(args) -> None:
 
     torch.set_num_threads(1)
     replay.evaluate_run_folder(args.run, n_episodes=args.episodes, fidelity=args.fidelity, model=args.model,
-                               out=args.out)
+                               out=args.out, select_episodes=args.select_episodes)
 
 
 def _render(args) -> None:
@@ -87,7 +87,7 @@ def _render(args) -> None:
 
     torch.set_num_threads(1)
     replay.render_episode(args.run, model=args.model, experiment=args.experiment, fidelity=args.fidelity,
-                          out=args.out)
+                          out=args.out, select_episodes=args.select_episodes)
 
 
 def _reproduce(args) -> None:
@@ -216,6 +216,9 @@ def main(argv=None) -> None:
     e.add_argument("--fidelity", choices=["kinematic", "physics"], default=None, help="default: the run's")
     e.add_argument("--model", default=None, help="only this policy ('0', '1', 'ens', 'global', ...); default: all")
     e.add_argument("--out", default=None, help="CSV for a policies.npz evaluation (default: print only)")
+    e.add_argument("--select-episodes", type=_positive, default=100,
+                   help="selection episodes per level for a best-of-m choice from a checkpoint (default 100, as the "
+                        "export and `render` choose); never test episodes")
     e.set_defaults(fn=_evaluate)
     e = sub.add_parser("render", help="one test episode of a run folder's policy as a GIF")
     e.add_argument("--run", required=True, help="run folder with checkpoint.pt or policies.npz")
@@ -223,6 +226,9 @@ def main(argv=None) -> None:
     e.add_argument("--experiment", type=int, default=1, help="1..6: the episode starts at its first test start")
     e.add_argument("--fidelity", choices=["kinematic", "physics"], default=None, help="default: the run's")
     e.add_argument("--out", default=None, help="GIF path (default: RUNNAME_MODEL_expE.gif here)")
+    e.add_argument("--select-episodes", type=_positive, default=100,
+                   help="selection episodes per level for a best-of-m choice from a checkpoint (default 100, as the "
+                        "export and `evaluate` choose)")
     e.set_defaults(fn=_render)
     r = sub.add_parser("reproduce", help="train/resume, evaluate and plot the runs of one figure (notebooks 03-07)")
     r.add_argument("figure", choices=["rcg_bias", "initial_positions", "learning_curves", "parameter_search",

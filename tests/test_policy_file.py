@@ -167,12 +167,11 @@ def test_other_versions_and_other_files_are_refused(trained, tmp_path):
         policy_file.load(old)
     other = tmp_path / "other.npz"
     np.savez(other, x=np.zeros(3))
-    with pytest.raises(ValueError, match=re.escape(f"{other} is not a policy file (no format_version); this "
-                                                   "code reads format version 1")):
+    with pytest.raises(ValueError, match=re.escape(f"{other} is not a policy file (no format_version)")):
         policy_file.load_meta(other)
     text = tmp_path / "notes.npz"
     text.write_text("hello")
-    with pytest.raises(ValueError, match=re.escape(f"{text} is not a policy file (not a readable .npz: ")):
+    with pytest.raises(ValueError, match=re.escape(f"{text} is damaged or not a policy file: not a readable .npz (")):
         policy_file.load(text)
     with pytest.raises(FileNotFoundError, match=re.escape(f"no policy file {tmp_path / 'none.npz'}")):
         policy_file.load(tmp_path / "none.npz")
@@ -191,9 +190,9 @@ def test_a_truncated_policy_file_gives_one_line_naming_it(trained, tmp_path, kee
     cut = tmp_path / "run" / "policies.npz"
     cut.parent.mkdir()
     cut.write_bytes(data[:int(len(data) * keep)])
-    with pytest.raises(ValueError, match=re.escape(f"{cut} is not a policy file (")) as err:
+    with pytest.raises(ValueError, match=re.escape(f"{cut} is damaged")) as err:
         policy_file.load(cut)
-    assert "\n" not in str(err.value)
+    assert "\n" not in str(err.value) and "format version" not in str(err.value)
     with pytest.raises(SystemExit) as ex:
         cli.main(["evaluate", "--run", str(cut.parent), "--episodes", "1"])
     assert ex.value.code == 2
@@ -323,3 +322,17 @@ def test_arcg_file_holds_the_global_model(tmp_path):
     obs = _obs(8, 4)
     live = exchange.global_agent(agents[0]).actor.mean(torch.as_tensor(obs)).detach().numpy()
     np.testing.assert_allclose(pols["global"](obs), live, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("n_select", [3, 7])
+def test_render_and_evaluate_choose_the_reported_policy_on_the_same_selection_episodes(trained, n_select):
+    from prcg_minimal.experiments import replay
+    run = trained["prcg"]["run"]
+    _, meta = replay._policies_of(run, "render", None, n_select)
+    rows = runs.evaluate_run(run, n_episodes=1, verbose=False, write=False, select_episodes=n_select)
+    scores = {r["policy"]: float(r["selection_score"]) for r in rows}
+    assert scores == pytest.approx(meta["selection"])
+    assert [r["policy"] for r in rows if r["selected"]] == [meta["reported"]]
+    # and the choice does not follow the number of test episodes
+    again = runs.evaluate_run(run, n_episodes=2, verbose=False, write=False, select_episodes=n_select)
+    assert [float(r["selection_score"]) for r in again] == [float(r["selection_score"]) for r in rows]

@@ -233,20 +233,22 @@ def _read(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no policy file {path}")
-    not_ours = f"{path} is not a policy file ({{}}); this code reads format version {FORMAT_VERSION}"
+    not_ours = f"{path} is not a policy file ({{}})"
     # a truncated or damaged file fails inside zipfile or zlib, at the open or only at an array's read
     damaged = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
     try:
         data = np.load(path, allow_pickle=False)
     except damaged as err:  # not npy/npz at all (np.load refuses it as a pickle), or a broken zip
-        raise ValueError(not_ours.format(f"not a readable .npz: {type(err).__name__}: {err}")) from None
+        raise ValueError(f"{path} is damaged or not a policy file: not a readable .npz "
+                         f"({type(err).__name__}: {err})") from None
     if not isinstance(data, np.lib.npyio.NpzFile):
         raise ValueError(not_ours.format("a single .npy array"))
     try:
         with data:
             arrays = {k: data[k] for k in data.files}
     except damaged as err:
-        raise ValueError(not_ours.format(f"damaged: {type(err).__name__}: {err}")) from None
+        raise ValueError(f"{path} is damaged: an array cannot be read ({type(err).__name__}: {err}); export the "
+                         "run again") from None
     if "format_version" not in arrays or str(arrays.get("kind", "")) != KIND:
         raise ValueError(not_ours.format("no format_version"))
     version = int(arrays["format_version"])

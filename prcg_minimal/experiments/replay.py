@@ -40,7 +40,10 @@ def _pick(policies: dict, model: str | None) -> dict:
     return {model: policies[model]}
 
 
-def _policies_of(run: Path, command: str, fidelity: str | None, n_select: int = 100) -> tuple[dict, dict]:
+SELECT_EPISODES = 100  # selection episodes per level of a best-of-m choice: the export's, and the CLI's default
+
+
+def _policies_of(run: Path, command: str, fidelity: str | None, n_select: int = SELECT_EPISODES) -> tuple[dict, dict]:
     """({name: policy}, meta) of a run folder: from checkpoint.pt if present, else from policies.npz. From a
     checkpoint, meta["reported"] is the policy the method is reported by; where that is a best-of-m choice it is
     made here on n_select selection episodes per level (as the export makes it), and meta["selection"] holds the
@@ -109,19 +112,22 @@ def evaluate_policies(path: str | Path, n_episodes: int = 100, fidelity: str | N
 
 
 def evaluate_run_folder(run: str | Path, n_episodes: int = 100, fidelity: str | None = None,
-                        model: str | None = None, out: str | Path | None = None, verbose: bool = True) -> list:
-    """The CLI's `evaluate`: runs.evaluate_run where the folder has a checkpoint (model -> its `only`), else
-    evaluate_policies on its policies.npz."""
+                        model: str | None = None, out: str | Path | None = None, verbose: bool = True,
+                        select_episodes: int = SELECT_EPISODES) -> list:
+    """The CLI's `evaluate`: runs.evaluate_run where the folder has a checkpoint (model -> its `only`; the best of m
+    chosen on select_episodes selection episodes per level, as `render` chooses it), else evaluate_policies on its
+    policies.npz (whose reported policy the export chose)."""
     from prcg_minimal.experiments import runs
 
     run = Path(run)
-    if not run.is_dir():  # the message keeps naming the checkpoint, as evaluate always did
+    if not run.is_dir():
         raise FileNotFoundError(f"evaluate: no checkpoint.pt in {run} (no such folder)")
     if (run / "checkpoint.pt").exists():
         if out is not None:
             raise ValueError("--out applies to a run folder with only policies.npz; a checkpoint's evaluation "
                              "goes to evaluation_<fidelity>.csv in the run folder")
-        return runs.evaluate_run(run, n_episodes=n_episodes, fidelity=fidelity, verbose=verbose, only=model)
+        return runs.evaluate_run(run, n_episodes=n_episodes, fidelity=fidelity, verbose=verbose, only=model,
+                                 select_episodes=select_episodes)
     if not (run / POLICY_FILE).exists():
         raise FileNotFoundError(f"evaluate: no checkpoint.pt in {run} and no {POLICY_FILE} either")
     return evaluate_policies(run / POLICY_FILE, n_episodes, fidelity, model, out, verbose)
@@ -152,9 +158,10 @@ def _gif(frames: list, path: Path, fps: float, success: bool) -> None:
 
 
 def render_episode(run: str | Path, model: str | None = None, experiment: int = 1, fidelity: str | None = None,
-                   out: str | Path | None = None, verbose: bool = True) -> dict:
-    """Render the first test episode of `experiment` (1..6) by `model` (default: the run's reported policy)
-    into a GIF at `out` (default: RUNNAME_MODEL_expE.gif in the current folder). Returns
+                   out: str | Path | None = None, verbose: bool = True, select_episodes: int = SELECT_EPISODES) -> dict:
+    """Render the first test episode of `experiment` (1..6) by `model` (default: the run's reported policy, chosen
+    from a checkpoint on select_episodes selection episodes per level, as `evaluate` chooses it) into a GIF at
+    `out` (default: RUNNAME_MODEL_expE.gif in the current folder). Returns
     {path, policy, experiment, fidelity, steps, frames, success}."""
     import gymnasium as gym
 
@@ -166,7 +173,7 @@ def render_episode(run: str | Path, model: str | None = None, experiment: int = 
     run = Path(run)
     if not run.is_dir():
         raise FileNotFoundError(f"render: no such run folder {run}")
-    pols, meta = _policies_of(run, "render", fidelity)
+    pols, meta = _policies_of(run, "render", fidelity, select_episodes)
     task = _task_of(meta, run)
     if model is None:
         model = _reported(meta) if _reported(meta) in pols else (next(iter(pols)) if len(pols) == 1 else None)
