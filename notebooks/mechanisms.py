@@ -8,6 +8,10 @@ False, so tests/test_checks.py runs every check against a solution and against p
     04 matching(fn)         fn(m, rng) -> a random perfect matching of m learners into m/2 pairs (l. 16)
     04 critic_swap(fn)      fn(agent_a, agent_b) exchanges the two critics (l. 17)
     06 swap_schedule(fn)    fn(iterations, K) -> the iterations at which PRCG swaps (l. 15)
+    02 round_trip(fn)       fn(env, s) -> the start the env reports after starting exactly at s
+    05 best_of_m(fn)        fn(policies, env, n_per_level) -> the index chosen on the selection episodes
+    07 pool_swap(fn)        fn(a, b) exchanges two learners' start pools (the -i strategy)
+    08 ddpg_target(fn)      fn(batch, nets, gamma) -> DDPG-AI's TD targets, with a partner's critic after a swap
 """
 from __future__ import annotations
 
@@ -201,3 +205,158 @@ def swap_schedule(fn, seed: int = 0) -> bool:
             hint = "a swap follows every iteration that is a multiple of K, and no other"
         return _say(False, f"I = {I}, K = {K}: {hint}")
     return _say(True, f"your schedule matches Alg. 1, l. 15 on {len(cases)} settings of I and K")
+
+
+# --- 02: a start's round trip ----------------------------------------------------------------------------------
+def round_trip(fn, task: str = "door", seed: int = 0) -> bool:
+    """fn(env, s) -> the start vector the env reports after starting an episode exactly at s (env: the wrapped task
+    from gym.make; s: a start vector). The start-state API: reset(options={"start": s}), then get_start()."""
+    from prcg_minimal.experiments import registry
+
+    env = registry.env_fn_for(task)()
+    rng = np.random.default_rng(seed)
+    try:
+        env.reset(seed=seed)
+        for case in range(5):
+            level = ("near", "mid", "far")[case % 3]
+            s = env.unwrapped.eval_start(level, True, rng)  # a feasible start: a perturbed test start
+            out, why = _call(fn, env, s.copy())
+            if why:
+                return _say(False, why)
+            try:
+                out = np.asarray(out, dtype=np.float64)
+            except (TypeError, ValueError):
+                out = np.zeros(0)
+            if out.shape != s.shape:
+                return _say(False, f"case {case} ({level} start): return the start vector ({s.shape[0]} numbers, as "
+                                   f"get_start() gives it), not the observation or the info; got shape {out.shape}")
+            if not np.allclose(out, s, atol=1e-6):
+                return _say(False, f"case {case} ({level} start): the env did not start at s: pass it to reset as "
+                                   "options={'start': s} (a plain reset draws the env's own start), then read "
+                                   "env.unwrapped.get_start()")
+    finally:
+        env.close()
+    return _say(True, f"5 starts of the {task} task round-trip through reset and get_start")
+
+
+# --- 05: best of m on the selection episodes ---------------------------------------------------------------------
+class _TwoSetsEnv:
+    """A toy with the experiments' start API: policy i (it acts with the number i) succeeds on the selection starts
+    only if i == SEL_BEST and on the test starts only if i == TEST_BEST; elsewhere it fails."""
+
+    SEL_BEST, TEST_BEST = 2, 0
+
+    def __init__(self, n_per_level: int):
+        from prcg_minimal import evaluate
+
+        self.unwrapped = self
+        self.action_space = type("Box", (), {"low": np.array([-10.0]), "high": np.array([10.0])})()
+        self.sel = {tuple(s) for s in evaluate.selection_starts(self, n_per_level)}
+        self.test = {tuple(s) for e in evaluate.EXPERIMENTS for s in evaluate.experiment_starts(self, e, 100)}
+        self.start, self.seen = None, []
+
+    def eval_start(self, level, variable, rng):
+        return np.array([("near", "mid", "far").index(level), float(rng.random()) if variable else 0.5])
+
+    def reset(self, seed=None, options=None):
+        self.start = tuple(np.asarray(options["start"], dtype=np.float64))
+        self.seen.append(self.start)
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        i = int(round(float(np.asarray(action).reshape(-1)[0])))
+        best = self.SEL_BEST if self.start in self.sel else self.TEST_BEST if self.start in self.test else -1
+        return np.zeros(1, np.float32), 0.0, True, False, {"is_success": i == best}
+
+
+def best_of_m(fn, n_per_level: int = 5) -> bool:
+    """fn(policies, env, n_per_level) -> the index of the policy to report: the best on the selection episodes
+    (evaluate.selection_starts: n_per_level per level), never on a test episode; ties to the lowest index."""
+    policies = [lambda obs, i=i: np.array([float(i)], np.float32) for i in range(4)]
+    env = _TwoSetsEnv(n_per_level)
+    out, why = _call(fn, policies, env, n_per_level)
+    if why:
+        return _say(False, why)
+    used_test = any(s in env.test for s in env.seen)
+    if used_test:
+        return _say(False, "your choice ran test episodes: the reported policy must be chosen on the selection "
+                           "episodes alone (evaluate.selection_starts, evaluate.selection_score), or the test set "
+                           "no longer measures it")
+    if not env.seen:
+        return _say(False, "your choice ran no episode at all: score every policy on the selection episodes")
+    if int(out) != _TwoSetsEnv.SEL_BEST:
+        return _say(False, "four policies, one of which wins every selection episode: report the one with the "
+                           "highest selection score (not the lowest, not the first)")
+    env2 = _TwoSetsEnv(n_per_level)
+    env2.SEL_BEST = -5  # nobody wins a selection episode: a tie of all four
+    out2, _ = _call(fn, policies, env2, n_per_level)
+    if int(out2) != 0:
+        return _say(False, "when the policies tie on the selection episodes, report the lowest index (as "
+                           "evaluate.select_best does), so that a run's report does not depend on the order of ties")
+    return _say(True, "you chose on the selection episodes alone, the best of four, ties to the lowest index")
+
+
+# --- 07: swapping pools ------------------------------------------------------------------------------------------
+def pool_swap(fn) -> bool:
+    """fn(a, b) exchanges the start pools of two RCG learners (the -i strategy): pool (starts_old) and starts (what
+    the next SampleNearby grows from) change places; the networks (agent) stay."""
+    from types import SimpleNamespace
+
+    a, b = (SimpleNamespace(pool=object(), starts=object(), agent=object()) for _ in range(2))
+    before = {k: (id(getattr(a, k)), id(getattr(b, k))) for k in ("pool", "starts", "agent")}
+    _, why = _call(fn, a, b)
+    if why:
+        return _say(False, why)
+    after = {k: (id(getattr(a, k)), id(getattr(b, k))) for k in before}
+    if after["agent"] != before["agent"]:
+        return _say(False, "the networks stay: PRCG(m, K)-i swaps start pools, not models or critics")
+    if after["pool"] != before["pool"][::-1]:
+        return _say(False, "the pools (starts_old) must change places: a holds b's pool and b holds a's")
+    if after["starts"] != before["starts"][::-1]:
+        return _say(False, "the current starts travel with the pool: the next SampleNearby grows from them, so a "
+                           "learner that keeps its own would grow its old curriculum into the new pool")
+    return _say(True, "pools and current starts changed places; the networks stayed")
+
+
+# --- 08: DDPG-AI's TD target after a swap ------------------------------------------------------------------------
+def _nets(rng):
+    from types import SimpleNamespace
+
+    W = {k: rng.normal(0, 1, (3, 2)) for k in ("mu", "mu_target")}
+    V = {k: rng.normal(0, 1, 5) for k in ("q", "q_target")}
+    return SimpleNamespace(mu=lambda s: np.tanh(s @ W["mu"]), mu_target=lambda s: np.tanh(s @ W["mu_target"]),
+                           q=lambda s, a: np.concatenate([s, a], 1) @ V["q"],
+                           q_target=lambda s, a: np.concatenate([s, a], 1) @ V["q_target"])
+
+
+def ddpg_target(fn, seed: int = 0) -> bool:
+    """fn(batch, nets, gamma) -> (B,) TD targets y = r + gamma (1 - terminated) Q'(s', mu'(s')), where nets holds
+    the model's actor mu, critic q and their targets mu_target, q_target (after a swap, q and q_target are the
+    partner's: the model's own target actor acts in its partner's target critic)."""
+    rng = np.random.default_rng(seed)
+    for case in range(4):
+        B = int(rng.integers(5, 12))
+        b = {"obs": rng.normal(0, 1, (B, 3)), "act": rng.uniform(-1, 1, (B, 2)), "rew": rng.normal(0, 1, B),
+             "next_obs": rng.normal(0, 1, (B, 3)), "term": (rng.random(B) < 0.3).astype(float)}
+        nets, gamma = _nets(rng), float(rng.uniform(0.9, 0.99))
+        out, why = _call(fn, {k: v.copy() for k, v in b.items()}, nets, gamma)
+        if why:
+            return _say(False, why)
+        if np.shape(out) != (B,):
+            return _say(False, f"case {case}: one target per transition, shape ({B},); got {np.shape(out)}")
+        s2 = b["next_obs"]
+        ref = b["rew"] + gamma * (1 - b["term"]) * nets.q_target(s2, nets.mu_target(s2))
+        if _same(out, ref):
+            continue
+        mistakes = {
+            "the target critic Q' (q_target), not the critic being trained": nets.q(s2, nets.mu_target(s2)),
+            "the target actor mu' (mu_target) picks the next action, not the actor being trained":
+                nets.q_target(s2, nets.mu(s2)),
+            "the next state s' (next_obs), not s": nets.q_target(b["obs"], nets.mu_target(b["obs"])),
+            "the action of s' is the target actor's, not the stored action": nets.q_target(s2, b["act"])}
+        hint = next((h for h, q in mistakes.items() if _same(out, b["rew"] + gamma * (1 - b["term"]) * q)), None)
+        if hint is None and _same(out, b["rew"] + gamma * nets.q_target(s2, nets.mu_target(s2))):
+            hint = "a terminated transition has no future: multiply gamma Q'(s', mu'(s')) by (1 - terminated)"
+        return _say(False, f"case {case} (B = {B}, {int(b['term'].sum())} terminated): "
+                           f"{hint or 'y = r + gamma (1 - terminated) Q_target(s_next, mu_target(s_next))'}")
+    return _say(True, "your targets equal r + gamma (1 - terminated) Q'(s', mu'(s')) on 4 random batches")

@@ -225,3 +225,104 @@ def test_the_start_state_check_fails_a_constant_predicate_and_goal_states_that_f
     assert checks.start_state_api(env) is False
     out = capsys.readouterr().out
     assert out.startswith("wrong: ") and says in out, out
+
+
+def round_trip_solution(env, s):
+    env.reset(options={"start": s})
+    return env.unwrapped.get_start()
+
+
+def round_trip_other_way(env, s):  # right: the unwrapped env directly, with a seed
+    base = env.unwrapped
+    base.reset(seed=3, options={"start": np.asarray(s)})
+    return np.array(base.get_start())
+
+
+def best_solution(policies, env, n_per_level):
+    from prcg_minimal import evaluate
+    return evaluate.select_best(policies, env, n_per_level)[0]
+
+
+def best_other_way(policies, env, n_per_level):  # right: the selection episodes by hand, a strict max
+    from prcg_minimal import evaluate
+    starts = evaluate.selection_starts(env, n_per_level)
+    scores = [evaluate.run_episodes(p, env, starts, evaluate.SELECT_SEED).mean() for p in policies]
+    best = 0
+    for i, sc in enumerate(scores):
+        if sc > scores[best]:
+            best = i
+    return best
+
+
+def best_on_test(policies, env, n_per_level):
+    from prcg_minimal import evaluate
+    return int(np.argmax([evaluate.run_experiment(p, env, 6, n_per_level) for p in policies]))
+
+
+def best_lowest(policies, env, n_per_level):
+    from prcg_minimal import evaluate
+    return int(np.argmin(evaluate.select_best(policies, env, n_per_level)[1]))
+
+
+def best_last_of_ties(policies, env, n_per_level):
+    from prcg_minimal import evaluate
+    scores = evaluate.select_best(policies, env, n_per_level)[1]
+    return len(scores) - 1 - int(np.argmax(scores[::-1]))
+
+
+def pools_solution(a, b):
+    a.pool, b.pool = b.pool, a.pool
+    a.starts, b.starts = b.starts, a.starts
+
+
+def pools_other_way(a, b):  # right: attribute by attribute through getattr/setattr
+    for k in ("pool", "starts"):
+        x, y = getattr(a, k), getattr(b, k)
+        setattr(a, k, y)
+        setattr(b, k, x)
+
+
+def target_solution(b, nets, gamma):
+    s2 = b["next_obs"]
+    return b["rew"] + gamma * (1 - b["term"]) * nets.q_target(s2, nets.mu_target(s2))
+
+
+def target_other_way(b, nets, gamma):  # right: a loop, terminated as a branch
+    out = np.empty(len(b["rew"]))
+    for i in range(len(out)):
+        s2 = b["next_obs"][i:i + 1]
+        out[i] = b["rew"][i] + (0.0 if b["term"][i] else gamma * nets.q_target(s2, nets.mu_target(s2))[0])
+    return out
+
+
+MORE_CASES = [
+    (mechanisms.round_trip, round_trip_solution, round_trip_other_way,
+     [(lambda env, s: (env.reset(), env.unwrapped.get_start())[1], "pass it to reset as options={'start': s}"),
+      (lambda env, s: env.reset(options={"start": s})[0], "return the start vector"),
+      (lambda env, s: env.reset(options={"start": s})[1], "return the start vector"),
+      (lambda env, s: s[:-1], "return the start vector")]),
+    (mechanisms.best_of_m, best_solution, best_other_way,
+     [(best_on_test, "your choice ran test episodes"),
+      (lambda p, env, n: 0, "your choice ran no episode at all"),
+      (best_lowest, "not the lowest, not the first"),
+      (best_last_of_ties, "when the policies tie on the selection episodes, report the lowest index")]),
+    (mechanisms.pool_swap, pools_solution, pools_other_way,
+     [(lambda a, b: setattr(a, "pool", b.pool), "the pools (starts_old) must change places"),
+      (lambda a, b: [setattr(a, "pool", b.pool), setattr(b, "pool", a.starts)], "the pools (starts_old) must"),
+      (lambda a, b: (lambda p: (setattr(a, "pool", b.pool), setattr(b, "pool", p)))(a.pool), "the current starts "
+       "travel with the pool"),
+      (lambda a, b: (lambda x: (setattr(a, "agent", b.agent), setattr(b, "agent", x)))(a.agent), "the networks stay")]),
+    (mechanisms.ddpg_target, target_solution, target_other_way,
+     [(lambda b, n, g: b["rew"] + g * (1 - b["term"]) * n.q(b["next_obs"], n.mu_target(b["next_obs"])),
+       "the target critic Q'"),
+      (lambda b, n, g: b["rew"] + g * (1 - b["term"]) * n.q_target(b["next_obs"], n.mu(b["next_obs"])),
+       "the target actor mu'"),
+      (lambda b, n, g: b["rew"] + g * n.q_target(b["next_obs"], n.mu_target(b["next_obs"])), "no future"),
+      (lambda b, n, g: b["rew"] + g * (1 - b["term"]) * n.q_target(b["next_obs"], b["act"]), "not the stored action")]),
+]
+MORE_IDS = [c[0].__name__ for c in MORE_CASES]
+
+
+@pytest.mark.parametrize("check,solution,other,wrongs", MORE_CASES, ids=MORE_IDS)
+def test_more_written_mechanisms_pass_solutions_and_name_each_mistake(check, solution, other, wrongs, capsys):
+    test_a_written_mechanism_check_passes_solutions_and_names_each_mistake(check, solution, other, wrongs, capsys)
