@@ -39,8 +39,8 @@ eval_start draws from the evaluation's own generator); draw_objects(starts, rng)
 lockstep path, which never calls reset(). A kinematic step never leaves a
 state that reset() would refuse (colliding moves are shortened or rejected, joints clipped), so SampleNearby
 can walk with step() and record get_start(). In physics mode contacts can leave the gripper inside the
-collision spheres plus their 5 mm margin, and reset() refuses such a start as infeasible (in random walks
-from the goal starts: grasp 5 of 33 states, door 0 of 69, key 0 of 60): walk in the kinematic fidelity.
+collision spheres plus their 5 mm margin, and reset() refuses such a start as infeasible (docs/design.md gives
+how often random walks from the goal starts hit this): walk in the kinematic fidelity.
 Our geometry puts the table top at z = -0.19 (the authors' cube z = -0.1 leaves the fingertips of the goal
 pose inside the table).
 """
@@ -150,8 +150,8 @@ class KukaConfig:
     fidelity: str = "kinematic"
     """'kinematic' (joints set, geometric success predicate; fast) or 'physics' (PyBullet dynamics)."""
     substeps: int = 48
-    """Physics mode: 240 Hz simulation steps per env step (0.2 s: position control then ends a 0.2 rad move
-    within 0.002 rad on average; 24 substeps left 0.029 rad, and the fidelities' episodes drifted apart)."""
+    """Physics mode: 240 Hz simulation steps per env step (0.2 s: long enough for position control to finish a
+    0.2 rad move, so that the two fidelities' episodes stay together; docs/design.md gives the measurement)."""
     perturbation: float = 0.1
     """Half-width (rad) of the uniform joint perturbation of the variable (V) test experiments."""
     random_object: bool = True

@@ -371,7 +371,7 @@ def evaluate(agent: Agent, cfg: DDPGConfig) -> tuple[float, int]:
 def train(cfg: DDPGConfig, run_dir: str | None = None, verbose: bool = False) -> list[dict]:
     """Train for cfg.epochs. Returns one row per epoch; run_dir gets config.json and progress.csv (rewritten
     every epoch). A run is minutes long, so there is no resume: a killed run starts again."""
-    torch.set_num_threads(1)  # one thread is the fast layout for 64-wide nets here
+    torch.set_num_threads(1)  # small nets: a second thread only adds contention (docs/design.md)
     m = cfg.n_models
     rng, g = np.random.default_rng(cfg.seed), torch.Generator().manual_seed(cfg.seed)
     envs = [gym.make(cfg.env_id, disable_env_checker=True) for _ in range(m)]

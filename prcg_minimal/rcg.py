@@ -110,8 +110,8 @@ class RCGConfig:
     """T_B: the longest Brownian walk from one seed (Florensa et al. 2017)."""
     sigma: float = 0.3
     """Std of the Gaussian walk actions as a fraction of each action dimension's half-range (high - low) / 2, so
-    the same number suits an action box of any scale (ours: the best of 0.1 / 0.3 / 1.0 on the grasp task, whose
-    box is [-1, 1]; the paper gives no value; Florensa drew uniform actions)."""
+    the same number suits an action box of any scale (ours, chosen on the grasp task, docs/design.md; the paper
+    gives no value; Florensa drew uniform actions)."""
     return_estimate: str = "critic"
     """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc' (Monte Carlo)."""
     walk_through_success: bool = True
