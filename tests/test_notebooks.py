@@ -61,9 +61,14 @@ def test_every_lesson_has_an_exercise_with_a_solution_that_runs_a_check(path: Pa
     assert ex, f"{path.name}: no cell tagged 'exercise'"
     for i in ex:
         sol = cells[i + 1]
-        assert "checks." in "".join(cells[i]["source"]) and "solution" in sol["metadata"].get("tags", [])
+        calls = lambda c: "checks." in "".join(c["source"]) or "mechanisms." in "".join(c["source"])  # noqa: E731
+        assert calls(cells[i]) and "solution" in sol["metadata"].get("tags", [])
         assert sol["metadata"].get("jupyter", {}).get("source_hidden") is True  # collapsed
-        assert "checks." in "".join(sol["source"])
+        assert calls(sol)
+    # one exercise, at least, where the student writes the mechanism (a function, or 09's wrapper) and a check
+    # runs it (notebooks/mechanisms.py; 09: checks.start_state_api)
+    written = "checks.start_state_api(" if path.stem.startswith("09") else "mechanisms."
+    assert any(written in "".join(cells[i]["source"]) for i in ex), f"{path.name}: no exercise that writes code"
 
 
 def test_at_least_three_notebooks_stage_a_bug():
