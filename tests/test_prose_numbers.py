@@ -148,3 +148,59 @@ def test_bold_verdicts_use_the_word_their_interval_allows(where):
     verdicts, texts = table_verdicts(ROOT), prose(where)
     bad = {name: wrong_words(t, verdicts) for name, t in texts.items() if wrong_words(t, verdicts)}
     assert not bad, bad
+
+
+# --- the numbers around the intervals: seeds solved, run counts, "beyond" figures, words outside bold --------------
+SOLVED = re.compile(r"(\d+/\d+) against (\d+/\d+)")
+RUNS = re.compile(r"\b(\d+) against (\d+)(?: runs)?\)")
+BEYOND = re.compile(r"beyond \+?(\d\.\d\d)")
+WORD_AFTER = re.compile(QUOTE.pattern + r"(?: (?:kinematic|physics))?,? \((" + "|".join(WORDS) + r")\b")
+
+
+def wrong_numbers(text: str, rows: list) -> list:
+    """What a text quotes that its tables do not hold: a "k/S against k/S" pair of seeds solved that no row has, a
+    "N against M runs" that no comparison has, a "beyond X" that is not max(-low, high) of the nearest interval
+    quoted before it, and a verdict word in parentheses after an interval that the interval's row does not say."""
+    t = " ".join(text.split())
+    solved = {(r.get("solved_a"), r.get("solved_b")) for r in rows if r.get("solved_a")}
+    runs = {(r.get("seeds_a") or r.get("runs_a"), r.get("seeds_b") or r.get("runs_b")) for r in rows}
+    verdicts = {}
+    for r in rows:
+        if r.get("ci_low") not in (None, ""):
+            verdicts.setdefault(printed(r), set()).add(r.get("verdict"))
+    bad = [f"seeds solved {m.group(0)!r}: no row" for m in SOLVED.finditer(t) if m.groups() not in solved]
+    bad += [f"run counts {m.group(0)!r}: no row" for m in RUNS.finditer(t) if m.groups() not in runs]
+    for m in BEYOND.finditer(t):
+        prev = list(QUOTE.finditer(t[:m.start()]))
+        allowed = f"{max(-float(prev[-1].group(2)), float(prev[-1].group(3))):.2f}" if prev else None
+        if m.group(1) != allowed:
+            bad.append(f"{m.group(0)!r} after {prev[-1].group(0) if prev else 'no interval'}: its bound is {allowed}")
+    for m in WORD_AFTER.finditer(t):
+        quoted, word = f"{m.group(1)} [{m.group(2)}, {m.group(3)}]", m.group(4)
+        if verdicts.get(quoted) and word not in verdicts[quoted]:
+            bad.append(f"{quoted} ({word}...): its row says {sorted(verdicts[quoted])}")
+    return bad
+
+
+@pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
+def test_the_numbers_around_the_intervals_are_the_tables(where):
+    rows, bad = compare_rows(ROOT), {}
+    for name, text in prose(where).items():
+        if wrong_numbers(text, rows):
+            bad[name] = wrong_numbers(text, rows)
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("edit", [
+    ("14/20 against 3/20", "18/20 against 3/20"),                    # a seeds-solved count
+    ("Key (20 against 20 runs)", "Key (25 against 20 runs)"),        # a run count
+    ("the interval excludes differences beyond 0.11", "the interval excludes differences beyond 0.05"),
+    ("+0.10 [-0.17, +0.35] (no difference detected)", "+0.10 [-0.17, +0.35] (ahead)"),  # a word outside bold
+])
+def test_each_edit_of_the_prose_is_caught(edit):
+    text = prose("docs/results.md")["What this says"]
+    old, new = edit
+    assert old in " ".join(text.split()), old
+    mutated = " ".join(text.split()).replace(old, new)
+    rows = compare_rows(ROOT)
+    assert not wrong_numbers(text, rows) and wrong_numbers(mutated, rows)
