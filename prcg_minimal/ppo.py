@@ -116,7 +116,7 @@ class PPOConfig:
 
 
 _ACTS = {"tanh": nn.Tanh, "relu": nn.ReLU, "identity": nn.Identity}
-_NP_ACTS = {nn.Tanh: np.tanh, nn.ReLU: lambda h: np.maximum(h, 0), nn.Identity: lambda h: h}  # numpy_policy
+_NP_ACTS = {"tanh": np.tanh, "relu": lambda h: np.maximum(h, 0), "identity": lambda h: h}  # numpy_policy
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -250,21 +250,48 @@ class Batch:
     ep_complete: list = field(default_factory=list)  # False if the batch end cut the episode
 
 
-def numpy_policy(actor: Actor):
-    """A numpy copy of actor.mean for one observation: obs (obs_dim,) float32 -> mean action (act_dim,). The
-    rollouts act with it: a torch call on one observation costs several times its arithmetic. A copy, made anew
-    per batch (it does not follow later updates); equal to actor.mean up to float rounding (tests/test_ppo.py)."""
-    layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()) if isinstance(m, nn.Linear)
-              else _NP_ACTS[type(m)] for m in actor.mu]                 # (in, out) weights, (out,) biases
+def fold(weights: list, biases: list, activations: list, dtype=np.float64) -> tuple[list, list, list]:
+    """Merge every Linear - identity - Linear into one Linear, (h W1 + b1) W2 + b2 = h (W1 W2) + (b1 W2 + b2): the
+    paper's (tanh, identity) actor becomes two layers. weights[i] (in, out), biases[i] (out,), activations[i] the
+    one after layer i (one fewer than layers); returns the three lists folded, the products taken in `dtype`."""
+    if not len(weights) == len(biases) == len(activations) + 1:
+        raise ValueError(f"fold: need len(weights) == len(biases) == len(activations) + 1; got "
+                         f"{len(weights)}, {len(biases)}, {len(activations)}")
+    bad = [a for a in activations if a not in _NP_ACTS]
+    if bad:
+        raise ValueError(f"fold: activations must be in {sorted(_NP_ACTS)}; got {bad[0]!r}")
+    ws, bs, acts = [np.asarray(w, dtype) for w in weights], [np.asarray(b, dtype) for b in biases], list(activations)
+    i = 0
+    while i < len(acts):
+        if acts[i] == "identity":  # layer i absorbs layer i + 1; a run of identities keeps folding at i
+            ws[i:i + 2], bs[i:i + 2] = [ws[i] @ ws[i + 1]], [bs[i] @ ws[i + 1] + bs[i + 1]]
+            del acts[i]
+        else:
+            i += 1
+    return ws, bs, acts
+
+
+def numpy_policy(actor: Actor, folded: bool = False):
+    """A numpy copy of actor.mean: obs (obs_dim,) or (N, obs_dim) float32 -> mean action. The rollouts act with
+    it: a torch call on one observation costs several times its arithmetic. A copy, made anew per batch (it does
+    not follow later updates); equal to actor.mean up to float rounding (tests/test_ppo.py). folded: the layers
+    through fold() in float32 (the fast path's speed step: one (256, 256) product less per step)."""
+    lins = [m for m in actor.mu if isinstance(m, nn.Linear)]
+    ws = [m.weight.detach().numpy().T.copy() for m in lins]             # (in, out) weights
+    bs = [m.bias.detach().numpy().copy() for m in lins]                 # (out,) biases
+    acts = [next(k for k, v in _ACTS.items() if isinstance(m, v)) for m in actor.mu if not isinstance(m, nn.Linear)]
+    if folded:
+        ws, bs, acts = fold(ws, bs, acts, np.float32)
+    fns = [_NP_ACTS[a] for a in acts]
     mean = actor.norm.mean.numpy().astype(np.float32)
     inv_std = (1.0 / np.sqrt(actor.norm.var.numpy() + 1e-8)).astype(np.float32)
     enabled, clip = actor.norm.enabled, np.float32(actor.norm.clip)
 
     def f(obs: np.ndarray) -> np.ndarray:
         h = np.clip((obs - mean) * inv_std, -clip, clip) if enabled else obs
-        for layer in layers:
-            h = h @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(h)
-        return h
+        for w, b, act in zip(ws[:-1], bs[:-1], fns):
+            h = act(h @ w + b)
+        return h @ ws[-1] + bs[-1]
     return f
 
 

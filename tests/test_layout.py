@@ -91,8 +91,9 @@ def test_algorithm_modules_import_no_harness_or_speed_code(path):
 
 
 # Every module stays within 450 lines but two files a user copies alone: ppo.py (PPO and its rollout, with its
-# loop, checkpoint and config) and kuka_envs.py (the arm and its three tasks).
-STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 500, "envs/kuka_envs.py": 850}
+# loop, checkpoint and config, and the numpy copy of the actor with the one fold that the fast path and the policy
+# file build on) and kuka_envs.py (the arm and its three tasks).
+STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 530, "envs/kuka_envs.py": 850}
 
 
 def test_module_sizes():

@@ -130,13 +130,13 @@ def test_fold_merges_a_run_of_identity_layers():
     rng = np.random.default_rng(0)
     ws = [rng.standard_normal((3, 4)), rng.standard_normal((4, 5)), rng.standard_normal((5, 2))]
     bs = [rng.standard_normal(4), rng.standard_normal(5), rng.standard_normal(2)]
-    fw, fb, fa = policy_file.fold(ws, bs, ["identity", "identity"])
+    fw, fb, fa = ppo.fold(ws, bs, ["identity", "identity"])
     x = rng.standard_normal((7, 3))
     assert fa == [] and len(fw) == 1
     np.testing.assert_allclose(x @ fw[0] + fb[0], ((x @ ws[0] + bs[0]) @ ws[1] + bs[1]) @ ws[2] + bs[2], atol=1e-12)
     with pytest.raises(ValueError, match=re.escape("fold: activations must be in ['identity', 'relu', 'tanh']; "
                                                    "got 'gelu'")):
-        policy_file.fold(ws, bs, ["tanh", "gelu"])
+        ppo.fold(ws, bs, ["tanh", "gelu"])
 
 
 def test_a_kuka_sized_actor_is_about_6900_numbers(tmp_path):
@@ -336,3 +336,23 @@ def test_render_and_evaluate_choose_the_reported_policy_on_the_same_selection_ep
     # and the choice does not follow the number of test episodes
     again = runs.evaluate_run(run, n_episodes=2, verbose=False, write=False, select_episodes=n_select)
     assert [float(r["selection_score"]) for r in again] == [float(r["selection_score"]) for r in rows]
+
+
+@pytest.mark.parametrize("name", ["key_prcg-m4-K20_it200_s0", "grasp_prcg-m4-K20_it500_s0", "door_rcg-m1_it200_s0"])
+def test_committed_policies_replay_their_recorded_test_outcomes(name):
+    """A committed run's policies.npz, through this code's reader and envs, plays its first test episodes as the
+    export recorded them in final.csv (kinematic fidelity, the reported policy)."""
+    from prcg_minimal import evaluate
+    from prcg_minimal.experiments import csvio, registry
+    from conftest import ROOT
+    run = ROOT / "results" / "runs" / name
+    row = next(r for r in csvio.read_csv(run / "final.csv") if r["fidelity"] == "kinematic" and r["selected"] == "True")
+    pol = policy_file.load(run / "policies.npz")[row["policy"]]
+    env = registry.env_fn_for(row["task"], "kinematic")()
+    try:
+        for e in (3, 5, 6):
+            n = min(10, int(row[f"n{e}"]))
+            got = "".join("1" if w else "0" for w in evaluate.experiment_outcomes(pol, env, e, n))
+            assert got == row[f"out{e}"][:n], (name, e)
+    finally:
+        env.close()

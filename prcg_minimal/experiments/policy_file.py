@@ -1,7 +1,7 @@
 """Policy files: a run's final deterministic policies in one small .npz that numpy alone can run.
 
 Project dependencies: none at load time (numpy only; copy this file alone into another project). `save`
-reads ppo.Actor modules and imports torch lazily, inside the function.
+reads ppo.Actor modules and imports torch and prcg_minimal.ppo (its fold) lazily, inside the function.
 
 What a checkpoint holds and a policy file drops: critics, optimizer states, start pools, generators. What it
 keeps, per actor name (e.g. "0", "1", "global"):
@@ -53,38 +53,6 @@ FORMAT_VERSION = 1
 KIND = "prcg-minimal policy file"
 _ACTIVATIONS = {"tanh": np.tanh, "relu": lambda h: np.maximum(h, 0), "identity": lambda h: h}
 _TORCH_NAMES = {"Tanh": "tanh", "ReLU": "relu", "Identity": "identity"}  # ppo.py's hidden activation modules
-
-
-# ---------------------------------------------------------------------------------------------------
-# Folding (numpy)
-# ---------------------------------------------------------------------------------------------------
-def fold(weights: list, biases: list, activations: list) -> tuple[list, list, list]:
-    """Merge every Linear - identity - Linear into one Linear (see the module docstring).
-
-    weights[i]: (in_i, out_i), biases[i]: (out_i,), activations[i]: the activation after layer i for every
-    layer but the last (len(activations) == len(weights) - 1). Returns the three lists folded, in float64.
-    """
-    if not len(weights) == len(biases) == len(activations) + 1:
-        raise ValueError(f"fold: need len(weights) == len(biases) == len(activations) + 1; got "
-                         f"{len(weights)}, {len(biases)}, {len(activations)}")
-    bad = [a for a in activations if a not in _ACTIVATIONS]
-    if bad:
-        raise ValueError(f"fold: activations must be in {sorted(_ACTIVATIONS)}; got {bad[0]!r}")
-    ws = [np.asarray(w, np.float64) for w in weights]
-    bs = [np.asarray(b, np.float64) for b in biases]
-    acts = list(activations)
-    i = 0
-    while i < len(acts):
-        if acts[i] == "identity":
-            # layer i absorbs layer i+1; the activation after the merged layer is the old acts[i+1], which
-            # del moves to index i, so a run of identities keeps folding at the same i
-            w2, b2 = ws[i + 1], bs[i + 1]
-            ws[i:i + 2] = [ws[i] @ w2]
-            bs[i:i + 2] = [bs[i] @ w2 + b2]
-            del acts[i]
-        else:
-            i += 1
-    return ws, bs, acts
 
 
 class MeanPolicy:
@@ -147,8 +115,10 @@ def _actor_arrays(name: str, actor, torch) -> dict:
                                  f"{sorted(_TORCH_NAMES)}")
             acts.append(_TORCH_NAMES[type(m).__name__])
     # nn.Linear keeps weight as (out, in); the file's row-vector form wants (in, out)
-    ws, bs, acts = fold([m.weight.detach().cpu().numpy().T for m in lins],
-                        [m.bias.detach().cpu().numpy() for m in lins], acts)
+    from prcg_minimal import ppo  # its fold, in float64 here (the file stores the result in float32)
+
+    ws, bs, acts = ppo.fold([m.weight.detach().cpu().numpy().T for m in lins],
+                            [m.bias.detach().cpu().numpy() for m in lins], acts)
     k = f"actor/{name}/"
     out = {f"{k}W{i}": w.astype(np.float32) for i, w in enumerate(ws)}
     out.update({f"{k}b{i}": b.astype(np.float32) for i, b in enumerate(bs)})
