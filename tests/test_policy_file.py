@@ -342,9 +342,10 @@ def test_render_and_evaluate_choose_the_reported_policy_on_the_same_selection_ep
 def test_committed_policies_replay_their_recorded_test_outcomes(name):
     """A committed run's policies.npz, through this code's reader and envs, plays its first test episodes as the
     export recorded them in final.csv (kinematic fidelity, the reported policy)."""
+    from conftest import ROOT
+
     from prcg_minimal import evaluate
     from prcg_minimal.experiments import csvio, registry
-    from conftest import ROOT
     run = ROOT / "results" / "runs" / name
     row = next(r for r in csvio.read_csv(run / "final.csv") if r["fidelity"] == "kinematic" and r["selected"] == "True")
     pol = policy_file.load(run / "policies.npz")[row["policy"]]
