@@ -44,8 +44,8 @@ def test_a_compare_marker_may_name_several_measures_separated_by_semicolons(tmp_
 
 
 def test_unknown_marker_kind_raises():
-    with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity, headline, halfwidths or "
-                                         "walltime; got 'plot x"):
+    with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity, headline, confirm, "
+                                         "halfwidths or walltime; got 'plot x"):
         results_doc.render("plot x")
 
 

@@ -1,6 +1,6 @@
 """docs/results.md and docs/design.md: the prose is written by hand, every marked table is generated from results/.
 
-Project dependencies: prcg_minimal.experiments.report_md, .agreement, .headline.
+Project dependencies: prcg_minimal.experiments.report_md, .agreement, .headline, .confirm.
 
 A table lives between two markers; `refresh` regenerates what is between them and leaves the rest alone:
 
@@ -10,6 +10,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: halfwidths FIGURE [MIN_SEEDS] -->    report_md.markdown_halfwidths(FIGURE, min_seeds=MIN_SEEDS or 10)
     <!-- report: walltime FIGURE -->                  report_md.markdown_walltime(FIGURE)
     <!-- report: headline -->                         headline.markdown(): the nine bold verdicts, Holm
+    <!-- report: confirm -->                          confirm.markdown(): design.md 5b's replication, or how many are in
     ... generated lines ...
     <!-- /report -->
 
@@ -21,7 +22,7 @@ import re
 import sys
 from pathlib import Path
 
-from prcg_minimal.experiments import agreement, headline, report_md
+from prcg_minimal.experiments import agreement, confirm, headline, report_md
 
 _BLOCK = re.compile(r"(<!-- report: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- /report -->)", re.S)
 
@@ -33,6 +34,8 @@ def render(spec: str, results_root="results") -> str:
         return agreement.markdown_fidelity(results_root)
     if kind == "headline":
         return headline.markdown(results_root)
+    if kind == "confirm":
+        return confirm.markdown(Path(results_root) / "confirm")
     figure, _, arg = rest.strip().partition(" ")
     if kind == "final":
         return report_md.markdown(figure, results_root, fidelity=arg or "kinematic")
@@ -44,7 +47,7 @@ def render(spec: str, results_root="results") -> str:
         return report_md.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     if kind == "walltime":
         return report_md.markdown_walltime(figure, results_root)
-    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, halfwidths or walltime; "
+    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, halfwidths or walltime; "
                      f"got {spec!r}")
 
 
