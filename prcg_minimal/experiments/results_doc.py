@@ -47,8 +47,8 @@ def render(spec: str, results_root="results") -> str:
         return report_md.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     if kind == "walltime":
         return report_md.markdown_walltime(figure, results_root)
-    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, halfwidths or walltime; "
-                     f"got {spec!r}")
+    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, halfwidths "
+                     f"or walltime; got {spec!r}")
 
 
 def refresh(path="docs/results.md", results_root="results") -> int:
