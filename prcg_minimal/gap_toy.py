@@ -37,20 +37,12 @@ is covered when at least `min_mode_share` of all samples are high-quality sample
 std = 0.02 a hopping GAN is often too blurred to be high quality anywhere, and this still shows collapse.
 
 Settings: the ring, the generator and the optimizer as we read Metz et al. 2016, App. A (G: 2 ReLU layers
-of 128 on a 256-d Gaussian latent; Adam, beta1 0.5). Ours, not theirs: a 2-layer discriminator with a
-faster learning rate (lr_d 1e-3, lr_g 3e-4; Metz: 1 layer, both 1e-4), PyTorch's default init (they use
-orthogonal x 0.8), no 1/4 input scaling in D, batch 256 (they use 512), 5000 steps, the non-saturating
-G loss. Why we moved D: with Metz's D every plain GAN we probed hopped between one or two modes but stayed
-blurred (no sample within 3 std = 0.06 of a mode, so "modes covered" was 0 for GAN and GAP alike and
-said nothing). Probes of one plain GAN (m = 1), 5000 steps, modes covered / HQ share at the end:
-  D 1 layer,  lr_d = lr_g = 1e-3:  0-1 / <= 0.03   collapsed and blurred (seeds 0-2)
-  D 2 layers, lr_d = lr_g = 3e-4:  0-1 / <= 0.03   collapsed and blurred (seeds 0-2)
-  D 2 layers, lr_d = lr_g = 1e-3:  7, 3, 8 / 0.35, 0.34, 0.77   sharp, collapses to 1-2 modes for
-                                   ~3000 steps, then spreads over most modes (seeds 0-2)
-  D 2 layers, lr_d 1e-3, lr_g 3e-4: 2, 2, 1, 1, 1 / 0.95, 0.57, 1.00, 0.99, 1.00   sharp and collapsed
-                                   (seeds 0-4): the default, the classic picture with a usable metric.
-The K of GAP was not tuned: the experiment reports K = 100, 500 and 2000 side by side. Result (notebook
-00, results/gap_toy/): at none of them did GAP cover more modes than the GAN beyond seed noise.
+of 128 on a 256-d Gaussian latent; Adam, beta1 0.5). Ours, not theirs: a 2-layer discriminator that learns
+faster than the generator (lr_d 1e-3, lr_g 3e-4), batch 256, 5000 steps, the non-saturating G loss. Why: with
+Metz's discriminator a plain GAN stayed blurred, no sample near a mode, so "modes covered" read 0 for every
+method and said nothing; with ours a plain GAN collapses sharply onto one or two modes, the picture GAP is
+meant to fix (docs/design.md has the probes that chose it). The experiment's runner, files and CLI are
+experiments/gap_eval.py.
 
 Randomness: one seed -> four torch.Generators (init, data+latents, pairing, evaluation latents), so a
 GAN run (K = 0) and a GAP run of the same seed start from the same weights and see the same data until
@@ -58,13 +50,9 @@ the first swap. Training runs with one torch thread (small networks: a second th
 """
 from __future__ import annotations
 
-import csv
 import itertools
-import json
 import math
-import time
-from dataclasses import asdict, dataclass, replace
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -92,16 +80,14 @@ class GapToyConfig:
     d_hidden: int = 128
     """Width of the discriminator's hidden ReLU layers (Metz et al. 2016)."""
     d_layers: int = 2
-    """Hidden layers of the discriminator. Metz et al. use 1; with 1 our GANs never got a sample within
-    3 std of a mode (module docstring), so the VEEGAN metrics read 0 for every method. A second layer
-    lets D draw boundaries at the 0.02 scale of the modes, which is what pulls G's samples onto them."""
+    """Hidden layers of the discriminator (Metz et al. use 1). A second layer lets D draw boundaries at the
+    0.02 scale of the modes, which is what pulls G's samples onto them (module docstring: why)."""
     lr_g: float = 3e-4
     """Adam learning rate of each generator (Metz et al. 2016: 1e-4). Slower than D on purpose: G then
     sits on the one or two modes D currently rewards and sharpens there, the classic collapse we want
-    GAP to fight; at lr_g = lr_d = 1e-3 a single GAN itself spread over 3-8 modes (module docstring)."""
+    GAP to fight (with equal rates a single GAN spreads by itself)."""
     lr_d: float = 1e-3
-    """Adam learning rate of each discriminator (Metz et al. 2016: 1e-4). At 3e-4 (2-layer D) and at Metz's
-    1e-4 (1-layer D) the discriminator was too slow to sharpen G: no sample within 3 std of a mode."""
+    """Adam learning rate of each discriminator (Metz et al. 2016: 1e-4); slower, it does not sharpen G."""
     beta1: float = 0.5
     """Adam beta1 for all optimizers (Metz et al. 2016; DCGAN's usual value)."""
     batch_size: int = 256
@@ -109,13 +95,14 @@ class GapToyConfig:
     g_loss: str = "nonsaturating"
     """'nonsaturating' (-log D(G(z)), Goodfellow et al. 2014's practical choice) or 'minimax'."""
     steps: int = 5000
-    """GAN steps per pair (one D and one G update each); our CPU-budget choice (Metz plot 25k). In the
-    probes a plain GAN's HQ share had levelled off (0.6-1.0) by 4000 steps."""
+    """GAN steps per pair (one D and one G update each); our CPU-budget choice (Metz plot 25k), past where a
+    plain GAN's quality levels off."""
     m: int = 4
     """Number of GANs trained side by side (PRCG Sec. 5.2 uses m in {2, 4}; 4 here)."""
     swap_every: int = 500
     """K: steps between discriminator exchanges, 0 = none (m plain GANs). GAP gives no K for this toy;
-    the experiment (__main__) runs K in {100, 500, 2000}, i.e. 50, 10 and 2 exchanges in 5000 steps."""
+    the experiment (experiments/gap_eval.py) runs K in {100, 500, 2000}, i.e. 50, 10 and 2 exchanges in 5000
+    steps."""
     eval_every: int = 250
     """Steps between metric evaluations."""
     n_eval: int = 2500
@@ -270,12 +257,11 @@ def _evaluate(pop: Population, z_sel: torch.Tensor, z_eval: torch.Tensor, cfg: G
     return {k: [r[k] for r in rep] for k in METRICS}, best
 
 
-def train(cfg: GapToyConfig, seed: int = 0, run_dir: str | Path | None = None,
-          snapshot_steps: tuple[int, ...] = (), n_snapshot: int = 300) -> dict:
-    """Train m GANs (GAP when cfg.swap_every > 0). Returns the history: step (T,); modes_covered,
-    modes_reached, hq_share (T, m); best (T,) slot picked on the selection batch; d_id (T, m) the
-    discriminator each slot holds; snapshots {step: m lists of n_snapshot (x, y)}.
-    With run_dir: writes config.json, progress.csv and checkpoint.pt (tensors and plain values)."""
+def train(cfg: GapToyConfig, seed: int = 0, snapshot_steps: tuple[int, ...] = (),
+          n_snapshot: int = 300) -> tuple[dict, Population]:
+    """Train m GANs (GAP when cfg.swap_every > 0). Returns (history, the trained population). The history: step
+    (T,); modes_covered, modes_reached, hq_share (T, m); best (T,) slot picked on the selection batch; d_id (T, m)
+    the discriminator each slot holds; snapshots {step: m lists of n_snapshot (x, y)}."""
     torch.set_num_threads(1)
     rng = _streams(seed)
     pop = Population(cfg, rng["init"])
@@ -301,127 +287,4 @@ def train(cfg: GapToyConfig, seed: int = 0, run_dir: str | Path | None = None,
         if cfg.swap_every and step % cfg.swap_every == 0:
             swap_discriminators(pop, random_pairing(cfg.m, rng["pair"]))
         record(step)
-    if run_dir is not None:
-        _write_run(Path(run_dir), cfg, seed, h, pop)
-    return h
-
-
-def _write_run(run_dir: Path, cfg: GapToyConfig, seed: int, h: dict, pop: Population) -> None:
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps({**asdict(cfg), "seed": seed}, indent=1))
-    with open(run_dir / "progress.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["step", "best", *[f"{k}_{i}" for k in (*METRICS, "d_id") for i in range(cfg.m)]])
-        for t in range(len(h["step"])):
-            w.writerow([h["step"][t], h["best"][t], *h["modes_covered"][t], *h["modes_reached"][t],
-                        *[f"{q:.4f}" for q in h["hq_share"][t]], *h["d_id"][t]])
-    torch.save({"seed": seed, "step": h["step"][-1], "d_id": list(pop.d_id),
-                "generators": [g.state_dict() for g in pop.G],
-                "discriminators": [d.state_dict() for d in pop.D],
-                "opt_G": [o.state_dict() for o in pop.opt_G],
-                "opt_D": [o.state_dict() for o in pop.opt_D]}, run_dir / "checkpoint.pt")
-
-
-# ---- The experiment: GAN (K = 0) vs GAP at several K over seeds -----------------------------------
-def method_name(k: int) -> str:
-    return "GAN" if k == 0 else f"GAP K={k}"
-
-
-def run_experiment(cfg: GapToyConfig, seeds, out_dir, ks=None, runs_dir=None, snapshot_steps=None,
-                   n_snapshot: int = 100, log=print) -> dict:
-    """Train GAN (cfg with swap_every = 0: m independent GANs) and GAP at each K in ks (default
-    (cfg.swap_every,)) for each seed. Writes to out_dir: config.json (cfg, seeds, ks, and at the end
-    the wall and CPU time), curves.csv (method, seed, step, generator, METRICS..., selected) and
-    snapshots.csv (first seed only: method, step, generator, x, y). Per-run folders with checkpoints
-    go to runs_dir if given (keep them out of results/). Returns load_curves(out_dir)."""
-    ks = [cfg.swap_every] if ks is None else [int(k) for k in ks]
-    if not ks or min(ks) <= 0:
-        raise ValueError(f"run_experiment: ks (GAP's K values) must be integers > 0, GAN uses 0; got {ks}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    seeds = [int(s) for s in seeds]
-    if snapshot_steps is None:
-        snapshot_steps = sorted({0, cfg.steps // 10, cfg.steps // 4, cfg.steps // 2, cfg.steps})
-    meta = {**asdict(cfg), "seeds": seeds, "ks": ks, "snapshot_steps": list(snapshot_steps)}
-    (out / "config.json").write_text(json.dumps(meta, indent=1))
-    methods = {method_name(k): replace(cfg, swap_every=k) for k in [0, *ks]}
-    wall, cpu0 = time.time(), time.process_time()
-    with open(out / "curves.csv", "w", newline="") as fc, open(out / "snapshots.csv", "w", newline="") as fs:
-        wc, ws = csv.writer(fc), csv.writer(fs)
-        wc.writerow(["method", "seed", "step", "generator", *METRICS, "selected"])
-        ws.writerow(["method", "step", "generator", "x", "y"])
-        for seed in seeds:
-            for name, c in methods.items():
-                run = None if runs_dir is None else Path(runs_dir) / f"{name.replace(' ', '_')}_seed{seed}"
-                cpu = time.process_time()
-                h = train(c, seed, run, snapshot_steps if seed == seeds[0] else (), n_snapshot)
-                for t, step in enumerate(h["step"]):
-                    for i in range(c.m):
-                        wc.writerow([name, seed, step, i, h["modes_covered"][t][i], h["modes_reached"][t][i],
-                                     f"{h['hq_share'][t][i]:.4f}", int(h["best"][t] == i)])
-                for step, per_gen in h["snapshots"].items():
-                    for i, pts in enumerate(per_gen):
-                        ws.writerows([name, step, i, f"{x:.3f}", f"{y:.3f}"] for x, y in pts)
-                b, cov = h["best"][-1], h["modes_covered"][-1]
-                log(f"{name} seed {seed}: final modes covered per generator {cov}, best {cov[b]} "
-                    f"(hq {h['hq_share'][-1][b]:.3f}); hq per generator {[round(q, 3) for q in h['hq_share'][-1]]}; "
-                    f"{time.process_time() - cpu:.0f} s CPU")
-                fc.flush()
-    meta.update(wall_s=round(time.time() - wall), cpu_s=round(time.process_time() - cpu0))
-    (out / "config.json").write_text(json.dumps(meta, indent=1))
-    return load_curves(out)
-
-
-def load_curves(out_dir) -> dict:
-    """Read curves.csv into arrays. Returns {'steps': (T,), (method, view, metric): (rows, T)}, metric one
-    of METRICS, view: 'per_generator' (rows = seeds x m, seed-major: every plain GAN or GAP member, for
-    plots that show each one), 'member_mean' (rows = seeds: each run's mean over its m members) or 'best'
-    (rows = seeds: the member picked on the selection batch). The m members of a run share its seed and,
-    in GAP, each other's discriminators, so they are not independent: intervals go over the seed rows of
-    'member_mean' or 'best', never over the rows of 'per_generator'."""
-    with open(Path(out_dir) / "curves.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    steps = sorted({int(r["step"]) for r in rows})
-    col = {s: j for j, s in enumerate(steps)}
-    res: dict = {"steps": np.array(steps)}
-    for method in sorted({r["method"] for r in rows}):
-        mine = [r for r in rows if r["method"] == method]
-        seeds = sorted({int(r["seed"]) for r in mine})
-        gens = sorted({int(r["generator"]) for r in mine})
-        for metric in METRICS:
-            per = np.full((len(seeds), len(gens), len(steps)), np.nan)
-            best = np.full((len(seeds), len(steps)), np.nan)
-            for r in mine:
-                s, g, t = seeds.index(int(r["seed"])), int(r["generator"]), col[int(r["step"])]
-                per[s, g, t] = float(r[metric])
-                if r["selected"] == "1":
-                    best[s, t] = float(r[metric])
-            res[(method, "per_generator", metric)] = per.reshape(-1, len(steps))
-            res[(method, "member_mean", metric)] = per.mean(axis=1)
-            res[(method, "best", metric)] = best
-    return res
-
-
-def load_snapshots(out_dir) -> dict:
-    """Read snapshots.csv: {(method, step, generator): (n, 2) array}."""
-    pts: dict = {}
-    with open(Path(out_dir) / "snapshots.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        key = (r["method"], int(r["step"]), int(r["generator"]))
-        pts.setdefault(key, []).append((float(r["x"]), float(r["y"])))
-    return {k: np.array(v) for k, v in pts.items()}
-
-
-if __name__ == "__main__":
-    import argparse
-
-    p = argparse.ArgumentParser(description="GAN vs GAP on a ring of Gaussians (the full experiment: "
-                                "python -m prcg_minimal.gap_toy --out results/gap_toy)")
-    p.add_argument("--out", default="results/gap_toy")
-    p.add_argument("--runs", default=None, help="folder for per-run checkpoints (not results/)")
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--steps", type=int, default=GapToyConfig.steps)
-    p.add_argument("--ks", default="100,500,2000", help="GAP's K values, comma separated")
-    a = p.parse_args()
-    run_experiment(GapToyConfig(steps=a.steps), range(a.seeds), a.out, [int(k) for k in a.ks.split(",")], a.runs)
+    return h, pop

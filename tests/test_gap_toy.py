@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from prcg_minimal import gap_toy as gt
+from prcg_minimal.experiments import gap_eval
 from prcg_minimal.gap_toy import GapToyConfig
 
 
@@ -120,24 +121,25 @@ def test_swap_moves_discriminators_with_their_optimizer_state_and_nothing_else()
 
 def test_gap_run_swaps_on_schedule_and_gan_run_never_does():
     cfg = GapToyConfig.tiny()
-    h_gap = gt.train(cfg, seed=3)
-    h_gan = gt.train(GapToyConfig.tiny(swap_every=0), seed=3)
+    h_gap, _ = gt.train(cfg, seed=3)
+    h_gan, _ = gt.train(GapToyConfig.tiny(swap_every=0), seed=3)
     assert h_gap["step"] == [0, 10, 20]
     assert all(ids == [0, 1, 2, 3] for ids in h_gan["d_id"])
     assert h_gap["d_id"][0] == [0, 1, 2, 3] and sorted(h_gap["d_id"][-1]) == [0, 1, 2, 3]
     assert any(ids != [0, 1, 2, 3] for ids in h_gap["d_id"][1:])
     # same seed: identical start, and identical until the first exchange at step 5
     assert h_gap["hq_share"][0] == h_gan["hq_share"][0]
-    h_gap5 = gt.train(GapToyConfig.tiny(steps=5, eval_every=5), seed=3)
-    h_gan5 = gt.train(GapToyConfig.tiny(steps=5, eval_every=5, swap_every=0), seed=3)
+    h_gap5, _ = gt.train(GapToyConfig.tiny(steps=5, eval_every=5), seed=3)
+    h_gan5, _ = gt.train(GapToyConfig.tiny(steps=5, eval_every=5, swap_every=0), seed=3)
     assert h_gap5["hq_share"] == h_gan5["hq_share"] and h_gap5["modes_reached"] == h_gan5["modes_reached"]
 
 
 def test_same_seed_same_numbers_and_other_seed_differs(tmp_path):
     cfg = GapToyConfig.tiny()
-    a = gt.train(cfg, seed=7, run_dir=tmp_path / "a", snapshot_steps=(0, 20), n_snapshot=5)
-    b = gt.train(cfg, seed=7, snapshot_steps=(0, 20), n_snapshot=5)
-    c = gt.train(cfg, seed=8, snapshot_steps=(0, 20), n_snapshot=5)
+    a, pop = gt.train(cfg, seed=7, snapshot_steps=(0, 20), n_snapshot=5)
+    gap_eval.write_run(tmp_path / "a", cfg, 7, a, pop)
+    b, _ = gt.train(cfg, seed=7, snapshot_steps=(0, 20), n_snapshot=5)
+    c, _ = gt.train(cfg, seed=8, snapshot_steps=(0, 20), n_snapshot=5)
     assert a == b
     assert a["snapshots"] != c["snapshots"]
     ck = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=True)
@@ -157,7 +159,7 @@ def test_training_does_not_touch_the_global_rng():
 def test_run_experiment_writes_curves_and_snapshots(tmp_path):
     cfg = GapToyConfig.tiny()
     # step 5 is off the evaluation grid: it gets a snapshot but no metric row
-    res = gt.run_experiment(cfg, seeds=[0, 1], out_dir=tmp_path, ks=[5, 10], snapshot_steps=(0, 5, 20),
+    res = gap_eval.run_experiment(cfg, seeds=[0, 1], out_dir=tmp_path, ks=[5, 10], snapshot_steps=(0, 5, 20),
                             log=lambda s: None)
     assert list(res["steps"]) == [0, 10, 20]
     assert {k[0] for k in res if k != "steps"} == {"GAN", "GAP K=5", "GAP K=10"}
@@ -165,15 +167,15 @@ def test_run_experiment_writes_curves_and_snapshots(tmp_path):
     assert res[("GAN", "best", "hq_share")].shape == (2, 3)
     assert res[("GAN", "member_mean", "hq_share")].shape == (2, 3)
     assert not any(torch.tensor(v).isnan().any() for k, v in res.items() if k != "steps")
-    snaps = gt.load_snapshots(tmp_path)
+    snaps = gap_eval.load_snapshots(tmp_path)
     assert snaps[("GAN", 20, 3)].shape == (100, 2)  # n_snapshot = 100 < n_eval = 200
     assert ("GAP K=10", 5, 0) in snaps and ("GAN", 0, 0) in snaps
     meta = json.loads((tmp_path / "config.json").read_text())
     assert meta["ks"] == [5, 10] and meta["seeds"] == [0, 1] and meta["wall_s"] >= 0
     # each method is exactly train() with its K: GAN with 0, GAP with K
     for k in (0, 10):
-        h = gt.train(GapToyConfig.tiny(swap_every=k), seed=1)
-        per = res[(gt.method_name(k), "per_generator", "hq_share")].reshape(2, 4, 3)[1]
+        h, _ = gt.train(GapToyConfig.tiny(swap_every=k), seed=1)
+        per = res[(gap_eval.method_name(k), "per_generator", "hq_share")].reshape(2, 4, 3)[1]
         assert torch.allclose(torch.tensor(per.T), torch.tensor(h["hq_share"]).double(), atol=5e-5)
     # K = 5 and K = 10 differ after the first exchange at step 5 (otherwise the K axis would be fake)
     assert (snaps[("GAP K=5", 5, 0)] == snaps[("GAP K=10", 5, 0)]).all()
@@ -187,7 +189,7 @@ def test_load_curves_views_members_their_mean_per_run_and_the_best(tmp_path):
             "GAP K=5,0,10,0,4,4,1.0000,0", "GAP K=5,0,10,1,2,2,0.0000,1", "GAP K=5,1,0,0,1,1,0.1000,0",
             "GAP K=5,1,0,1,1,3,0.3000,1", "GAP K=5,1,10,0,2,8,0.6000,0"]
     (tmp_path / "curves.csv").write_text("\n".join(rows) + "\n")
-    res = gt.load_curves(tmp_path)
+    res = gap_eval.load_curves(tmp_path)
     assert res["steps"].tolist() == [0, 10]
     assert res[("GAP K=5", "per_generator", "modes_covered")].tolist() == [[1, 4], [2, 2], [1, 2], [1, 3]]
     assert res[("GAP K=5", "member_mean", "modes_covered")].tolist() == [[1.5, 3.0], [1.0, 2.5]]
@@ -219,7 +221,7 @@ def test_best_of_m_is_picked_on_the_selection_batch_and_reported_on_the_other():
 def test_copying_the_module_alone_runs_its_tiny_config(standalone):
     out = standalone(["prcg_minimal/gap_toy.py"], (
         "import gap_toy\n"
-        "h = gap_toy.train(gap_toy.GapToyConfig.tiny(), seed=0)\n"
+        "h, pop = gap_toy.train(gap_toy.GapToyConfig.tiny(), seed=0)\n"
         "print('steps', h['step'][-1], 'members', len(h['modes_covered'][-1]))\n"))
     assert "steps 20 members 4" in out
 
@@ -243,6 +245,6 @@ def test_bad_config_raises_naming_the_field(field, value, match):
 def test_plain_gan_may_have_odd_m_and_experiment_needs_k(tmp_path):
     assert GapToyConfig(m=3, swap_every=0).m == 3
     with pytest.raises(ValueError, match="ks"):
-        gt.run_experiment(GapToyConfig.tiny(swap_every=0), [0], tmp_path)
+        gap_eval.run_experiment(GapToyConfig.tiny(swap_every=0), [0], tmp_path)
     with pytest.raises(ValueError, match="ks"):
-        gt.run_experiment(GapToyConfig.tiny(), [0], tmp_path, ks=[100, 0])
+        gap_eval.run_experiment(GapToyConfig.tiny(), [0], tmp_path, ks=[100, 0])
