@@ -204,3 +204,51 @@ def test_each_edit_of_the_prose_is_caught(edit):
     mutated = " ".join(text.split()).replace(old, new)
     rows = compare_rows(ROOT)
     assert not wrong_numbers(text, rows) and wrong_numbers(mutated, rows)
+
+
+# --- Q4 (DDPG-AI): its differences are rows of results/ddpg_ai/sample_efficiency_diffs.csv ------------------------
+STEPS_QUOTE = re.compile(r"([+-][\d,]*\d) \[([+-]?[\d,]*\d), ([+-]?[\d,]*\d)\]")  # signed: a difference
+AUC_QUOTE = re.compile(r"([+-]\d\.\d{3}) \[([+-]\d\.\d{3}), ([+-]\d\.\d{3})\]")
+
+
+def _steps(v: float) -> str:
+    return "0" if round(v) == 0 else f"{v:+,.0f}"
+
+
+def ddpg_rows(root: Path) -> set:
+    """Every difference the Q4 table holds, as the prose prints it: steps '-4,667 [-8,333, -1,667]' and AUC
+    '+0.335 [+0.187, +0.465]'."""
+    out = set()
+    with open(root / "results" / "ddpg_ai" / "sample_efficiency_diffs.csv") as f:
+        for r in csv.DictReader(f):
+            out.add(" ".join([_steps(float(r["steps_diff"])), f"[{_steps(float(r['steps_lo']))},",
+                              f"{_steps(float(r['steps_hi']))}]"]))
+            out.add(f"{float(r['auc_diff']):+.3f} [{float(r['auc_lo']):+.3f}, {float(r['auc_hi']):+.3f}]")
+    return out
+
+
+def ddpg_quotes(text: str) -> set:
+    t = " ".join(text.split())
+    return ({f"{a} [{b}, {c}]" for a, b, c in STEPS_QUOTE.findall(t) if "," in a + b + c}
+            | {f"{a} [{b}, {c}]" for a, b, c in AUC_QUOTE.findall(t)})
+
+
+def ddpg_texts() -> dict:
+    md = (ROOT / "docs" / "results.md").read_text()
+    start = md.index("**DDPG, DDPG-AI, P-DDPG-AI**")
+    nb = json.loads((ROOT / "notebooks" / "08_ddpg_ai.ipynb").read_text())["cells"][-1]
+    return {"results.md Q4": md[start: md.index("**Our DDPG vs SB3 DDPG**", start)], "08 verdict": "".join(nb["source"])}
+
+
+def test_q4_quotes_are_rows_of_its_table():
+    rows = ddpg_rows(ROOT)
+    stale = {name: sorted(ddpg_quotes(t) - rows) for name, t in ddpg_texts().items() if ddpg_quotes(t) - rows}
+    assert not stale, stale
+    assert len(ddpg_quotes(ddpg_texts()["results.md Q4"])) >= 8
+
+
+def test_an_edited_q4_difference_is_caught():
+    text = ddpg_texts()["results.md Q4"]
+    assert "-4,667 [-8,333, -1,667]" in " ".join(text.split())
+    mutated = " ".join(text.split()).replace("-4,667 [-8,333, -1,667]", "-4,000 [-8,333, -1,667]")
+    assert ddpg_quotes(mutated) - ddpg_rows(ROOT)
