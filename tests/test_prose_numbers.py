@@ -237,7 +237,8 @@ def ddpg_texts() -> dict:
     md = (ROOT / "docs" / "results.md").read_text()
     start = md.index("**DDPG, DDPG-AI, P-DDPG-AI**")
     nb = json.loads((ROOT / "notebooks" / "08_ddpg_ai.ipynb").read_text())["cells"][-1]
-    return {"results.md Q4": md[start: md.index("**Our DDPG vs SB3 DDPG**", start)], "08 verdict": "".join(nb["source"])}
+    return {"results.md Q4": md[start: md.index("**Our DDPG vs SB3 DDPG**", start)],
+            "08 verdict": "".join(nb["source"])}
 
 
 def test_q4_quotes_are_rows_of_its_table():
