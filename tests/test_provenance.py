@@ -82,3 +82,21 @@ def test_recorded_runs_and_runs_known_only_from_their_export_commit_are_not_mixe
     with pytest.raises(ValueError, match=r"cannot be pooled: key_rcg-m1_it200_s0; key_rcg-m1_it200_s7$"):
         provenance.check_poolable("key RCG", [a, b])
     provenance.check_poolable("key RCG", [b, _export(tmp_path, "c", 8, source="export-commit")])
+
+
+@pytest.mark.parametrize("task, run", [("key", "key_prcg-m4-K20_it200_s0"), ("grasp", "grasp_rcg-m1_it500_s0")])
+def test_the_registry_still_gives_the_kuka_tasks_the_settings_their_runs_recorded(task, run):
+    """The figures' settings stay what the pinned runs trained with, whatever the defaults for a task of one's own
+    became: every RCG and PPO field a recorded run holds has the same value in the registry's config today, and the
+    walks stop at a success (the pinned code knew no other walk)."""
+    from dataclasses import asdict
+
+    from conftest import ROOT
+    prov = json.loads((ROOT / "results" / "runs" / run / "provenance.json").read_text())
+    assert prov["source"] == "recorded"
+    for name, cfg in (("rcg", registry.rcg_config(task)), ("ppo", registry.ppo_config(task))):
+        now = json.loads(json.dumps(asdict(cfg)))
+        common = set(now) & set(prov["configs"][name])
+        assert len(common) >= 8
+        assert {k: now[k] for k in common} == {k: prov["configs"][name][k] for k in common}, name
+    assert registry.rcg_config(task).walk_through_success is False
