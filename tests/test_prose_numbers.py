@@ -115,7 +115,9 @@ def prose(where: str) -> dict:
     of notebooks 03-07 and 09."""
     if where == "docs/results.md":
         md = (ROOT / where).read_text()
-        return {"What this says": section(md, "### What this says"), "Your own task": section(md, "## Your own task")}
+        own = {f"Your own task {k}": section(md[i:], "## Your own task")
+               for k, i in enumerate(m.start() for m in re.finditer("## Your own task", md))}
+        return {"What this says": section(md, "### What this says"), **own}
     texts = verdict_cells(ROOT)
     assert len(texts) == 6, sorted(texts)
     return texts
