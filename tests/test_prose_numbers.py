@@ -255,3 +255,24 @@ def test_an_edited_q4_difference_is_caught():
     assert "-4,667 [-8,333, -1,667]" in " ".join(text.split())
     mutated = " ".join(text.split()).replace("-4,667 [-8,333, -1,667]", "-4,000 [-8,333, -1,667]")
     assert ddpg_quotes(mutated) - ddpg_rows(ROOT)
+
+
+HALFWIDTHS = re.compile(r"half-widths of (\d\.\d\d)-(\d\.\d\d)")
+
+
+def wrong_halfwidths(text: str) -> list:
+    """The "half-widths of A-B" ranges a text quotes that are not the min and max of the unpaired half-widths the
+    comparisons of many seeds reached (report_md.markdown_halfwidths, design.md section 5a)."""
+    from prcg_minimal.experiments import report_md
+    table = report_md.markdown_halfwidths("learning_curves", ROOT / "results").splitlines()[2:]
+    unpaired = [float(line.split(" | ")[5]) for line in table]
+    want = (f"{min(unpaired):.2f}", f"{max(unpaired):.2f}")
+    return [f"{a}-{b}, the table's {want[0]}-{want[1]}" for a, b in HALFWIDTHS.findall(" ".join(text.split()))
+            if (a, b) != want]
+
+
+def test_the_half_width_range_quoted_is_the_tables():
+    text = " ".join(prose("docs/results.md")["What this says"].split())
+    quoted = HALFWIDTHS.search(text)
+    assert quoted and not wrong_halfwidths(text)
+    assert wrong_halfwidths(text.replace(quoted.group(0), f"half-widths of 0.01-{quoted.group(2)}"))
