@@ -1,8 +1,9 @@
-"""Why a reverse curriculum exists, on the U-maze: plain PPO from the far start, plain PPO from uniform starts, RCG
-and PRCG(4,20) at one budget of env steps, judged from the far start and from uniform starts.
+"""Why a reverse curriculum exists, on a maze (the U-maze, the Medium maze with parking, the Large maze;
+registry.MAZES): plain PPO from the far start, plain PPO from uniform starts, RCG and PRCG(4,20) at one budget of env steps, judged
+from the far start and from uniform starts.
 
 Project dependencies: prcg_minimal.ppo, prcg_minimal.evaluate; prcg_minimal.experiments.registry, .runs, .stats,
-.csvio, .provenance; envs (prcg/PointMaze-v0 and its start distributions, envs/pointmaze.py).
+.csvio, .provenance; envs (the prcg/PointMaze tasks and their start distributions, envs/pointmaze.py).
 
     rows = own_task.train_arm("rcg", seed=0, budget=own_task.BUDGET, out="runs/pointmaze")   # one run
     own_task.sweep(seeds=range(5), out="runs/pointmaze")                  # every arm, each run's row.json
