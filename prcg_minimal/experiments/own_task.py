@@ -1,6 +1,6 @@
 """Why a reverse curriculum exists, on a maze (the U-maze, the Medium maze with parking, the Large maze;
-registry.MAZES): plain PPO from the far start, plain PPO from uniform starts, RCG and PRCG(4,20) at one budget of env steps, judged
-from the far start and from uniform starts.
+registry.MAZES): plain PPO from the far start, plain PPO from uniform starts, RCG and PRCG(4,20) at one budget of
+env steps, judged from the far start and from uniform starts.
 
 Project dependencies: prcg_minimal.ppo, prcg_minimal.evaluate; prcg_minimal.experiments.registry, .runs, .stats,
 .csvio, .provenance; envs (the prcg/PointMaze tasks and their start distributions, envs/pointmaze.py).
