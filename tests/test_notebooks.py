@@ -84,3 +84,19 @@ def test_every_notebook_ends_with_a_short_verdict(path: Path):
     body = [line for line in text.split("\n")[1:] if line.strip()]
     assert 1 <= len(body) <= 6, f"{path.name}: the verdict has {len(body)} lines (at most 6)"
     assert not re.search(r"\b(earlier|current|previous) evaluation", text), f"{path.name}: the verdict carries history"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_stated_runtime_is_the_measured_one(path: Path):
+    """The first cell's "full mode about F s" and "quick mode ... about Q s" are the quiet machine's times in
+    results/notebook_times.csv (benchmarks/notebook_times.py), to the second as rounded."""
+    import csv
+    import json
+    first = "".join(json.loads(path.read_text())["cells"][0]["source"])
+    measured = {r["mode"]: float(r["seconds"]) for r in csv.DictReader(open(ROOT / "results" / "notebook_times.csv"))
+                if r["notebook"] == path.name}
+    assert set(measured) == {"quick", "full"}, f"{path.name}: no quiet timing; run benchmarks/notebook_times.py"
+    for mode in ("full", "quick"):
+        m = re.search(rf"{mode} mode(?:\s*\([^)]*\))?\s+about (\d+) s", first)
+        assert m, f"{path.name}: the first cell states no '{mode} mode ... about N s'"
+        assert abs(int(m.group(1)) - measured[mode]) <= 1, (path.name, mode, m.group(1), measured[mode])
