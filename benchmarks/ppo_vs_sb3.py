@@ -32,9 +32,11 @@ from prcg_minimal import ppo
 ENV, EVAL_EVERY, EVAL_EPISODES = "InvertedPendulum-v5", 5000, 10
 
 
-def run_ours(seed: int, steps: int) -> dict:
-    hist, _ = ppo.train(ppo.PPOConfig(), lambda: gym.make(ENV), seed=seed, total_steps=steps,
-                        eval_every=EVAL_EVERY, eval_episodes=EVAL_EPISODES, verbose=False)  # ppo.train as it is
+def run_ours(seed: int, steps: int, env: str = ENV, cfg: ppo.PPOConfig | None = None,
+             eval_every: int = EVAL_EVERY) -> dict:
+    """ppo.train as it is (cfg: PPOConfig() unless given) on gym.make(env); evaluations every eval_every steps."""
+    hist, _ = ppo.train(cfg or ppo.PPOConfig(), lambda: gym.make(env), seed=seed, total_steps=steps,
+                        eval_every=eval_every, eval_episodes=EVAL_EPISODES, verbose=False)
     evals = [(r["steps"], r["eval_return"], r["eval_min"]) for r in hist if "eval_return" in r]
     last = hist[-1]
     if evals[-1][0] != last["steps"]:
@@ -42,19 +44,20 @@ def run_ours(seed: int, steps: int) -> dict:
     return dict(evals=evals, steps=last["steps"], sps=last["steps_per_s"], cpu_sps=last["steps_per_cpu_s"])
 
 
-def run_sb3(seed: int, steps: int, ours_hparams: bool) -> dict:
+def run_sb3(seed: int, steps: int, ours_hparams: bool, env: str = ENV, eval_every: int = EVAL_EVERY) -> dict:
+    """SB3's PPO on gym.make(env), at its defaults or (ours_hparams) at ours; evaluations every eval_every steps."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    venv = DummyVecEnv([lambda: gym.make(ENV)])
+    venv = DummyVecEnv([lambda: gym.make(env)])
     kw = {}
     if ours_hparams:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=5.0)
         kw = dict(n_steps=2056, learning_rate=lambda frac: 3e-4 * frac, max_grad_norm=1e9,
                   policy_kwargs=dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=torch.nn.Tanh))
     model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **kw)
-    eval_env = gym.make(ENV)
+    eval_env = gym.make(env)
 
     def evaluate() -> tuple[float, float]:
         rets = []
@@ -75,7 +78,7 @@ def run_sb3(seed: int, steps: int, ours_hparams: bool) -> dict:
             self.evals, self.eval_s, self.eval_cpu = [], 0.0, 0.0
 
         def _on_step(self) -> bool:
-            if self.num_timesteps % EVAL_EVERY == 0:
+            if self.num_timesteps % eval_every == 0:
                 t, c = time.time(), time.process_time()
                 self.evals.append((self.num_timesteps, *evaluate()))
                 self.eval_s += time.time() - t

@@ -1,0 +1,156 @@
+"""Each interval the verdicts quote is bound to the row it names: the task, the fidelity and the comparison the text
+around it gives must be those of a compare.csv row that prints it, so an interval moved to another task, fidelity or
+pair of methods is caught (tests/test_prose_numbers.py checks only that some row prints it).
+
+What the text names, read left to right within one bullet or paragraph: the last task mentioned (grasp, door, key,
+the U-maze, the Medium or Large maze; a maze section's own maze by its heading; a task in parentheses right after
+the interval), the last pair of methods ("A minus B", "A - B", "A against B", "A is
+ahead of B", "A beats B"; "minus B" or "against B" alone changes only B), and the fidelity word right after the
+interval. What the text does not name is not constrained."""
+import csv
+import re
+from pathlib import Path
+
+import pytest
+from test_prose_numbers import QUOTE, ROOT, printed, prose
+
+MAZE_OF_HEADING = {"the U-maze": "pointmaze", "Medium maze": "maze-park", "Large maze": "maze-large"}
+TASK = re.compile(r"\b(grasp|door|key|U-maze|Medium maze|Large maze)\b", re.I)
+MAZE = {"u-maze": "pointmaze", "medium maze": "maze-park", "large maze": "maze-large"}
+# a task named right after an interval, in parentheses, after an optional unit: "-0.03 [-0.06, +0.00] m (door)"
+TASK_AFTER = re.compile(r"(?: m)? \((grasp|door|key)\)")
+LINK = r" (?:minus|-|−|against|beats|is ahead of|is behind) "
+
+
+def index(root: Path) -> tuple[dict, list]:
+    """({printed interval: [(task, fidelity, a, b), ...]}, every method name) over every results/*/compare.csv; a maze
+    table's task is its folder's name, and a row's paired interval is bound like its unpaired one."""
+    out, methods = {}, set()
+    for f in sorted(root.glob("results/*/compare.csv")):
+        for r in csv.DictReader(open(f)):
+            key = (r.get("task") or f.parent.name, r.get("fidelity") or None, r["a"], r["b"])
+            methods |= {r["a"], r["b"]}
+            if r.get("ci_low") not in (None, ""):
+                out.setdefault(printed(r), []).append(key)
+            if r.get("paired_low") not in (None, ""):
+                out.setdefault(printed(r, "paired_diff", "paired_low", "paired_high"), []).append(key)
+    return out, sorted(methods, key=len, reverse=True)
+
+
+def method_pattern(methods: list) -> str:
+    """One alternation of the method names, longest first; "PPO from" may read "PPO trained from"; a name is not
+    matched inside a longer word ("RCG" in "PRCG(4,20)")."""
+    names = [re.escape(m).replace(r"PPO\ from", r"PPO\ (?:trained\ )?from").replace("PPO from", "PPO (?:trained )?from")
+             for m in methods]
+    return r"(?<![\w-])(" + "|".join(names) + r")(?![\w(])"
+
+
+def canonical(name: str) -> str:
+    return name.replace("PPO trained from", "PPO from")
+
+
+def bindings(text: str, methods: list, default_task: str | None = None) -> list:
+    """[(quoted interval, task, fidelity, a, b)] for each interval in text, None where the text names nothing."""
+    m_pat = method_pattern(methods)
+    pair, alone = re.compile(m_pat + LINK + m_pat), re.compile(r"(?:\b[Mm]inus|\bagainst)(?: the control)? " + m_pat)
+    out = []
+    for chunk in re.split(r"\n(?=\s*- )|\n\s*\n", text):
+        flat = " ".join(chunk.split())
+        events = [(m.start(), "task", MAZE.get(m.group(1).lower(), m.group(1).lower())) for m in TASK.finditer(flat)]
+        pairs = list(pair.finditer(flat))
+        events += [(m.start(), "pair", (canonical(m.group(1)), canonical(m.group(2)))) for m in pairs]
+        events += [(m.start(), "b", canonical(m.group(1))) for m in alone.finditer(flat)
+                   if not any(p.start() <= m.start() < p.end() for p in pairs)]
+        events += [(m.start(), "quote", m) for m in QUOTE.finditer(flat)]
+        task, a, b = default_task, None, None
+        for _, kind, v in sorted(events, key=lambda e: e[0]):
+            if kind == "task":
+                task = v
+            elif kind == "pair":
+                a, b = v
+            elif kind == "b":
+                b = v
+            else:
+                after = re.match(r",? (kinematic|physics)\b", flat[v.end():])
+                named = TASK_AFTER.match(flat[v.end():])
+                out.append((f"{v.group(1)} [{v.group(2)}, {v.group(3)}]", named.group(1) if named else task,
+                            after.group(1) if after else None, a, b))
+    return out
+
+
+def misbound(text: str, idx: dict, methods: list, default_task: str | None = None) -> list:
+    """The intervals quoted where the text names a task, fidelity or pair that no row printing them has."""
+    bad = []
+    for quoted, task, fid, a, b in bindings(text, methods, default_task):
+        rows = idx.get(quoted, [])
+        if rows and not any((task is None or r[0] == task) and (fid is None or r[1] == fid)
+                            and (a is None or r[2] == a) and (b is None or r[3] == b) for r in rows):
+            bad.append(f"{quoted} read as task {task}, fidelity {fid}, {a} - {b}; its rows: {rows}")
+    return bad
+
+
+def texts_with_tasks(where: str) -> dict:
+    """{name: (text, its default task)}: a maze section's default task is the maze its heading names."""
+    out = {}
+    for name, text in prose(where).items():
+        heading = text.split("\n", 1)[0]
+        maze = [v for k, v in MAZE_OF_HEADING.items() if k in heading]
+        out[name] = (text, maze[0] if maze else None)
+    return out
+
+
+@pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
+def test_every_quoted_interval_is_a_row_of_what_the_text_names(where):
+    idx, methods = index(ROOT)
+    bad = {n: misbound(t, idx, methods, d) for n, (t, d) in texts_with_tasks(where).items()}
+    bad = {n: v for n, v in bad.items() if v}
+    assert not bad, bad
+
+
+def test_the_reader_binds_task_pair_and_fidelity():
+    methods = ["RCG best-of-4", "PRCG(4,20)", "PPO from the far start", "RCG"]
+    got = bindings("- PRCG(4,20) minus RCG best-of-4, key: +0.05 [-0.02, +0.11] kinematic; grasp +0.03 [-0.06, "
+                   "+0.10] physics.\n- RCG against PPO trained from the far start: +0.57 [-0.10, +0.61]", methods, "m")
+    assert got == [("+0.05 [-0.02, +0.11]", "key", "kinematic", "PRCG(4,20)", "RCG best-of-4"),
+                   ("+0.03 [-0.06, +0.10]", "grasp", "physics", "PRCG(4,20)", "RCG best-of-4"),
+                   ("+0.57 [-0.10, +0.61]", "m", None, "RCG", "PPO from the far start")]
+
+
+def _fixture(tmp_path: Path) -> tuple[dict, list]:
+    (tmp_path / "results" / "fig").mkdir(parents=True)
+    (tmp_path / "results" / "fig" / "compare.csv").write_text(
+        "task,a,b,fidelity,iqm_diff,ci_low,ci_high\n"
+        "key,\"PRCG(4,20)\",RCG,kinematic,0.20,0.09,0.30\n"
+        "key,\"PRCG(4,20)\",RCG,physics,0.21,0.09,0.32\n"
+        "grasp,\"PRCG(4,20)\",RCG,physics,0.17,0.08,0.25\n"
+        "grasp,\"PRCG(4,20)\",RCG best-of-4,physics,0.03,-0.06,0.10\n")
+    return index(tmp_path)
+
+
+@pytest.mark.parametrize("mutated", [
+    "PRCG(4,20) minus RCG: grasp +0.20 [+0.09, +0.30] kinematic",       # key's interval said of the grasp
+    "PRCG(4,20) minus RCG: key +0.20 [+0.09, +0.30] physics",           # the kinematic one said of physics
+    "PRCG(4,20) minus RCG: grasp +0.03 [-0.06, +0.10] physics",         # another comparison's interval
+])
+def test_an_interval_moved_to_another_row_is_caught(tmp_path, mutated):
+    idx, methods = _fixture(tmp_path)
+    right = "PRCG(4,20) minus RCG: key +0.20 [+0.09, +0.30] kinematic, +0.21 [+0.09, +0.32] physics; grasp +0.17 " \
+            "[+0.08, +0.25] physics. Minus RCG best-of-4: grasp +0.03 [-0.06, +0.10] physics"
+    assert misbound(right, idx, methods) == []
+    assert len(misbound(mutated, idx, methods)) == 1
+
+
+@pytest.mark.parametrize("edit", [
+    ("Experiments 5 and 6: +0.20 [+0.09, +0.30] kinematic", "Experiments 5 and 6: +0.17 [+0.08, +0.25] kinematic"),
+    ("+0.21 [+0.09, +0.32] physics", "+0.21 [+0.09, +0.32] kinematic"),
+    ("Minus Ensemble(2): key +0.31", "Minus ARCG(2,10): key +0.31"),
+])
+def test_an_interval_moved_in_results_md_is_caught(edit):
+    """The same edits on the committed text: key's interval replaced by the grasp's, a fidelity changed, a comparison
+    renamed."""
+    idx, methods = index(ROOT)
+    bullets = prose("docs/results.md")["What this says"].split("\n- ")[1:]
+    text = "".join("\n- " + " ".join(b.split()) for b in bullets)  # one line per bullet, so that an edit matches
+    old, new = edit
+    assert old in text and not misbound(text, idx, methods)
+    assert misbound(text.replace(old, new), idx, methods)
