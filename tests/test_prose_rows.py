@@ -32,6 +32,8 @@ def index(root: Path) -> tuple[dict, list]:
             methods |= {r["a"], r["b"]}
             if r.get("ci_low") not in (None, ""):
                 out.setdefault(printed(r), []).append(key)
+            elif r.get("iqm_diff") not in (None, ""):  # no interval (exploratory): the point estimate alone
+                out.setdefault(("point", f"{float(r['iqm_diff']):+.2f}"), []).append(key)
             if r.get("paired_low") not in (None, ""):
                 out.setdefault(printed(r, "paired_diff", "paired_low", "paired_high"), []).append(key)
     return out, sorted(methods, key=len, reverse=True)
@@ -49,41 +51,62 @@ def canonical(name: str) -> str:
     return name.replace("PPO trained from", "PPO from")
 
 
-def bindings(text: str, methods: list, default_task: str | None = None) -> list:
-    """[(quoted interval, task, fidelity, a, b)] for each interval in text, None where the text names nothing."""
+POINT = re.compile(r"(?<![\w.\[,])([+-]\d\.\d\d)(?![\d\]])")  # a signed difference with no interval
+FIDELITY = re.compile(r"\((kinematic|physics)\)|\bin (kinematic|physics)\b")  # "Key (kinematic):", "in physics"
+
+
+def bindings(text: str, methods: list, default_task: str | None = None, points: bool = False) -> list:
+    """[(quoted interval, task, fidelity, a, b)] for each interval in text, None where the text names nothing. With
+    points, instead [(point estimate, ...)] for each signed difference quoted without an interval in the bullets that
+    call themselves exploratory ("K = 5 +0.01", "grasp +0.07 physics"; "K = N" names PRCG(4,N))."""
     m_pat = method_pattern(methods)
     pair, alone = re.compile(m_pat + LINK + m_pat), re.compile(r"(?:\b[Mm]inus|\bagainst)(?: the control)? " + m_pat)
     out = []
     for chunk in re.split(r"\n(?=\s*- )|\n\s*\n", text):
         flat = " ".join(chunk.split())
+        if points and "exploratory" not in flat.lower():
+            continue
         events = [(m.start(), "task", MAZE.get(m.group(1).lower(), m.group(1).lower())) for m in TASK.finditer(flat)]
         pairs = list(pair.finditer(flat))
         events += [(m.start(), "pair", (canonical(m.group(1)), canonical(m.group(2)))) for m in pairs]
         events += [(m.start(), "b", canonical(m.group(1))) for m in alone.finditer(flat)
                    if not any(p.start() <= m.start() < p.end() for p in pairs)]
-        events += [(m.start(), "quote", m) for m in QUOTE.finditer(flat)]
-        task, a, b = default_task, None, None
+        events += [(m.start(), "a", f"PRCG(4,{m.group(1)})") for m in re.finditer(r"\bK = (\d+)\b", flat)
+                   if f"PRCG(4,{m.group(1)})" in methods]
+        events += [(m.start(), "fid", m.group(1) or m.group(2)) for m in FIDELITY.finditer(flat)]
+        quotes = list(QUOTE.finditer(flat))
+        if points:
+            events += [(m.start(), "value", m) for m in POINT.finditer(flat)
+                       if not any(q.start() <= m.start() < q.end() for q in quotes)]
+        else:
+            events += [(m.start(), "value", m) for m in quotes]
+        task, fid, a, b = default_task, None, None, None
         for _, kind, v in sorted(events, key=lambda e: e[0]):
             if kind == "task":
-                task = v
+                task, fid = v, None
+            elif kind == "fid":
+                fid = v
             elif kind == "pair":
                 a, b = v
-            elif kind == "b":
-                b = v
+            elif kind in ("a", "b"):
+                a, b = (v, b) if kind == "a" else (a, v)
             else:
                 after = re.match(r",? (kinematic|physics)\b", flat[v.end():])
                 named = TASK_AFTER.match(flat[v.end():])
-                out.append((f"{v.group(1)} [{v.group(2)}, {v.group(3)}]", named.group(1) if named else task,
-                            after.group(1) if after else None, a, b))
+                value = v.group(1) if points else f"{v.group(1)} [{v.group(2)}, {v.group(3)}]"
+                out.append((value, named.group(1) if named else task, after.group(1) if after else fid, a, b))
     return out
 
 
-def misbound(text: str, idx: dict, methods: list, default_task: str | None = None) -> list:
-    """The intervals quoted where the text names a task, fidelity or pair that no row printing them has."""
+def misbound(text: str, idx: dict, methods: list, default_task: str | None = None, points: bool = False) -> list:
+    """The intervals quoted where the text names a task, fidelity or pair that no row printing them has; with points,
+    the exploratory point estimates that no row without an interval has, there or anywhere."""
     bad = []
-    for quoted, task, fid, a, b in bindings(text, methods, default_task):
-        rows = idx.get(quoted, [])
-        if rows and not any((task is None or r[0] == task) and (fid is None or r[1] == fid)
+    for quoted, task, fid, a, b in bindings(text, methods, default_task, points):
+        rows = idx.get(("point", quoted) if points else quoted, [])
+        if points and not rows:
+            bad.append(f"{quoted}: no exploratory row has this difference")
+        elif rows and not any((task is None or r[0] == task) and (fid is None or r[1] == fid)
                             and (a is None or r[2] == a) and (b is None or r[3] == b) for r in rows):
             bad.append(f"{quoted} read as task {task}, fidelity {fid}, {a} - {b}; its rows: {rows}")
     return bad
@@ -154,3 +177,24 @@ def test_an_interval_moved_in_results_md_is_caught(edit):
     old, new = edit
     assert old in text and not misbound(text, idx, methods)
     assert misbound(text.replace(old, new), idx, methods)
+
+
+@pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
+def test_every_exploratory_point_estimate_is_a_row_of_what_the_text_names(where):
+    idx, methods = index(ROOT)
+    bad = {n: misbound(t, idx, methods, d, points=True) for n, (t, d) in texts_with_tasks(where).items()}
+    bad = {n: v for n, v in bad.items() if v}
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("edit", [
+    ("K = 20 +0.05, K = 50 +0.06", "K = 20 +0.05, K = 50 +0.16"),   # a K's estimate changed
+    ("door +0.01, grasp -0.02", "door -0.02, grasp +0.01"),         # two tasks' estimates exchanged
+])
+def test_an_edited_exploratory_estimate_is_caught(edit):
+    idx, methods = index(ROOT)
+    bullets = prose("docs/results.md")["What this says"].split("\n- ")[1:]
+    text = "".join("\n- " + " ".join(b.split()) for b in bullets)
+    old, new = edit
+    assert old in text and not misbound(text, idx, methods, points=True)
+    assert misbound(text.replace(old, new), idx, methods, points=True)
