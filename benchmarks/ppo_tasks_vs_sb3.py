@@ -18,6 +18,14 @@ and three arms, each one torch thread, the same env-step budget:
               constant step size, gradient clipping 0.5, no observation normalization, batch 2,048)
     sb3       SB3's PPO at its defaults
 
+What `ours-sb3` cannot match, because ppo.py is built otherwise: separate Adam optimizers for actor and critic,
+each network's gradient clipped on its own (SB3: one Adam over both, one global norm); Baselines' normc initializer
+with output scales 0.01 (actor) and 1 (critic) (SB3: orthogonal, gain sqrt(2) in hidden layers, 0.01 and 1 at the
+heads); advantages normalized over the whole batch (SB3: per minibatch); the value loss at weight 1 (SB3: 0.5,
+which matters there because one optimizer and one clip see both losses). Both clip actions to the box for the env
+and keep the sampled one for the log-probability, bootstrap V at a time-limit truncation, and use 10 epochs of
+minibatches of 64, gamma 0.99, lambda 0.95, clip 0.2, no entropy bonus, log-std 0 at the start.
+
 `ours-sb3` against `sb3` is the like-for-like check of the implementation; `ours` against `sb3` shows what the
 paper's settings do on a task they were not chosen for. A run's score is the mean return of its last evaluation
 (10 episodes of the mean action on seeds 10**6 + 1000 * seed + i, after the last update); the run is the unit:
