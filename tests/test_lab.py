@@ -114,27 +114,13 @@ def test_every_shown_image_is_a_committed_file_below_the_served_root():
 
 @needs_lab
 def test_the_lab_server_started_as_make_lab_does_serves_every_image_a_notebook_shows():
-    import secrets
-    import socket
-    import time
     import urllib.request
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    token = secrets.token_hex(8)
-    args = _lab_rule()
-    cmd = [str(BIN / "jupyter"), *args[1:], "--no-browser", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}",
-           f"--IdentityProvider.token={token}", "--ServerApp.port_retries=0", "--allow-root"]
-    server = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(120):
-            try:
-                urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2)
-                break
-            except OSError:
-                time.sleep(0.5)
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from lab_screenshot import lab_server, make_lab_args  # the one way the project starts make lab's server
+
+    assert make_lab_args() == _lab_rule()[1:]
+    with lab_server(BIN) as (base, token):
         fetched = 0
         for nb, paths in shown_images().items():
             for p in paths:
@@ -146,6 +132,3 @@ def test_the_lab_server_started_as_make_lab_does_serves_every_image_a_notebook_s
         with urllib.request.urlopen(f"{base}/lab/tree/notebooks/04_prcg_initial_positions.ipynb?token={token}",
                                     timeout=30) as r:
             assert r.status == 200
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
