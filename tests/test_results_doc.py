@@ -45,8 +45,18 @@ def test_a_compare_marker_may_name_several_measures_separated_by_semicolons(tmp_
 
 def test_unknown_marker_kind_raises():
     with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity, headline, confirm, "
-                                         "halfwidths or walltime; got 'plot x"):
+                                         "halfwidths, walltime or table; got 'plot x"):
         results_doc.render("plot x")
+
+
+def test_a_table_marker_prints_its_csv_as_it_is(tmp_path):
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / "arms.csv").write_text('task,arm,iqm\nHopper,ours,"1,234.5"\nHopper,sb3,980.0\n')
+    assert results_doc.render("table bench/arms.csv", tmp_path) == (
+        "| task | arm | iqm |\n|---|---|---|\n| Hopper | ours | 1,234.5 |\n| Hopper | sb3 | 980.0 |\n")
+    (tmp_path / "bench" / "empty.csv").write_text("")
+    with pytest.raises(ValueError, match="empty.csv is empty"):
+        results_doc.render("table bench/empty.csv", tmp_path)
 
 
 def test_halfwidths_list_only_comparisons_with_enough_seeds_and_their_paired_width(tmp_path):

@@ -11,6 +11,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: walltime FIGURE -->                  report_md.markdown_walltime(FIGURE)
     <!-- report: headline -->                         headline.markdown(): the nine bold verdicts, Holm
     <!-- report: confirm -->                          confirm.markdown(): design.md 5b's replication, or how many are in
+    <!-- report: table PATH -->                       the CSV results/PATH as it is, one row per line (a benchmark's)
     ... generated lines ...
     <!-- /report -->
 
@@ -18,6 +19,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
 """
 from __future__ import annotations
 
+import csv
 import re
 import sys
 from pathlib import Path
@@ -36,6 +38,8 @@ def render(spec: str, results_root="results") -> str:
         return headline.markdown(results_root)
     if kind == "confirm":
         return confirm.markdown(Path(results_root) / "confirm")
+    if kind == "table":
+        return csv_table(Path(results_root) / rest.strip())
     figure, _, arg = rest.strip().partition(" ")
     if kind == "final":
         return report_md.markdown(figure, results_root, fidelity=arg or "kinematic")
@@ -47,8 +51,18 @@ def render(spec: str, results_root="results") -> str:
         return report_md.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     if kind == "walltime":
         return report_md.markdown_walltime(figure, results_root)
-    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, halfwidths "
-                     f"or walltime; got {spec!r}")
+    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, halfwidths, "
+                     f"walltime or table; got {spec!r}")
+
+
+def csv_table(path: Path) -> str:
+    """A CSV file as a markdown table, its header and cells as they are."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        raise ValueError(f"results_doc: {path} is empty")
+    lines = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows[1:]]) + "\n"
 
 
 def refresh(path="docs/results.md", results_root="results") -> int:
