@@ -45,7 +45,7 @@ def test_a_compare_marker_may_name_several_measures_separated_by_semicolons(tmp_
 
 def test_unknown_marker_kind_raises():
     with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity, headline, confirm, "
-                                         "halfwidths, walltime or table; got 'plot x"):
+                                         "halfwidths, walltime, table or maze; got 'plot x"):
         results_doc.render("plot x")
 
 
@@ -93,3 +93,15 @@ def test_every_marked_table_in_the_docs_is_the_one_the_committed_results_give(do
     copy.write_text((ROOT / doc).read_text())
     results_doc.refresh(copy, ROOT / "results")
     assert copy.read_text() == (ROOT / doc).read_text(), f"{doc}: run python -m prcg_minimal.experiments.results_doc"
+
+
+def test_a_maze_marker_gives_each_arms_rates_and_why_an_interval_is_missing(tmp_path):
+    (tmp_path / "m").mkdir()
+    (tmp_path / "m" / "arms.csv").write_text(
+        "arm,label,runs,far,far_low,far_high,far_note,far_runs,uniform,uniform_low,uniform_high,uniform_note,"
+        "uniform_runs,far_fixed_solved,far_fixed_low,far_fixed_high\n"
+        "rcg,RCG,5,0.407,0.0,1.0,,0.00 1.00 0.22 0.00 1.00,1.0,,,no spread,1.00 1.00 1.00 1.00 1.00,2,0.1,0.8\n"
+        "prcg,\"PRCG(4,20)\",3,0.5,,,exploratory,0.00 0.50 1.00,0.4,,,exploratory,0.30 0.40 0.50,1,0.1,0.8\n")
+    assert results_doc.render("maze m", tmp_path).splitlines()[2:] == [
+        "| RCG | 0.41 [0.00, 1.00] | 0.00 1.00 0.22 0.00 1.00 | 1.00 (every run) | 2/5 |",
+        "| PRCG(4,20) | 0.50 (exploratory) | 0.00 0.50 1.00 | 0.40 (exploratory) | 1/3 |"]

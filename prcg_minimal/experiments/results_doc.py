@@ -12,6 +12,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: headline -->                         headline.markdown(): the nine bold verdicts, Holm
     <!-- report: confirm -->                          confirm.markdown(): design.md 5b's replication, or how many are in
     <!-- report: table PATH -->                       the CSV results/PATH as it is, one row per line (a benchmark's)
+    <!-- report: maze TASK -->                        maze_arms(): results/TASK/arms.csv of `python -m prcg_minimal maze`
     ... generated lines ...
     <!-- /report -->
 
@@ -40,6 +41,8 @@ def render(spec: str, results_root="results") -> str:
         return confirm.markdown(Path(results_root) / "confirm")
     if kind == "table":
         return csv_table(Path(results_root) / rest.strip())
+    if kind == "maze":
+        return maze_arms(Path(results_root) / rest.strip() / "arms.csv")
     figure, _, arg = rest.strip().partition(" ")
     if kind == "final":
         return report_md.markdown(figure, results_root, fidelity=arg or "kinematic")
@@ -52,7 +55,22 @@ def render(spec: str, results_root="results") -> str:
     if kind == "walltime":
         return report_md.markdown_walltime(figure, results_root)
     raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, halfwidths, "
-                     f"walltime or table; got {spec!r}")
+                     f"walltime, table or maze; got {spec!r}")
+
+
+def maze_arms(path: Path) -> str:
+    """A maze result's arms: success from the far start (IQM over runs with its 95% interval, or why there is none,
+    and every run's), from uniform starts, and the seeds that solved the far start itself."""
+    def rate(r: dict, k: str) -> str:
+        if r[f"{k}_note"]:
+            return f"{float(r[k]):.2f} ({'every run' if r[f'{k}_note'] == 'no spread' else r[f'{k}_note']})"
+        return f"{float(r[k]):.2f} [{float(r[f'{k}_low']):.2f}, {float(r[f'{k}_high']):.2f}]"
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    lines = ["| method | far start (IQM [95%]) | its runs | uniform starts | far start solved |", "|---|---|---|---|---|"]
+    lines += [f"| {r['label']} | {rate(r, 'far')} | {r['far_runs']} | {rate(r, 'uniform')} | "
+              f"{r['far_fixed_solved']}/{r['runs']} |" for r in rows]
+    return "\n".join(lines) + "\n"
 
 
 def csv_table(path: Path) -> str:
