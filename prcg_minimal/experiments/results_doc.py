@@ -12,7 +12,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: headline -->                         headline.markdown(): the nine bold verdicts, Holm
     <!-- report: confirm -->                          confirm.markdown(): design.md 5b's replication, or how many are in
     <!-- report: table PATH -->                       the CSV results/PATH as it is, one row per line (a benchmark's)
-    <!-- report: maze TASK -->                        maze_arms(): results/TASK/arms.csv of `python -m prcg_minimal maze`
+    <!-- report: maze TASK -->                        maze_arms(): results/TASK/arms.csv (`prcg_minimal maze`)
     ... generated lines ...
     <!-- /report -->
 
@@ -67,7 +67,8 @@ def maze_arms(path: Path) -> str:
         return f"{float(r[k]):.2f} [{float(r[f'{k}_low']):.2f}, {float(r[f'{k}_high']):.2f}]"
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    lines = ["| method | far start (IQM [95%]) | its runs | uniform starts | far start solved |", "|---|---|---|---|---|"]
+    lines = ["| method | far start (IQM [95%]) | its runs | uniform starts | far start solved |",
+             "|---|---|---|---|---|"]
     lines += [f"| {r['label']} | {rate(r, 'far')} | {r['far_runs']} | {rate(r, 'uniform')} | "
               f"{r['far_fixed_solved']}/{r['runs']} |" for r in rows]
     return "\n".join(lines) + "\n"
