@@ -198,3 +198,40 @@ def test_an_edited_exploratory_estimate_is_caught(edit):
     old, new = edit
     assert old in text and not misbound(text, idx, methods, points=True)
     assert misbound(text.replace(old, new), idx, methods, points=True)
+
+
+# --- the range of an arm's runs ("its five runs score 0.77-0.93", "PRCG(4,20)'s 0.57-0.93", "K = 20's 0.015-0.105")
+RUN_RANGE = re.compile(r"(?:runs(?: score)?|'s| on) (\d\.\d{2,3})-(\d\.\d{2,3})\b(?! (?:m|rad)\b)")
+
+
+def run_ranges(root: Path) -> set:
+    """Every (lowest, highest) run score of an arm a table lists (compare.csv's scores_a and scores_b, a maze's
+    arms.csv runs), at two and at three decimals."""
+    lists = []
+    for f in sorted(root.glob("results/*/compare.csv")):
+        lists += [r[k] for r in csv.DictReader(open(f)) for k in ("scores_a", "scores_b") if r.get(k)]
+    for f in sorted(root.glob("results/*/arms.csv")):
+        lists += [r[k] for r in csv.DictReader(open(f)) for k in ("far_runs", "uniform_runs") if r.get(k)]
+    out = set()
+    for text in lists:
+        x = [float(v) for v in text.split()]
+        out |= {(f"{min(x):.{d}f}", f"{max(x):.{d}f}") for d in (2, 3)}
+    return out
+
+
+def wrong_ranges(text: str, ranges: set) -> list:
+    return [m.group(0) for m in RUN_RANGE.finditer(" ".join(text.split())) if m.groups() not in ranges]
+
+
+@pytest.mark.parametrize("where", ["docs/results.md", "notebooks"])
+def test_every_quoted_range_of_runs_is_an_arms_runs(where):
+    ranges = run_ranges(ROOT)
+    bad = {n: wrong_ranges(t, ranges) for n, t in prose(where).items()}
+    assert not {n: v for n, v in bad.items() if v}, bad
+
+
+def test_an_edited_range_of_runs_is_caught():
+    ranges, text = run_ranges(ROOT), " ".join(prose("docs/results.md")["What this says"].split())
+    old = "its five runs score 0.77-0.93"
+    assert old in text and not wrong_ranges(text, ranges)
+    assert wrong_ranges(text.replace(old, "its five runs score 0.67-0.93"), ranges) == ["runs score 0.67-0.93"]
