@@ -1,7 +1,7 @@
 """ppo.py against Stable-Baselines3's PPO on tasks neither was tuned for here, at matched settings, run by run.
 
 Dependencies: numpy, torch, gymnasium[mujoco], stable-baselines3 (requirements-bench.txt); prcg_minimal.ppo,
-prcg_minimal.experiments.stats; benchmarks/ppo_vs_sb3.py (one run of each side).
+prcg_minimal.experiments.stats, .csvio; benchmarks/ppo_vs_sb3.py (one run of each side).
 
 Where every PPO reaches the task's maximum (InvertedPendulum at 50k steps, benchmarks/ppo_vs_sb3.py), a comparison
 cannot tell a good PPO from a subtly broken one. Here three tasks, one of them without early termination:
@@ -44,7 +44,6 @@ every file under OUT/runs/ and writes OUT/runs.csv, OUT/arms.csv and OUT/compare
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import platform
@@ -59,7 +58,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ppo_vs_sb3 import run_ours, run_sb3  # noqa: E402
 
 from prcg_minimal import ppo  # noqa: E402
-from prcg_minimal.experiments import stats  # noqa: E402
+from prcg_minimal.experiments import csvio, stats  # noqa: E402
 
 TASKS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5", "HalfCheetah-v5")
 ARMS = ("ours", "ours-sb3", "sb3")
@@ -102,13 +101,6 @@ def run_all(tasks, arms, seeds, steps: int, out: Path) -> None:
                       f"steps/cpu-s, {time.time() - t:5.0f} s", flush=True)
 
 
-def _write(path: Path, rows: list) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-
 def summarize(out: Path) -> tuple[list, list]:
     """(arms rows, comparison rows) from every row file under out/runs/; writes runs.csv, arms.csv, compare.csv."""
     rows = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
@@ -138,10 +130,10 @@ def summarize(out: Path) -> tuple[list, list]:
                               low="" if slo is None else round(slo, 1), high="" if shi is None else round(shi, 1),
                               verdict=word, speed_ratio=round(float(speed), 2)))
     flat = [{k: v for k, v in r.items() if k != "evals"} for r in rows]
-    _write(out / "runs.csv", flat)
-    _write(out / "arms.csv", arms_rows)
+    csvio.write_rows(out / "runs.csv", flat)
+    csvio.write_rows(out / "arms.csv", arms_rows)
     if diffs:
-        _write(out / "compare.csv", diffs)
+        csvio.write_rows(out / "compare.csv", diffs)
     return arms_rows, diffs
 
 
