@@ -201,12 +201,16 @@ def log_row(it: int, event: str, rows: list, ups: list, update_s: float) -> dict
     return row
 
 
-def progress_line(row: dict, cfg: PRCGConfig, seconds: float) -> str:
-    """One iteration in one short line: every learner's pool size, good starts kept and training success."""
+def progress_line(row: dict, cfg: PRCGConfig, seconds: float, eta_s: float | None = None) -> str:
+    """One iteration in one short line: every learner's pool size, good starts kept and training success, the
+    swaps, the iteration's seconds and env steps per second, and (eta_s given) the time left."""
     per = lambda k, f: "/".join(format(row[f"{k}_{n}"], f) for n in range(cfg.m))  # noqa: E731
-    swaps = f" swap {row['swaps']}" if row["swaps"] else ""
-    return (f"it {row['iteration']}/{cfg.iterations} pool {per('pool', 'd')} good {per('good', 'd')} "
-            f"success {per('train_success', '.2f')}{swaps} ({seconds:.1f} s)")
+    width = len(str(cfg.iterations))
+    swaps = f" swap [{row['swaps']}]" if row["swaps"] else ""
+    eta = "" if eta_s is None else f" ETA {int(eta_s) // 60}m{int(eta_s) % 60:02d}s"
+    return (f"it {row['iteration']:{width}d}/{cfg.iterations} pool {per('pool', 'd')} good {per('good', 'd')} "
+            f"success {per('train_success', '.2f')}{swaps} ({seconds:.1f} s, "
+            f"{row['env_steps'] / max(seconds, 1e-9):.0f} steps/s){eta}")
 
 
 def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = None,

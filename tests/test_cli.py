@@ -18,7 +18,7 @@ def test_train_evaluate_and_resume_on_point(tmp_path, capsys):
     cli.main(["train", "--task", "point", "--method", "prcg", "--m", "2", "--K", "2", "--iterations", "4", "--tiny",
               "--eval-every", "2", "--eval-episodes", "2", "--resume", "--out", str(out)])
     text = capsys.readouterr().out
-    assert "it    2/4 pool" in text and "it    4/4" in text and "swap [0-1]" in text and "ETA" in text
+    assert "it 2/4 pool" in text and "it 4/4" in text and "swap [0-1]" in text and "ETA" in text
     rows = list(csv.DictReader(open(out / "progress.csv")))
     assert [r["iteration"] for r in rows] == ["1", "2", "3", "4"] and rows[3]["exp6_1"] != ""
     cli.main(["evaluate", "--run", str(out), "--episodes", "2"])

@@ -53,14 +53,6 @@ def run_meta(cfg, rcg_cfg, ppo_cfg, seed: int, fast) -> dict:
                                   "path": fast.name if fast else "plain"}))
 
 
-def progress_line(row: dict, cfg) -> str:
-    per = lambda k, f: "/".join(format(row[f"{k}_{n}"], f) for n in range(cfg.m))  # noqa: E731
-    eta = int(row["eta_s"])
-    return (f"it {row['iteration']:4d}/{cfg.iterations} pool {per('pool', 'd')} good {per('good_frac', '.2f')} "
-            f"succ {per('train_success', '.2f')} swap [{row['swaps']}] {row['steps_per_s']:.0f} steps/s "
-            f"ETA {eta // 60}m{eta % 60:02d}s")
-
-
 class RunFolder(swap.Hooks):
     """swap.Hooks for a run folder. evaluate_fn(learners) -> extra columns, every eval_every iterations and at the
     last (0: never); checkpoint_every 0 writes only at the end. out_dir None keeps everything in memory (the
@@ -111,7 +103,7 @@ class RunFolder(swap.Hooks):
         row.update(time_s=self.times[-1], steps_per_s=row["env_steps"] / self.times[-1],
                    eta_s=float(np.mean(self.times)) * (self.cfg.iterations - it))
         if self.verbose:
-            print(progress_line(row, self.cfg), flush=True)
+            print(swap.progress_line(row, self.cfg, row["time_s"], row["eta_s"]), flush=True)
         if self.out is not None:
             csvio.write_rows(self.out / "progress.csv", history)
         if self.out is not None and (it == self.last or (self.checkpoint_every and it % self.checkpoint_every == 0)):
