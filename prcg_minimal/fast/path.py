@@ -1,12 +1,12 @@
 """FastPath: which fast paths a run uses, and the plug points swap.train takes them through.
 
-Project dependencies: prcg_minimal.swap, .fast.lockstep, .fast.stacked (and .fast.parallel for workers > 1).
+Project dependencies: prcg_minimal.swap, .rcg, .fast.lockstep, .fast.stacked (and .fast.parallel for workers > 1).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from prcg_minimal import swap
+from prcg_minimal import rcg, swap
 from prcg_minimal.fast import lockstep, stacked
 
 
@@ -34,7 +34,7 @@ class FastPath:
 
     @property
     def learner_cls(self):
-        return lockstep.LockstepLearner if self.lockstep_walks else swap.rcg.RCGLearner
+        return lockstep.LockstepLearner if self.lockstep_walks else rcg.RCGLearner
 
     @property
     def update(self):
