@@ -20,8 +20,9 @@ so the paper's (tanh, identity) actor  mean(s) = W3 (W2 tanh(W1 z + b1) + b2) + 
 layers are kept. Products are taken in float64, then stored as float32.
 
 Besides the actors: `combined` names policies that are the mean of some actors' mean actions (the ensemble
-baseline's "ens" = mean of "0" and "1"), `action_scale` (optional) multiplies every policy's output, and
-`meta` is a JSON string (task, method, seed, iteration, fidelity, the reported policy, ...).
+baseline's "ens" = mean of "0" and "1"; the reader takes that mean itself, as baselines.ensemble_policy does, so
+that it needs numpy alone: tests/test_policy_file.py holds the two equal), `action_scale` (optional) multiplies
+every policy's output, and `meta` is a JSON string (task, method, seed, iteration, fidelity, the reported policy, ...).
 
 File layout (np.savez_compressed, no pickles; W_i is (in, out), the transpose of nn.Linear's, for the
 row-vector form above):
