@@ -44,7 +44,6 @@ every file under OUT/runs/ and writes OUT/runs.csv, OUT/arms.csv and OUT/compare
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import platform
@@ -65,12 +64,7 @@ TASKS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5", "HalfCheetah-v5")
 ARMS = ("ours", "ours-sb3", "sb3")
 SB3_SETTINGS = ppo.PPOConfig(hidden=(64, 64), activations=("tanh", "tanh"), batch_steps=2048, lr_schedule="constant",
                              max_grad_norm=0.5, obs_norm=False)
-# One change at a time from PPOConfig() towards SB3_SETTINGS (the batch, 2,056 against 2,048, left out): where `ours`
-# is behind `sb3`, these arms say which setting it is. Each is compared with `ours`.
-ONE_CHANGE = {"ours+net": dict(hidden=(64, 64), activations=("tanh", "tanh")),
-              "ours+const-lr": dict(lr_schedule="constant"), "ours+clip": dict(max_grad_norm=0.5),
-              "ours+no-norm": dict(obs_norm=False)}
-COMPARISONS = (("ours-sb3", "sb3"), ("ours", "sb3"), ("ours", "ours-sb3")) + tuple((a, "ours") for a in ONE_CHANGE)
+COMPARISONS = (("ours-sb3", "sb3"), ("ours", "sb3"), ("ours", "ours-sb3"))
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -83,11 +77,8 @@ def one_run(task: str, arm: str, seed: int, steps: int) -> dict:
         res = run_ours(seed, steps, env=task, cfg=SB3_SETTINGS, eval_every=every)
     elif arm == "sb3":
         res = run_sb3(seed, steps, False, env=task, eval_every=every)
-    elif arm in ONE_CHANGE:
-        res = run_ours(seed, steps, env=task, cfg=dataclasses.replace(ppo.PPOConfig(), **ONE_CHANGE[arm]),
-                       eval_every=every)
     else:
-        raise ValueError(f"arm must be one of {list(ARMS) + list(ONE_CHANGE)}; got {arm!r}")
+        raise ValueError(f"arm must be one of {list(ARMS)}; got {arm!r}")
     return dict(task=task, arm=arm, seed=seed, steps=res["steps"], score=res["evals"][-1][1],
                 evals=[list(e) for e in res["evals"]], steps_per_s=round(res["sps"], 1),
                 steps_per_cpu_s=round(res["cpu_sps"], 1), host=platform.node(), cpus=os.cpu_count())
@@ -106,7 +97,7 @@ def run_all(tasks, arms, seeds, steps: int, out: Path) -> None:
                 t = time.time()
                 row = one_run(task, arm, seed, steps)
                 f.write_text(json.dumps(row) + "\n")
-                print(f"{task:26s} {arm:13s} seed {seed}: score {row['score']:8.1f}, {row['steps_per_cpu_s']:6.0f} "
+                print(f"{task:26s} {arm:9s} seed {seed}: score {row['score']:8.1f}, {row['steps_per_cpu_s']:6.0f} "
                       f"steps/cpu-s, {time.time() - t:5.0f} s", flush=True)
 
 
@@ -120,7 +111,7 @@ def summarize(out: Path) -> tuple[list, list]:
         by.setdefault((r["task"], r["arm"]), []).append(r)
     arms_rows, diffs = [], []
     for task in [t for t in TASKS if any(k[0] == t for k in by)]:
-        for arm in [a for a in (*ARMS, *ONE_CHANGE) if (task, a) in by]:
+        for arm in [a for a in ARMS if (task, a) in by]:
             rs = sorted(by[(task, arm)], key=lambda r: r["seed"])
             scores = [r["score"] for r in rs]
             m, lo, hi = stats.bootstrap_ci(scores)
@@ -149,8 +140,7 @@ def summarize(out: Path) -> tuple[list, list]:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
-    ap.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS) + list(ONE_CHANGE),
-                    help="default the three arms; the ours+... arms change one setting of PPOConfig() each")
+    ap.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--steps", type=int, default=100_000, help="env steps per run (rounded up to whole batches)")
     ap.add_argument("--out", default=str(ROOT / "results" / "ppo_vs_sb3_tasks"))
@@ -163,9 +153,9 @@ def main(argv=None) -> None:
     if not args.summarize_only:
         run_all(args.tasks, args.arms, args.seeds, args.steps, out)
     arms_rows, diffs = summarize(out)
-    print(f"\n{'task':26s} {'arm':13s} runs  IQM final return [95% interval]   min / max   steps/cpu-s")
+    print(f"\n{'task':26s} {'arm':9s} runs  IQM final return [95% interval]   min / max   steps/cpu-s")
     for r in arms_rows:
-        print(f"{r['task']:26s} {r['arm']:13s} {r['runs']:4d}  {r['iqm']:8.1f} [{r['low']:8.1f}, {r['high']:8.1f}]  "
+        print(f"{r['task']:26s} {r['arm']:9s} {r['runs']:4d}  {r['iqm']:8.1f} [{r['low']:8.1f}, {r['high']:8.1f}]  "
               f"{r['min']:7.1f} / {r['max']:7.1f}  {r['steps_per_cpu_s']:6.0f}")
     print()
     for d in diffs:
