@@ -105,3 +105,15 @@ def test_a_maze_marker_gives_each_arms_rates_and_why_an_interval_is_missing(tmp_
     assert results_doc.render("maze m", tmp_path).splitlines()[2:] == [
         "| RCG | 0.41 [0.00, 1.00] | 0.00 1.00 0.22 0.00 1.00 | 1.00 (every run) | 2/5 |",
         "| PRCG(4,20) | 0.50 (exploratory) | 0.00 0.50 1.00 | 0.40 (exploratory) | 1/3 |"]
+
+
+def test_a_maze_comparison_gives_its_intervals_the_paired_one_and_why_one_is_missing(tmp_path):
+    (tmp_path / "compare.csv").write_text(
+        "a,b,score,runs_a,runs_b,iqm_diff,ci_low,ci_high,verdict,scores_a,scores_b,paired_diff,paired_low,paired_high\n"
+        "RCG,PPO,far,10,10,0.345,-0.333,0.845,no difference detected,,,,,\n"
+        "\"PRCG(4,20)\",RCG,uniform,10,10,-0.105,-0.255,0.045,no difference detected,,,-0.099,-0.219,0.017\n"
+        "RCG,PPO,uniform,3,3,0.2,,,exploratory,,,,,\n")
+    assert results_doc.maze_compare(tmp_path / "compare.csv").splitlines()[2:] == [
+        "| RCG - PPO | far | +0.34 [-0.33, +0.84] | - | no difference detected |",
+        "| PRCG(4,20) - RCG | uniform | -0.10 [-0.26, +0.04] | -0.10 [-0.22, +0.02] | no difference detected |",
+        "| RCG - PPO | uniform | +0.20 (exploratory) | - | exploratory |"]

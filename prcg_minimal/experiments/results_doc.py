@@ -13,6 +13,7 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: confirm -->                          confirm.markdown(): design.md 5b's replication, or how many are in
     <!-- report: table PATH -->                       the CSV results/PATH as it is, one row per line (a benchmark's)
     <!-- report: maze TASK -->                        maze_arms(): results/TASK/arms.csv (`prcg_minimal maze`)
+                                                      (maze_compare() renders its compare.csv, for notebook 09)
     ... generated lines ...
     <!-- /report -->
 
@@ -71,6 +72,23 @@ def maze_arms(path: Path) -> str:
              "|---|---|---|---|---|"]
     lines += [f"| {r['label']} | {rate(r, 'far')} | {r['far_runs']} | {rate(r, 'uniform')} | "
               f"{r['far_fixed_solved']}/{r['runs']} |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def maze_compare(path: Path) -> str:
+    """A maze result's differences (its compare.csv): a - b with its 95% interval and, where given, the paired one,
+    or the word for why there is none, and the verdict."""
+    def diff(d: dict, k: str, lo: str, hi: str) -> str:
+        if d.get(k) in (None, ""):
+            return "-"
+        if d[lo] == "":
+            return f"{float(d[k]):+.2f} ({d['verdict']})"
+        return f"{float(d[k]):+.2f} [{float(d[lo]):+.2f}, {float(d[hi]):+.2f}]"
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    lines = ["| difference | score | a - b [95%] | paired [95%] | verdict |", "|---|---|---|---|---|"]
+    lines += [f"| {d['a']} - {d['b']} | {d['score']} | {diff(d, 'iqm_diff', 'ci_low', 'ci_high')} | "
+              f"{diff(d, 'paired_diff', 'paired_low', 'paired_high')} | {d['verdict']} |" for d in rows]
     return "\n".join(lines) + "\n"
 
 
