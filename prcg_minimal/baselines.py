@@ -6,7 +6,9 @@ Ensemble of 2 RCG models
     Two RCG learners trained side by side with no exchange at all (swap strategy "none", m = 2).
     The ensemble's policy averages the two actors' mean actions: a(s) = (mu_1(s) + mu_2(s)) / 2.
     (The paper does not say how the two are combined; averaging Gaussian means is the simplest
-    combination that uses both actors on every state.)
+    combination that uses both actors on every state.) Training is all this file does for it: the
+    average is how the ensemble is judged, so the harness writes it, once, for live runs and policy
+    files alike (experiments/policy_file.combine; in a project of your own it is one np.mean).
 
 ARCG(m, K): asynchronous RCG in the style of A3C (Mnih et al. 2016)
     A global actor-critic theta_g. Each of the m workers trains a local copy theta_w with its own RCG
@@ -24,7 +26,6 @@ from __future__ import annotations
 
 import copy
 
-import numpy as np
 import torch
 
 try:
@@ -37,14 +38,8 @@ except ImportError:  # copied beside swap.py, rcg.py and ppo.py
 # ---------------------------------------------------------------------------------------------------
 # Ensemble
 # ---------------------------------------------------------------------------------------------------
-def ensemble_policy(policies: list):
-    """obs -> the mean of the policies' mean actions; `policies` are callables obs -> mean action, e.g.
-    [ppo.numpy_policy(ln.agent.actor) for ln in learners]."""
-    return lambda obs: np.mean([f(obs) for f in policies], axis=0)
-
-
 def train_ensemble(iterations: int, env_fn, seed: int, rcg_cfg=None, ppo_cfg=None, **kw):
-    """Two independent RCG learners (no exchange); combine them afterwards with ensemble_policy. kw: swap.train's
+    """Two independent RCG learners (no exchange); average their mean actions afterwards. kw: swap.train's
     hooks and fast. Returns what swap.train returns."""
     return swap.train(swap.PRCGConfig(m=2, strategy="none", iterations=iterations), env_fn, seed, rcg_cfg, ppo_cfg,
                       **kw)

@@ -16,15 +16,6 @@ def point_env():
     return gym.wrappers.TimeLimit(PointEnv(), max_episode_steps=10)
 
 
-def test_ensemble_policy_is_the_mean_of_the_mean_actions():
-    g = torch.Generator().manual_seed(0)
-    agents = [ppo.make_agent(4, 2, PPO_T, g) for _ in range(2)]
-    obs = np.array([0.1, -0.2, 0.3, 0.4], np.float32)
-    means = [ppo.numpy_policy(a.actor) for a in agents]
-    want = (means[0](obs) + means[1](obs)) / 2
-    np.testing.assert_allclose(baselines.ensemble_policy(means)(obs), want, rtol=1e-6)
-
-
 def test_async_sync_sends_updates_and_takes_the_global_model_back():
     learners, _ = swap.make_learners(swap.PRCGConfig(m=2, strategy="none", iterations=1), point_env, 0, RCG_T, PPO_T)
     ex = baselines.AsyncExchange(K=1)  # sync at every iteration

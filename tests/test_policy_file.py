@@ -82,11 +82,27 @@ def test_file_actions_equal_the_live_actors(trained):
     assert policy_file.load_meta(trained["prcg"]["file"]) == META | {"method": "prcg"}
 
 
+def test_combine_is_the_mean_of_the_mean_actions():
+    g = torch.Generator().manual_seed(0)
+    agents = [ppo.make_agent(4, 2, ppo.PPOConfig.tiny(), g) for _ in range(2)]
+    obs = np.array([0.1, -0.2, 0.3, 0.4], np.float32)
+    means = [ppo.numpy_policy(a.actor) for a in agents]
+    out = policy_file.combine(means)(obs)
+    assert out.dtype == np.float32 and out.shape == (2,)
+    np.testing.assert_allclose(out, (means[0](obs) + means[1](obs)) / 2, rtol=1e-6)
+    assert not np.allclose(out, means[0](obs))  # the two actors differ, so the mean is neither of them
+
+
+def test_combine_refuses_no_policies():
+    with pytest.raises(ValueError, match=r"^combine: policies must hold at least one policy; got none$"):
+        policy_file.combine([])
+
+
 def test_ensemble_file_holds_the_combined_policy(trained):
     agents, pols = trained["ensemble"]["agents"], policy_file.load(trained["ensemble"]["file"])
     assert list(pols) == ["0", "1", "ens"] and [m.name for m in pols["ens"].members] == ["0", "1"]
     obs = _obs(16, 4, seed=1)
-    live = baselines.ensemble_policy([folded_mean(a.actor) for a in agents])
+    live = runs.policies("ensemble", agents)["ens"]  # the live run's ensemble, as the harness evaluates it
     np.testing.assert_allclose(np.stack([pols["ens"](o) for o in obs]), np.stack([live(o) for o in obs]),
                                rtol=0, atol=1e-5)
     np.testing.assert_allclose(pols["ens"](obs), 0.5 * (pols["0"](obs) + pols["1"](obs)), rtol=0, atol=1e-7)
@@ -338,7 +354,8 @@ def test_render_and_evaluate_choose_the_reported_policy_on_the_same_selection_ep
     assert [float(r["selection_score"]) for r in again] == [float(r["selection_score"]) for r in rows]
 
 
-@pytest.mark.parametrize("name", ["key_prcg-m4-K20_it200_s0", "grasp_prcg-m4-K20_it500_s0", "door_rcg-m1_it200_s0"])
+@pytest.mark.parametrize("name", ["key_prcg-m4-K20_it200_s0", "grasp_prcg-m4-K20_it500_s0", "door_rcg-m1_it200_s0",
+                                  "grasp_ensemble-m2_it500_s0"])  # the last: a combined policy
 def test_committed_policies_replay_their_recorded_test_outcomes(name):
     """A committed run's policies.npz, through this code's reader and envs, plays its first test episodes as the
     export recorded them in final.csv (kinematic fidelity, the reported policy)."""

@@ -20,8 +20,9 @@ so the paper's (tanh, identity) actor  mean(s) = W3 (W2 tanh(W1 z + b1) + b2) + 
 layers are kept. Products are taken in float64, then stored as float32.
 
 Besides the actors: `combined` names policies that are the mean of some actors' mean actions (the ensemble
-baseline's "ens" = mean of "0" and "1"; the reader takes that mean itself, as baselines.ensemble_policy does, so
-that it needs numpy alone: tests/test_policy_file.py holds the two equal), `action_scale` (optional) multiplies
+baseline's "ens" = mean of "0" and "1"). `combine` below is the one place that mean is written: the reader uses it,
+and so does the harness for a live run's ensemble (experiments/runs.policies), so the two cannot drift apart and
+the reader still needs numpy alone. `action_scale` (optional) multiplies
 every policy's output, and `meta` is a JSON string (task, method, seed, iteration, fidelity, the reported policy, ...).
 
 File layout (np.savez_compressed, no pickles; W_i is (in, out), the transpose of nn.Linear's, for the
@@ -35,6 +36,7 @@ row-vector form above):
     actor/<name>/log_std (act_dim,) float32
     combined/<name> (k,) str: the member actors
 
+    combine(policies) -> obs -> the mean of their mean actions (float32)
     save(path, actors, combined=None, action_scale=None, meta=None) -> Path
     load(path) -> {name: MeanPolicy}   (actors and combined policies; obs (obs_dim,) or (N, obs_dim))
     load_meta(path) -> dict;  sizes(path) -> {actor name: stored numbers}
@@ -56,6 +58,15 @@ _ACTIVATIONS = {"tanh": np.tanh, "relu": lambda h: np.maximum(h, 0), "identity":
 _TORCH_NAMES = {"Tanh": "tanh", "ReLU": "relu", "Identity": "identity"}  # ppo.py's hidden activation modules
 
 
+def combine(policies: list):
+    """obs -> the mean of the policies' mean actions, float32: the ensemble baseline's one policy (PRCG Sec. 5.2
+    leaves the combination open; averaging the Gaussian means uses both actors on every state). `policies` are
+    callables obs -> mean action of one shape, e.g. numpy actors or MeanPolicies."""
+    if not policies:
+        raise ValueError("combine: policies must hold at least one policy; got none")
+    return lambda obs: np.mean([f(obs) for f in policies], axis=0).astype(np.float32)
+
+
 class MeanPolicy:
     """A deterministic policy from a file: obs (obs_dim,) or (N, obs_dim) -> mean action (act_dim,) or
     (N, act_dim), float32, as the actor's mean. A combined policy averages its members' outputs."""
@@ -65,15 +76,13 @@ class MeanPolicy:
         self.name, self.obs_dim, self.act_dim = name, obs_dim, act_dim
         self.members = tuple(members)  # a combined policy's member MeanPolicies; () for an actor
         self.log_std = log_std  # an actor's Gaussian log-std (act_dim,); None for a combined policy
-        self._forward = forward
+        self._forward = combine(self.members) if self.members else forward
 
     def __call__(self, obs) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
         if obs.ndim not in (1, 2) or obs.shape[-1] != self.obs_dim:
             raise ValueError(f"policy {self.name!r}: obs must have shape ({self.obs_dim},) or "
                              f"(N, {self.obs_dim}); got {obs.shape}")
-        if self.members:
-            return np.mean([m(obs) for m in self.members], axis=0).astype(np.float32)
         return self._forward(obs)
 
     def __repr__(self) -> str:

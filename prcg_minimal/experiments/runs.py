@@ -1,7 +1,8 @@
 """One run: train it into a run folder, load it back, and judge its policies on the six experiments.
 
 Project dependencies: prcg_minimal.swap, .baselines, .evaluate, .rcg, .ppo; prcg_minimal.fast.folded (the
-numpy policies every evaluation uses); prcg_minimal.experiments.registry, .checkpoints, .provenance, .csvio.
+numpy policies every evaluation uses); prcg_minimal.experiments.registry, .checkpoints, .provenance, .csvio,
+.policy_file (its combine: the ensemble's mean, written once for live runs and policy files).
 
     train_run(task, method, out, seed, ...)      the CLI's `train`; reproduce.train for the figures' runs
     load_run(run) -> Loaded                      a run folder's run.json, checkpoint and agents
@@ -22,7 +23,7 @@ import numpy as np
 import torch
 
 from prcg_minimal import baselines, evaluate, ppo, swap
-from prcg_minimal.experiments import checkpoints, csvio, provenance, registry
+from prcg_minimal.experiments import checkpoints, csvio, policy_file, provenance, registry
 from prcg_minimal.fast.folded import folded_mean
 
 
@@ -32,7 +33,7 @@ def policies(method: str, agents: list, exchange=None) -> dict:
     out = {str(n): folded_mean(a.actor) for n, a in enumerate(agents)}
     kind = registry.method(method).reported
     if kind == "ensemble":
-        out[registry.REPORTED_NAME[kind]] = baselines.ensemble_policy(list(out.values()))
+        out[registry.REPORTED_NAME[kind]] = policy_file.combine(list(out.values()))
     elif kind == "global":
         out[registry.REPORTED_NAME[kind]] = folded_mean(exchange.global_agent(agents[0]).actor)
     return out
