@@ -12,7 +12,7 @@ import torch
 from PIL import Image
 
 from prcg_minimal import __main__ as cli
-from prcg_minimal import baselines, evaluate, ppo
+from prcg_minimal import evaluate, ppo
 from prcg_minimal.experiments import policy_file, registry, replay, reproduce, runs
 from prcg_minimal.fast.folded import folded_mean
 
