@@ -26,7 +26,7 @@ def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, tas
     import matplotlib.pyplot as plt
 
     out = Path(out)
-    hist, learners, _ = runs.train_run(task, "prcg", out, seed=seed, m=4, K=20, iterations=iterations, eval_every=5,
+    hist, learners, _ = runs.train_run(task, "prcg", out, seed=seed, m=4, iterations=iterations, eval_every=5,
                                        eval_episodes=eval_episodes, checkpoint_every=0, fast=fast)
     starts = np.concatenate([ln.pool.starts for ln in learners])
     found = np.concatenate([ln.pool.found for ln in learners])
