@@ -76,6 +76,45 @@ def test_a_complete_family_is_tested_and_holm_adjusted(tmp_path):
     assert [h1["p_holm"], h2["p_holm"]] == pytest.approx(stats.holm([h1["p"], h2["p"]]))
     assert h1["called"] == h2["called"] == "confirmed: ahead"
     assert h2["ci_low"] < h2["diff"] < h2["ci_high"]
+    assert confirm.analyse(tmp_path, tmp_path)["pooled"] is None  # no seeds 0-19 there: no estimate is made up
+    # pooled over seeds 0-59: the fresh 40 with 20 earlier runs that solve Experiment 3 on every seed in both arms
+    for s in confirm.EARLIER_SEEDS:
+        for prefix in (a, b):
+            _fake_run(tmp_path / "earlier", f"{prefix}_s{s}", s, 1.0, 0.5)
+    pool = confirm.analyse(tmp_path, tmp_path / "earlier")["pooled"]
+    assert pool["n"] == 60 and pool["H1"][:3] == ("48/60", "32/60", pytest.approx(16 / 60))
+    assert pool["H1"][3] < 16 / 60 < pool["H1"][4]
+    md = confirm.markdown(tmp_path, tmp_path / "earlier")
+    assert "| H1 | exp 3 seeds solved | 28/40 | 12/40 |" in md and "- H1: PRCG(4,20) 48/60, RCG best-of-4 32/60" in md
+    assert "Power of H1 at alpha 0.025 (Holm's first step), 40 seeds a side: 0.91 at 0.70 vs 0.30; 0.29 at 0.60 vs 0.40." in md
+
+
+def test_h1_power_is_exact():
+    # one seed a side: every table has p = 1 (the two tables of one success are equally likely), so no rejection
+    assert confirm.h1_power(0.9, 0.1, 1, 0.05) == 0.0
+    # equal rates: the power is the test's size, at most alpha (Fisher's test is conservative)
+    assert 0 < confirm.h1_power(0.5, 0.5, 20, 0.05) <= 0.05
+    # the plan's table (design.md 5b), by enumeration
+    assert [round(confirm.h1_power(0.7, 0.3, n, 0.025), 2) for n in (20, 30, 40)] == [0.54, 0.76, 0.91]
+    assert round(confirm.h1_power(0.6, 0.4, 40, 0.025), 2) == 0.29
+
+
+def test_h2_power_in_closed_form():
+    assert confirm.h2_power(0.0, 0.1, 0.1, 10, 0.05) == pytest.approx(0.05)
+    # se = sqrt(2 * 0.1^2 / 8) = 0.05, so diff 0.05 * (1.959964 + 1) gives power Phi(1) + Phi(-4.92)
+    assert confirm.h2_power(0.05 * 2.959964, 0.1, 0.1, 8, 0.05) == pytest.approx(0.841345, abs=1e-5)
+    assert confirm.h2_power(-0.1, 0.09, 0.08, 40, 0.025) == confirm.h2_power(0.1, 0.09, 0.08, 40, 0.025)
+
+
+def test_the_earlier_seeds_give_the_numbers_the_plan_was_made_from():
+    """design.md 5b's motivation: seeds 0-19 solve Experiment 3 on 14/20 against 6/20 seeds, and their H2 scores
+    have the per-run sds that the power of H2 assumes."""
+    sc = confirm.scores(ROOT / "results", confirm.EARLIER_SEEDS)
+    (a, va), (b, vb) = sc.items()
+    assert len(va) == len(vb) == 20
+    assert sum(x[0] for x in va.values()) == 14 and sum(x[0] for x in vb.values()) == 6
+    sds = [round(float(np.std([x[1] for x in v.values()], ddof=1)), 2) for v in (va, vb)]
+    assert tuple(sds) == confirm.H2_SDS
 
 
 def test_import_refuses_runs_outside_the_plan_or_the_pinned_commit(tmp_path):

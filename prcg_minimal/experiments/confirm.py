@@ -13,6 +13,9 @@ every planned run is in (no interim look):
     H2        mean success over Experiments 5 and 6, kinematic, one score per run: permutation test of the
               difference of means, two-sided; percentile bootstrap interval of the difference of means
     family    Holm over {H1, H2} at alpha 0.05 (stats.holm); intervals at the Bonferroni level 1 - alpha / 2
+    power     beside each verdict, at the plan's effects (POWER_AT): H1 exact, by enumerating both binomials;
+              H2 from the normal model of the plan (the per-run sds of seeds 0-19), in closed form
+    pooled    seeds 0-59 together (0-19 from results/runs/): estimates beside the verdict; they decide nothing
 
     python -m prcg_minimal.experiments.confirm import PINNED_RESULTS PINNED_RUNS   # copy and stamp exports
     python -m prcg_minimal.experiments.confirm report                              # the table, or "waiting"
@@ -42,6 +45,10 @@ ROOT = "results/confirm"
 N_PERM, N_BOOT = 100_000, 10_000
 H1_EXP, H2_EXPS = 3, (5, 6)
 LEVEL_BAND = stats.LEVEL_BAND
+EARLIER_SEEDS = tuple(range(20))  # the seeds whose result the plan tests; pooled with SEEDS as estimates only
+POWER_AT = {"H1": ((0.70, 0.30), (0.60, 0.40)),  # (rate a, rate b): seeds 0-19's, and the smaller effect named
+            "H2": (0.05, 0.026)}  # mean differences: seeds 0-19's IQM difference, and their mean difference
+H2_SDS = (0.09, 0.08)  # per-run sds of the H2 score on seeds 0-19 (PRCG(4,20), RCG best-of-4): the plan's model
 
 
 def planned_names() -> list:
@@ -125,6 +132,28 @@ def called(p_adj: float, low: float, high: float, level_band: float | None = Non
     return "not confirmed at this power"
 
 
+def h1_power(rate_a: float, rate_b: float, n: int, alpha: float) -> float:
+    """Exact power of fisher_exact at `alpha` with n seeds a side: the probability, over both binomials, of a
+    table whose p-value is below alpha."""
+    pa = [comb(n, k) * rate_a ** k * (1 - rate_a) ** (n - k) for k in range(n + 1)]
+    pb = [comb(n, k) * rate_b ** k * (1 - rate_b) ** (n - k) for k in range(n + 1)]
+    return float(sum(pa[i] * pb[j] for i in range(n + 1) for j in range(n + 1) if fisher_exact(i, n, j, n) < alpha))
+
+
+def h2_power(diff: float, sd_a: float, sd_b: float, n: int, alpha: float) -> float:
+    """Power of a two-sided test of a difference of means at `alpha`, n runs a side, normal scores with these sds:
+    P(|Z| > z_(1 - alpha/2)) for Z ~ N(diff / se, 1), se = sqrt((sd_a^2 + sd_b^2) / n)."""
+    nd, se = NormalDist(), ((sd_a ** 2 + sd_b ** 2) / n) ** 0.5
+    z = nd.inv_cdf(1 - alpha / 2)
+    return float(nd.cdf(diff / se - z) + nd.cdf(-diff / se - z))
+
+
+def powers(n: int = len(SEEDS), alpha: float = ALPHA / len(FAMILY)) -> dict:
+    """{hypothesis: [(effect as printed, power)]} at POWER_AT, at Holm's first step (alpha / 2)."""
+    return {"H1": [(f"{ra:.2f} vs {rb:.2f}", h1_power(ra, rb, n, alpha)) for ra, rb in POWER_AT["H1"]],
+            "H2": [(f"{d:+.3f}", h2_power(d, *H2_SDS, n, alpha)) for d in POWER_AT["H2"]]}
+
+
 # --- the analysis --------------------------------------------------------------------------------------------
 
 def scores(root: str | Path = ROOT, seeds=SEEDS, runs_dir: str = "runs") -> dict:
@@ -141,8 +170,9 @@ def scores(root: str | Path = ROOT, seeds=SEEDS, runs_dir: str = "runs") -> dict
     return out
 
 
-def analyse(root: str | Path = ROOT) -> dict:
-    """The plan's table once all of SEEDS are in for both arms, else {"complete": False, "in": {arm: n}}."""
+def analyse(root: str | Path = ROOT, earlier_root: str | Path = "results") -> dict:
+    """The plan's table once all of SEEDS are in for both arms, else {"complete": False, "in": {arm: n}}; with it
+    the power at the plan's effects and the pooled estimates (seeds 0-19 from earlier_root/runs/)."""
     sc = scores(root)
     have = {arm: len(v) for arm, v in sc.items()}
     if any(n < len(SEEDS) for n in have.values()):
@@ -162,11 +192,26 @@ def analyse(root: str | Path = ROOT) -> dict:
              "a_value": f"{a[:, 1].mean():.3f}", "b_value": f"{b[:, 1].mean():.3f}",
              "diff": float(a[:, 1].mean() - b[:, 1].mean()), "ci_low": lo2, "ci_high": hi2,
              "p": p[1], "p_holm": adj[1], "called": called(adj[1], lo2, hi2, LEVEL_BAND)}]
-    return {"complete": True, "level": level, "rows": rows}
+    return {"complete": True, "level": level, "rows": rows, "power": powers(n), "pooled": pooled(sc, earlier_root)}
 
 
-def markdown(root: str | Path = ROOT) -> str:
-    res = analyse(root)
+def pooled(fresh: dict, earlier_root: str | Path = "results") -> dict | None:
+    """Estimates over seeds 0-59: the fresh scores with seeds 0-19's from earlier_root/runs/, 95% intervals
+    (Newcombe for H1, the percentile bootstrap for H2). None where seeds 0-19 are not all there."""
+    old = scores(earlier_root, EARLIER_SEEDS)
+    if any(len(v) < len(EARLIER_SEEDS) for v in old.values()):
+        return None
+    (na, a), (nb, b) = [(arm, np.array([v[s] for v in (old[arm], fresh[arm]) for s in sorted(v)])) for arm in ARMS]
+    ka, kb, n = int(a[:, 0].sum()), int(b[:, 0].sum()), len(a)
+    d1, lo1, hi1 = stats.solved_diff_ci(ka, n, kb, len(b))
+    lo2, hi2 = boot_mean_diff(a[:, 1], b[:, 1], 0.95)
+    return {"n": n, "H1": (f"{ka}/{n}", f"{kb}/{len(b)}", d1, lo1, hi1),
+            "H2": (f"{a[:, 1].mean():.3f}", f"{b[:, 1].mean():.3f}", float(a[:, 1].mean() - b[:, 1].mean()),
+                   lo2, hi2)}
+
+
+def markdown(root: str | Path = ROOT, earlier_root: str | Path = "results") -> str:
+    res = analyse(root, earlier_root)
     if not res["complete"]:
         ins = ", ".join(f"{arm} {n}/{res['of']}" for arm, n in res["in"].items())
         return f"Waiting for the planned runs ({ins} exported); nothing is tested before all are in."
@@ -175,6 +220,15 @@ def markdown(root: str | Path = ROOT) -> str:
     for r in res["rows"]:
         lines.append(f"| {r['hypothesis']} | {r['measure']} | {r['a_value']} | {r['b_value']} | {r['diff']:+.3f} "
                      f"[{r['ci_low']:+.3f}, {r['ci_high']:+.3f}] | {r['p']:.4f} | {r['p_holm']:.4f} | {r['called']} |")
+    for h, at in res["power"].items():
+        lines.append(f"\nPower of {h} at alpha {ALPHA / len(FAMILY)} (Holm's first step), {len(SEEDS)} seeds a side: "
+                     + "; ".join(f"{p:.2f} at {e}" for e, p in at) + ".")
+    pool = res["pooled"]
+    if pool is not None:
+        lines.append(f"\nEstimates over seeds 0-59 ({pool['n']} runs a side, 95%; they decide nothing):")
+        for h in FAMILY:
+            va, vb, d, lo, hi = pool[h]
+            lines.append(f"- {h}: PRCG(4,20) {va}, RCG best-of-4 {vb}, difference {d:+.3f} [{lo:+.3f}, {hi:+.3f}]")
     return "\n".join(lines)
 
 
