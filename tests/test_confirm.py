@@ -86,7 +86,8 @@ def test_a_complete_family_is_tested_and_holm_adjusted(tmp_path):
     assert pool["H1"][3] < 16 / 60 < pool["H1"][4]
     md = confirm.markdown(tmp_path, tmp_path / "earlier")
     assert "| H1 | exp 3 seeds solved | 28/40 | 12/40 |" in md and "- H1: PRCG(4,20) 48/60, RCG best-of-4 32/60" in md
-    assert "Power of H1 at alpha 0.025 (Holm's first step), 40 seeds a side: 0.91 at 0.70 vs 0.30; 0.29 at 0.60 vs 0.40." in md
+    assert ("Power of H1 at alpha 0.025 (Holm's first step), 40 seeds a side: 0.91 at 0.70 vs 0.30; 0.29 at 0.60 "
+            "vs 0.40.") in md
 
 
 def test_h1_power_is_exact():
