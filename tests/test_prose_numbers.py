@@ -2,6 +2,7 @@
 row of some results/FIGURE/compare.csv as it stands, so a re-run that changes a table and leaves the prose behind
 fails here."""
 import csv
+import functools
 import json
 import re
 from pathlib import Path
@@ -159,12 +160,24 @@ BEYOND = re.compile(r"beyond \+?(\d\.\d\d)")
 WORD_AFTER = re.compile(QUOTE.pattern + r"(?: (?:kinematic|physics))?,? \((" + "|".join(WORDS) + r")\b")
 
 
+@functools.cache
+def confirm_pairs() -> frozenset:
+    """The "k/n against k/n" counts of the confirmatory analysis (its fresh seeds and the pooled estimate), which a
+    verdict may quote beside the tables' (tests/test_prose_confirm.py binds them to their hypotheses)."""
+    from prcg_minimal.experiments import confirm
+    res = confirm.analyse(ROOT / confirm.ROOT, ROOT / "results")
+    if not res["complete"]:
+        return frozenset()
+    pool = res["pooled"]
+    return frozenset({(res["rows"][0]["a_value"], res["rows"][0]["b_value"])} | ({pool["H1"][:2]} if pool else set()))
+
+
 def wrong_numbers(text: str, rows: list) -> list:
     """What a text quotes that its tables do not hold: a "k/S against k/S" pair of seeds solved that no row has, a
     "N against M runs" that no comparison has, a "beyond X" that is not max(-low, high) of the nearest interval
     quoted before it, and a verdict word in parentheses after an interval that the interval's row does not say."""
     t = " ".join(text.split())
-    solved = {(r.get("solved_a"), r.get("solved_b")) for r in rows if r.get("solved_a")}
+    solved = {(r.get("solved_a"), r.get("solved_b")) for r in rows if r.get("solved_a")} | confirm_pairs()
     runs = {(r.get("seeds_a") or r.get("runs_a"), r.get("seeds_b") or r.get("runs_b")) for r in rows}
     verdicts = {}
     for r in rows:

@@ -1,0 +1,128 @@
+"""The confirmatory verdict quotes the confirmatory analysis (experiments/confirm.py): each difference with its
+interval, each "k/n against k/n" count, each mean, p-value and power in the texts that state it must be a number
+that confirm.analyse gives, and each hypothesis is called by the word its row says (design.md 5b's words).
+
+The texts: docs/results.md's confirmatory section (the hand-written lines around its generated table), the bullets of
+its "What this says" that name the replication, and the verdict cells of notebooks 04 and 05. Numbers of the
+confirmatory analysis are printed with three decimals (differences, intervals, means) or four (p-values), which the
+checks of the main tables (two decimals) do not read."""
+import json
+import re
+
+import pytest
+from test_prose_numbers import ROOT
+
+from prcg_minimal.experiments import confirm
+
+INTERVAL = re.compile(r"([+-]\d\.\d{3}) \[([+-]\d\.\d{3}), ([+-]\d\.\d{3})\]")
+THREE = re.compile(r"(?<![\d.])[+-]?\d\.\d{3}(?!\d)")
+FOUR = re.compile(r"(?<![\d.])\d\.\d{4}(?!\d)")
+SOLVED = re.compile(r"(\d+/\d+) against (\d+/\d+)")
+POWER = re.compile(r"\bpower (\d\.\d\d)")
+WORDS = {"not confirmed at this power": "not confirmed at this power", "confirmed: ahead": "confirmed",
+         "reversed": "reversed", "level": "level"}
+
+
+def texts(root=ROOT) -> dict:
+    """{name: text}: results.md's confirmatory section and the bullets of "What this says" that name it, and the
+    verdicts of notebooks 04 and 05."""
+    md = (root / "docs" / "results.md").read_text()
+    start = md.index("### The confirmatory replication")
+    out = {"results.md": md[start: md.index("\n### ", start + 1)]}
+    says = md[md.index("### What this says"):]
+    out["results.md, What this says"] = "\n".join(b for b in says.split("\n- ") if "confirmatory replication" in b)
+    for nb in ("04_prcg_initial_positions", "05_prcg_learning_curves"):
+        cells = json.loads((root / "notebooks" / f"{nb}.ipynb").read_text())["cells"]
+        out[nb] = "".join(cells[-1]["source"])
+    return out
+
+
+def allowed(res: dict) -> dict:
+    rows, pool = res["rows"], res.get("pooled")
+    triples = [(r["diff"], r["ci_low"], r["ci_high"]) for r in rows]
+    pairs = [(rows[0]["a_value"], rows[0]["b_value"])]
+    values = {rows[1]["a_value"], rows[1]["b_value"]}
+    if pool:
+        triples += [pool[h][2:] for h in confirm.FAMILY]
+        pairs.append(pool["H1"][:2])
+        values |= set(pool["H2"][:2])
+    intervals = {f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}]" for d, lo, hi in triples}
+    return {"intervals": intervals, "pairs": set(pairs),
+            "three": values | {f"{x:+.3f}" for t in triples for x in t},
+            "four": {f"{r[k]:.4f}" for r in rows for k in ("p", "p_holm")},
+            "power": {f"{p:.2f}" for at in res["power"].values() for _, p in at},
+            "called": {r["hypothesis"]: r["called"] for r in rows}}
+
+
+def called_in(chunk: str) -> set:
+    """The plan's words a text uses ("not confirmed at this power" is not also "confirmed")."""
+    used, rest = set(), chunk.lower()
+    for word in ("not confirmed at this power", "confirmed", "reversed", "level"):
+        if re.search(rf"\b{re.escape(word)}\b", rest):
+            used.add(word)
+            rest = re.sub(rf"\b{re.escape(word)}\b", " ", rest)
+    return used
+
+
+def wrong(text: str, res: dict) -> list:
+    """What a text quotes that the analysis does not give, and hypotheses called by another word than their row's."""
+    ok, t, bad = allowed(res), " ".join(text.split()), []
+    t = re.sub(r"<!-- report: confirm -->.*?<!-- /report -->", " ", t)  # the generated table is right by making
+    bad += [f"interval {m.group(0)!r}" for m in INTERVAL.finditer(t) if m.group(0) not in ok["intervals"]]
+    bad += [f"number {m.group(0)!r}" for m in THREE.finditer(t) if m.group(0) not in ok["three"]]
+    bad += [f"p-value {m.group(0)!r}" for m in FOUR.finditer(t) if m.group(0) not in ok["four"]]
+    bad += [f"seeds solved {m.group(0)!r}" for m in SOLVED.finditer(t) if m.groups() not in ok["pairs"]]
+    bad += [f"power {m.group(1)!r}" for m in POWER.finditer(t) if m.group(1) not in ok["power"]]
+    # each sentence or bullet that names one hypothesis (and not the other) calls it by its row's word
+    for chunk in re.split(r"(?<=\.) |\n- |\n\n", text):
+        named = [h for h in confirm.FAMILY if re.search(rf"\b{h}\b", chunk)]
+        if len(named) == 1:
+            used, want = called_in(chunk), WORDS[ok["called"][named[0]]]
+            if used and used != {want}:
+                bad.append(f"{named[0]} called {sorted(used)}, its row says {want!r}")
+    return bad
+
+
+def test_the_confirmatory_verdict_quotes_the_analysis():
+    res = confirm.analyse(ROOT / confirm.ROOT, ROOT / "results")
+    if not res["complete"]:
+        for name, t in texts().items():  # before all runs are in, nothing is quoted as a confirmatory result
+            assert not INTERVAL.search(" ".join(t.split())), name
+        pytest.skip(f"the confirmatory runs are not all in: {res['in']} of {res['of']}")
+    found = {name: wrong(t, res) for name, t in texts().items()}
+    assert not any(found.values()), found
+    md = " ".join(texts()["results.md"].split())
+    assert all(h in md for h in confirm.FAMILY) and "estimate" in md and POWER.search(md)
+
+
+FAKE = {"complete": True, "level": 0.975, "power": {"H1": [("0.70 vs 0.30", 0.912), ("0.60 vs 0.40", 0.29)],
+                                                    "H2": [("+0.050", 0.65), ("+0.026", 0.19)]},
+        "rows": [{"hypothesis": "H1", "a_value": "25/40", "b_value": "18/40", "diff": 0.175, "ci_low": -0.062,
+                  "ci_high": 0.389, "p": 0.1195, "p_holm": 0.2390, "called": "not confirmed at this power"},
+                 {"hypothesis": "H2", "a_value": "0.351", "b_value": "0.330", "diff": 0.021, "ci_low": -0.018,
+                  "ci_high": 0.060, "p": 0.2912, "p_holm": 0.2912, "called": "not confirmed at this power"}],
+        "pooled": {"n": 60, "H1": ("39/60", "24/60", 0.25, 0.061, 0.417),
+                   "H2": ("0.352", "0.329", 0.023, -0.004, 0.050)}}
+PROSE = ("- **H1, Experiment 3 seeds solved: not confirmed at this power** (power 0.91 at 0.70 vs 0.30). PRCG(4,20)\n"
+         "  25/40 against 18/40, +0.175 [-0.062, +0.389], p 0.1195, Holm 0.2390.\n"
+         "- **H2, Experiments 5 and 6: not confirmed at this power**: 0.351 against 0.330, +0.021 [-0.018, +0.060].\n"
+         "- Estimates over seeds 0-59: 39/60 against 24/60, +0.250 [+0.061, +0.417]; H2 +0.023 [-0.004, +0.050].")
+
+
+def test_the_fake_prose_reads_clean():
+    assert wrong(PROSE, FAKE) == []
+
+
+@pytest.mark.parametrize("old, new", [
+    ("25/40 against 18/40", "28/40 against 18/40"),                    # a seeds-solved count
+    ("+0.175 [-0.062, +0.389]", "+0.175 [-0.012, +0.389]"),            # a bound
+    ("+0.021 [-0.018, +0.060]", "+0.250 [-0.018, +0.060]"),            # an estimate's point in another's interval
+    ("p 0.1195", "p 0.0195"),                                          # a p-value
+    ("(power 0.91 at", "(power 0.86 at"),                              # a power
+    ("0.351 against 0.330", "0.361 against 0.330"),                    # a mean
+    ("H1, Experiment 3 seeds solved: not confirmed at this power", "H1, Experiment 3 seeds solved: confirmed"),
+    ("H2, Experiments 5 and 6: not confirmed at this power", "H2, Experiments 5 and 6: level"),
+])
+def test_each_edit_of_the_confirmatory_prose_is_caught(old, new):
+    assert old in PROSE
+    assert wrong(PROSE.replace(old, new), FAKE)
