@@ -10,7 +10,7 @@ import json
 import re
 
 import pytest
-from test_prose_numbers import ROOT
+from test_prose_numbers import ROOT, compare_rows
 
 from prcg_minimal.experiments import confirm
 
@@ -30,7 +30,8 @@ def texts(root=ROOT) -> dict:
     start = md.index("### The confirmatory replication")
     out = {"results.md": md[start: md.index("\n### ", start + 1)]}
     says = md[md.index("### What this says"):]
-    out["results.md, What this says"] = "\n".join(b for b in says.split("\n- ") if "confirmatory replication" in b)
+    says = says[: says.index("\n### ", 1)] if "\n### " in says[1:] else says
+    out["results.md, What this says"] = "\n".join(b for b in says.split("\n- ")[1:] if "confirmatory replication" in b)
     for nb in ("04_prcg_initial_positions", "05_prcg_learning_curves"):
         cells = json.loads((root / "notebooks" / f"{nb}.ipynb").read_text())["cells"]
         out[nb] = "".join(cells[-1]["source"])
@@ -40,15 +41,15 @@ def texts(root=ROOT) -> dict:
 def allowed(res: dict) -> dict:
     rows, pool = res["rows"], res.get("pooled")
     triples = [(r["diff"], r["ci_low"], r["ci_high"]) for r in rows]
-    pairs = [(rows[0]["a_value"], rows[0]["b_value"])]
+    pairs = [(rows[0]["a_value"], rows[0]["b_value"])] + list(res.get("table_pairs", ()))
     values = {rows[1]["a_value"], rows[1]["b_value"]}
     if pool:
         triples += [pool[h][2:] for h in confirm.FAMILY]
-        pairs.append(pool["H1"][:2])
+        pairs += [pool["H1"][:2], pool["earlier"]]
         values |= set(pool["H2"][:2])
     intervals = {f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}]" for d, lo, hi in triples}
     return {"intervals": intervals, "pairs": set(pairs),
-            "three": values | {f"{x:+.3f}" for t in triples for x in t},
+            "three": values | {f"{x:+.3f}" for t in triples for x in t} | {e for e, _ in res["power"]["H2"]},
             "four": {f"{r[k]:.4f}" for r in rows for k in ("p", "p_holm")},
             "power": {f"{p:.2f}" for at in res["power"].values() for _, p in at},
             "called": {r["hypothesis"]: r["called"] for r in rows}}
@@ -66,25 +67,28 @@ def called_in(chunk: str) -> set:
 
 def wrong(text: str, res: dict) -> list:
     """What a text quotes that the analysis does not give, and hypotheses called by another word than their row's."""
+    text = re.sub(r"<!-- report: confirm -->.*?<!-- /report -->", " ", text, flags=re.S)  # right by making
     ok, t, bad = allowed(res), " ".join(text.split()), []
-    t = re.sub(r"<!-- report: confirm -->.*?<!-- /report -->", " ", t)  # the generated table is right by making
     bad += [f"interval {m.group(0)!r}" for m in INTERVAL.finditer(t) if m.group(0) not in ok["intervals"]]
     bad += [f"number {m.group(0)!r}" for m in THREE.finditer(t) if m.group(0) not in ok["three"]]
     bad += [f"p-value {m.group(0)!r}" for m in FOUR.finditer(t) if m.group(0) not in ok["four"]]
     bad += [f"seeds solved {m.group(0)!r}" for m in SOLVED.finditer(t) if m.groups() not in ok["pairs"]]
     bad += [f"power {m.group(1)!r}" for m in POWER.finditer(t) if m.group(1) not in ok["power"]]
-    # each sentence or bullet that names one hypothesis (and not the other) calls it by its row's word
-    for chunk in re.split(r"(?<=\.) |\n- |\n\n", text):
+    # each sentence that names a hypothesis calls it by its row's word (one naming both, by words of both rows)
+    sentences = [c for part in re.split(r"\n- |\n\n", text) for c in re.split(r"(?<=\.) |(?<=\.\*\*) ", " ".join(
+        part.split()))]
+    for chunk in sentences:
         named = [h for h in confirm.FAMILY if re.search(rf"\b{h}\b", chunk)]
-        if len(named) == 1:
-            used, want = called_in(chunk), WORDS[ok["called"][named[0]]]
-            if used and used != {want}:
-                bad.append(f"{named[0]} called {sorted(used)}, its row says {want!r}")
+        want = {WORDS[ok["called"][h]] for h in named}
+        used = called_in(chunk)
+        if named and used and not used <= want:
+            bad.append(f"{'/'.join(named)} called {sorted(used)}, the rows say {sorted(want)}")
     return bad
 
 
 def test_the_confirmatory_verdict_quotes_the_analysis():
     res = confirm.analyse(ROOT / confirm.ROOT, ROOT / "results")
+    res["table_pairs"] = {(r["solved_a"], r["solved_b"]) for r in compare_rows(ROOT) if r.get("solved_a")}
     if not res["complete"]:
         for name, t in texts().items():  # before all runs are in, nothing is quoted as a confirmatory result
             assert not INTERVAL.search(" ".join(t.split())), name
@@ -101,12 +105,13 @@ FAKE = {"complete": True, "level": 0.975, "power": {"H1": [("0.70 vs 0.30", 0.91
                   "ci_high": 0.389, "p": 0.1195, "p_holm": 0.2390, "called": "not confirmed at this power"},
                  {"hypothesis": "H2", "a_value": "0.351", "b_value": "0.330", "diff": 0.021, "ci_low": -0.018,
                   "ci_high": 0.060, "p": 0.2912, "p_holm": 0.2912, "called": "not confirmed at this power"}],
-        "pooled": {"n": 60, "H1": ("39/60", "24/60", 0.25, 0.061, 0.417),
+        "pooled": {"n": 60, "H1": ("39/60", "24/60", 0.25, 0.061, 0.417), "earlier": ("14/20", "6/20"),
                    "H2": ("0.352", "0.329", 0.023, -0.004, 0.050)}}
 PROSE = ("- **H1, Experiment 3 seeds solved: not confirmed at this power** (power 0.91 at 0.70 vs 0.30). PRCG(4,20)\n"
          "  25/40 against 18/40, +0.175 [-0.062, +0.389], p 0.1195, Holm 0.2390.\n"
          "- **H2, Experiments 5 and 6: not confirmed at this power**: 0.351 against 0.330, +0.021 [-0.018, +0.060].\n"
-         "- Estimates over seeds 0-59: 39/60 against 24/60, +0.250 [+0.061, +0.417]; H2 +0.023 [-0.004, +0.050].")
+         "- Estimates over seeds 0-59: 39/60 against 24/60, +0.250 [+0.061, +0.417]; H2 +0.023 [-0.004, +0.050].\n"
+         "- **H1 and H2 not confirmed at this power.** Seeds 0-19 had 14/20 against 6/20.")
 
 
 def test_the_fake_prose_reads_clean():
@@ -122,6 +127,8 @@ def test_the_fake_prose_reads_clean():
     ("0.351 against 0.330", "0.361 against 0.330"),                    # a mean
     ("H1, Experiment 3 seeds solved: not confirmed at this power", "H1, Experiment 3 seeds solved: confirmed"),
     ("H2, Experiments 5 and 6: not confirmed at this power", "H2, Experiments 5 and 6: level"),
+    ("H1 and H2 not confirmed at this power", "H1 and H2 confirmed"),  # a sentence naming both
+    ("14/20 against 6/20", "14/20 against 3/20"),                      # seeds 0-19's counts
 ])
 def test_each_edit_of_the_confirmatory_prose_is_caught(old, new):
     assert old in PROSE

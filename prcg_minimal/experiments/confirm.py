@@ -197,7 +197,8 @@ def analyse(root: str | Path = ROOT, earlier_root: str | Path = "results") -> di
 
 def pooled(fresh: dict, earlier_root: str | Path = "results") -> dict | None:
     """Estimates over seeds 0-59: the fresh scores with seeds 0-19's from earlier_root/runs/, 95% intervals
-    (Newcombe for H1, the percentile bootstrap for H2). None where seeds 0-19 are not all there."""
+    (Newcombe for H1, the percentile bootstrap for H2), and seeds 0-19's Experiment 3 counts ("earlier"). None
+    where seeds 0-19 are not all there."""
     old = scores(earlier_root, EARLIER_SEEDS)
     if any(len(v) < len(EARLIER_SEEDS) for v in old.values()):
         return None
@@ -205,7 +206,8 @@ def pooled(fresh: dict, earlier_root: str | Path = "results") -> dict | None:
     ka, kb, n = int(a[:, 0].sum()), int(b[:, 0].sum()), len(a)
     d1, lo1, hi1 = stats.solved_diff_ci(ka, n, kb, len(b))
     lo2, hi2 = boot_mean_diff(a[:, 1], b[:, 1], 0.95)
-    return {"n": n, "H1": (f"{ka}/{n}", f"{kb}/{len(b)}", d1, lo1, hi1),
+    earlier = tuple(f"{int(sum(v[s][0] for s in v))}/{len(v)}" for v in old.values())  # seeds 0-19's, as the plan
+    return {"n": n, "H1": (f"{ka}/{n}", f"{kb}/{len(b)}", d1, lo1, hi1), "earlier": earlier,
             "H2": (f"{a[:, 1].mean():.3f}", f"{b[:, 1].mean():.3f}", float(a[:, 1].mean() - b[:, 1].mean()),
                    lo2, hi2)}
 
