@@ -108,14 +108,18 @@ def test_h2_power_in_closed_form():
 
 
 def test_the_earlier_seeds_give_the_numbers_the_plan_was_made_from():
-    """design.md 5b's motivation: seeds 0-19 solve Experiment 3 on 14/20 against 6/20 seeds, and their H2 scores
-    have the per-run sds that the power of H2 assumes."""
+    """design.md 5b's inputs: seeds 0-19 solve Experiment 3 on 14/20 against 6/20 seeds, and their H2 scores have the
+    per-run sds, IQM difference and mean difference that the power analysis assumes."""
     sc = confirm.scores(ROOT / "results", confirm.EARLIER_SEEDS)
     (a, va), (b, vb) = sc.items()
     assert len(va) == len(vb) == 20
     assert sum(x[0] for x in va.values()) == 14 and sum(x[0] for x in vb.values()) == 6
     sds = [round(float(np.std([x[1] for x in v.values()], ddof=1)), 2) for v in (va, vb)]
     assert tuple(sds) == confirm.H2_SDS
+    assert confirm.POWER_AT["H1"][0] == (14 / 20, 6 / 20)
+    h2a, h2b = (np.array([x[1] for x in v.values()]) for v in (va, vb))
+    assert (round(float(stats.iqm(h2a) - stats.iqm(h2b)), 2), round(float(h2a.mean() - h2b.mean()), 3)) == \
+        confirm.POWER_AT["H2"]
 
 
 def test_import_refuses_runs_outside_the_plan_or_the_pinned_commit(tmp_path):

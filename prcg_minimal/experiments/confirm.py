@@ -46,9 +46,11 @@ N_PERM, N_BOOT = 100_000, 10_000
 H1_EXP, H2_EXPS = 3, (5, 6)
 LEVEL_BAND = stats.LEVEL_BAND
 EARLIER_SEEDS = tuple(range(20))  # the seeds whose result the plan tests; pooled with SEEDS as estimates only
+# The power analysis's inputs, fixed by the plan (design.md 5b) before its runs, like SEEDS and ALPHA; they come from
+# seeds 0-19, and tests/test_confirm.py recomputes them from those runs.
 POWER_AT = {"H1": ((0.70, 0.30), (0.60, 0.40)),  # (rate a, rate b): seeds 0-19's, and the smaller effect named
-            "H2": (0.05, 0.026)}  # mean differences: seeds 0-19's IQM difference, and their mean difference
-H2_SDS = (0.09, 0.08)  # per-run sds of the H2 score on seeds 0-19 (PRCG(4,20), RCG best-of-4): the plan's model
+            "H2": (0.05, 0.026)}  # differences: seeds 0-19's IQM difference (2 decimals) and mean difference
+H2_SDS = (0.09, 0.08)  # per-run sds of the H2 score on seeds 0-19 (PRCG(4,20), RCG best-of-4), 2 decimals
 
 
 def planned_names() -> list:
