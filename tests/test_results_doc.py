@@ -117,3 +117,11 @@ def test_a_maze_comparison_gives_its_intervals_the_paired_one_and_why_one_is_mis
         "| RCG - PPO | far | +0.34 [-0.33, +0.84] | - | no difference detected |",
         "| PRCG(4,20) - RCG | uniform | -0.10 [-0.26, +0.04] | -0.10 [-0.22, +0.02] | no difference detected |",
         "| RCG - PPO | uniform | +0.20 (exploratory) | - | exploratory |"]
+
+
+def test_a_maze_interval_whose_bounds_round_equal_prints_more_digits(tmp_path):
+    (tmp_path / "compare.csv").write_text(
+        "a,b,score,runs_a,runs_b,iqm_diff,ci_low,ci_high,verdict,scores_a,scores_b,paired_diff,paired_low,paired_high\n"
+        "RCG,PPO,far,10,10,0.002,0.001,0.004,ahead,,,,,\n")
+    assert results_doc.maze_compare(tmp_path / "compare.csv").splitlines()[2] == \
+        "| RCG - PPO | far | +0.00 [+0.0010, +0.0040] | - | ahead |"

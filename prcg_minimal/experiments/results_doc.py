@@ -65,7 +65,7 @@ def maze_arms(path: Path) -> str:
     def rate(r: dict, k: str) -> str:
         if r[f"{k}_note"]:
             return f"{float(r[k]):.2f} ({'every run' if r[f'{k}_note'] == 'no spread' else r[f'{k}_note']})"
-        return f"{float(r[k]):.2f} [{float(r[f'{k}_low']):.2f}, {float(r[f'{k}_high']):.2f}]"
+        return f"{float(r[k]):.2f} {report_md.bounds(float(r[f'{k}_low']), float(r[f'{k}_high']))}"
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     lines = ["| method | far start (IQM [95%]) | its runs | uniform starts | far start solved |",
@@ -83,7 +83,7 @@ def maze_compare(path: Path) -> str:
             return "-"
         if d[lo] == "":
             return f"{float(d[k]):+.2f} ({d['verdict']})"
-        return f"{float(d[k]):+.2f} [{float(d[lo]):+.2f}, {float(d[hi]):+.2f}]"
+        return f"{float(d[k]):+.2f} {report_md.bounds(float(d[lo]), float(d[hi]), '+')}"
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     lines = ["| difference | score | a - b [95%] | paired [95%] | verdict |", "|---|---|---|---|---|"]
