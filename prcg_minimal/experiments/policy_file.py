@@ -22,8 +22,8 @@ layers are kept. Products are taken in float64, then stored as float32.
 Besides the actors: `combined` names policies that are the mean of some actors' mean actions (the ensemble
 baseline's "ens" = mean of "0" and "1"). `combine` below is the one place that mean is written: the reader uses it,
 and so does the harness for a live run's ensemble (experiments/runs.policies), so the two cannot drift apart and
-the reader still needs numpy alone. `action_scale` (optional) multiplies
-every policy's output, and `meta` is a JSON string (task, method, seed, iteration, fidelity, the reported policy, ...).
+the reader still needs numpy alone. `action_scale` (optional) multiplies every policy's output, and `meta` is a
+JSON string (task, method, seed, iteration, fidelity, the reported policy, ...).
 
 File layout (np.savez_compressed, no pickles; W_i is (in, out), the transpose of nn.Linear's, for the
 row-vector form above):
