@@ -42,6 +42,7 @@ ALPHA = 0.05
 FAMILY = ("H1", "H2")
 PLAN_HEADING = "## 5b. The confirmatory replication"  # design.md's section; its first commit dates the plan
 ROOT = "results/confirm"
+EARLIER_ROOT = "results"  # where seeds 0-19 live (EARLIER_ROOT/runs/NAME/), the main tables' runs
 N_PERM, N_BOOT = 100_000, 10_000
 H1_EXP, H2_EXPS = 3, (5, 6)
 LEVEL_BAND = stats.LEVEL_BAND
@@ -172,7 +173,7 @@ def scores(root: str | Path = ROOT, seeds=SEEDS, runs_dir: str = "runs") -> dict
     return out
 
 
-def analyse(root: str | Path = ROOT, earlier_root: str | Path = "results") -> dict:
+def analyse(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -> dict:
     """The plan's table once all of SEEDS are in for both arms, else {"complete": False, "in": {arm: n}}; with it
     the power at the plan's effects and the pooled estimates (seeds 0-19 from earlier_root/runs/)."""
     sc = scores(root)
@@ -197,7 +198,7 @@ def analyse(root: str | Path = ROOT, earlier_root: str | Path = "results") -> di
     return {"complete": True, "level": level, "rows": rows, "power": powers(n), "pooled": pooled(sc, earlier_root)}
 
 
-def pooled(fresh: dict, earlier_root: str | Path = "results") -> dict | None:
+def pooled(fresh: dict, earlier_root: str | Path = EARLIER_ROOT) -> dict | None:
     """Estimates over seeds 0-59: the fresh scores with seeds 0-19's from earlier_root/runs/, 95% intervals
     (Newcombe for H1, the percentile bootstrap for H2), and seeds 0-19's Experiment 3 counts ("earlier"). None
     where seeds 0-19 are not all there."""
@@ -214,7 +215,7 @@ def pooled(fresh: dict, earlier_root: str | Path = "results") -> dict | None:
                    lo2, hi2)}
 
 
-def markdown(root: str | Path = ROOT, earlier_root: str | Path = "results") -> str:
+def markdown(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -> str:
     res = analyse(root, earlier_root)
     if not res["complete"]:
         ins = ", ".join(f"{arm} {n}/{res['of']}" for arm, n in res["in"].items())
