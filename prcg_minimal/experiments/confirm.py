@@ -70,12 +70,14 @@ def started_at(run_dir: str | Path) -> str:
     return datetime.datetime.fromtimestamp(t, datetime.UTC).isoformat(timespec="seconds")
 
 
-def import_run(export_dir: str | Path, run_dir: str | Path, root: str | Path = ROOT) -> Path:
+def import_run(export_dir: str | Path, run_dir: str | Path, root: str | Path = ROOT, planned=None,
+               plan: str = "the confirmatory plan (design.md 5b)") -> Path:
     """Copy results/runs/NAME/ of a pinned worktree to root/runs/NAME/, adding `started_at` (from run_dir) to its
-    provenance.json. Refuses a run outside the plan or one not trained at the pinned commit."""
+    provenance.json. Refuses a run outside the plan (`planned`: its run names; this module's by default) or one
+    not trained at the pinned commit."""
     export_dir, run_dir = Path(export_dir), Path(run_dir)
-    if export_dir.name not in planned_names():
-        raise ValueError(f"{export_dir.name} is not a run of the confirmatory plan (design.md 5b)")
+    if export_dir.name not in (planned_names() if planned is None else planned):
+        raise ValueError(f"{export_dir.name} is not a run of {plan}")
     prov = provenance.read(export_dir)
     if prov is None or prov.get("source") != "recorded":
         raise ValueError(f"{export_dir}: no recorded provenance.json")
