@@ -21,14 +21,14 @@ Adam over stacked tensors is m Adams (tests/test_stacked.py holds the hand-writt
 
     python benchmarks/update_alternatives.py [--m 4] [--repeats 3] [--out results/update_alternatives.csv]
 
-Prints the median CPU seconds per update (round-robin repeats) and each candidate's ratio to `separate` and to `hand-written`.
+Prints the median CPU seconds per update (round-robin repeats) and each candidate's ratio to `separate` and
+to `hand-written`.
 """
 from __future__ import annotations
 
 import argparse
 import copy
 import csv
-import math
 import platform
 import time
 from pathlib import Path
@@ -119,8 +119,8 @@ def update_batched(agents, batches, gens, cfg, fold: bool = False, flat: bool = 
         def views():
             vs = [c.view(shp) for c, shp in zip(theta.split(sizes, 1), shapes)]
             cut = np.cumsum([0] + n_w).tolist()
-            return ({"mu": vs[cut[0]:cut[1]], "v": vs[cut[2]:cut[3]]}, {"mu": vs[cut[1]:cut[2]], "v": vs[cut[3]:cut[4]]},
-                    vs[-1])
+            ws = {"mu": vs[cut[0]:cut[1]], "v": vs[cut[2]:cut[3]]}
+            return ws, {"mu": vs[cut[1]:cut[2]], "v": vs[cut[3]:cut[4]]}, vs[-1]
     else:
         opt = torch.optim.Adam(params, lr=cfg.lr, eps=cfg.adam_eps, fused=True)
 
@@ -168,7 +168,8 @@ def update_torch_func(agents, batches, gens, cfg):
     pa, _ = stack_module_state([a.actor.mu for a in agents])
     pc, _ = stack_module_state([a.critic.v for a in agents])
     log_std = torch.stack([a.actor.log_std.detach() for a in agents])
-    pa, pc = {k: v.detach().requires_grad_() for k, v in pa.items()}, {k: v.detach().requires_grad_() for k, v in pc.items()}
+    pa = {k: v.detach().requires_grad_() for k, v in pa.items()}
+    pc = {k: v.detach().requires_grad_() for k, v in pc.items()}
     log_std.requires_grad_()
     base_a, base_c = copy.deepcopy(agents[0].actor.mu).to("meta"), copy.deepcopy(agents[0].critic.v).to("meta")
 
