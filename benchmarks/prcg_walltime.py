@@ -14,10 +14,10 @@ wall time. The first iteration is a warm-up and is left out of the means when th
     python benchmarks/prcg_walltime.py [--task grasp] [--iterations 4] [--out results/prcg_walltime.csv]
 
 It also times the update's unavoidable arithmetic alone: the forward and backward matrix products of the m
-actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in fast/stacked.py's
-formulation (the linear second hidden layer folded into the output layer; no loss, optimizer or data
-movement). That floor, plus the measured non-update parts, is the fastest this iteration could run in float32
-on this core with this formulation; it says how far the implementation is from the hardware.
+actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in the
+hand-written update's formulation (the linear second hidden layer folded into the output layer; no loss,
+optimizer or data movement). That floor, plus the measured non-update parts, is the fastest this iteration could
+run in float32 on this core with this formulation; it says how far the implementation is from the hardware.
 
 Caveat: early iterations only. Later iterations differ (episodes get shorter as the policy succeeds sooner,
 which makes rollouts and SampleNearby walks cheaper or dearer), so the projection is a rough guide.
@@ -61,7 +61,8 @@ def measure(task: str, method: str, m: int, iterations: int, workers: int = 1, t
 def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, obs: int = 19, act: int = 7,
                  hidden: int = 256, repeats: int = 3) -> float:
     """Seconds per iteration of the update's matrix products alone (both networks, forward + backward, m models),
-    in stacked.py's formulation: the linear second hidden layer folded into the output layer, V = W2 W3."""
+    in the hand-written update's formulation ((in, out) weights): the linear second hidden layer folded into the
+    output layer, V = W2 W3."""
     g = torch.Generator().manual_seed(0)
     nets = [[torch.randn(m, *s, generator=g) for s in ((obs, hidden), (hidden, hidden), (hidden, o))] for o in (act, 1)]
     x = torch.randn(m, minibatch, obs, generator=g)

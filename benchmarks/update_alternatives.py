@@ -12,14 +12,16 @@ defaults), each with its own batch of 2056 steps, one update = 10 epochs x 33 mi
     batched+fold the same, with the identity second hidden layer folded into the output layer in the forward
                  (out = h (W2 W3) + (b2 W3 + b3)); autograd differentiates the fold
     +flat        the same, every stacked tensor a view of one (m, P) leaf: Adam steps one buffer
-    hand-written fast/stacked.ppo_update_stacked: stacked weights, the gradients written out, the same fold
+    hand-written the pinned commit's fast/stacked.ppo_update_stacked: stacked weights, the gradients written out,
+                 the same fold
 
 Each candidate starts from copies of the same m agents and batches and draws its minibatches from copies of
 the same generators; after one update every candidate's parameters are compared with `separate`'s (max abs
 difference), so a timing is only reported for an update that computes the same numbers. Adam is elementwise: one
 Adam over stacked tensors is m Adams (tests/test_stacked.py holds the hand-written one to ppo_update).
 
-    python benchmarks/update_alternatives.py [--m 4] [--repeats 3] [--out results/update_alternatives.csv]
+    git worktree add ../pinned 8ba9314     # the hand-written update lives at the pinned commit
+    python benchmarks/update_alternatives.py --pinned ../pinned [--m 4] [--repeats 3] [--out ...csv]
 
 Prints the median CPU seconds per update (round-robin repeats) and each candidate's ratio to `separate` and
 to `hand-written`.
@@ -38,7 +40,6 @@ import torch
 from torch import nn
 
 from prcg_minimal import ppo
-from prcg_minimal.fast import stacked
 
 OBS, ACT, T = 19, 7, 2056
 
@@ -68,7 +69,7 @@ def _prepared(agents, batches, cfg):
         adv, ret = ppo.gae(b.rewards, b.values, b.next_values, b.terminated, b.ends, cfg.gamma, cfg.lam)
         advs.append((adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)), rets.append(ret)
     obs = torch.stack([b.obs for b in batches])
-    return (stacked._norm_obs([a.actor for a in agents], obs), stacked._norm_obs([a.critic for a in agents], obs),
+    return (ppo._normalized([a.actor.norm for a in agents], obs), ppo._normalized([a.critic.norm for a in agents], obs),
             torch.stack([b.actions for b in batches]), torch.stack([b.logp for b in batches]), torch.stack(advs),
             torch.stack(rets))
 
@@ -82,12 +83,45 @@ def _losses(mu, log_std, v, act, logp_old, adv, ret, clip):
 
 
 def update_separate(agents, batches, gens, cfg):
+    """PPO's update model by model, as it is defined: nn.Module forward, autograd, each network's own fused Adam."""
     for a, b, g in zip(agents, batches, gens):
-        ppo.ppo_update(a, b, cfg, g)
+        adv, ret = ppo.gae(b.rewards, b.values, b.next_values, b.terminated, b.ends, cfg.gamma, cfg.lam)
+        adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
+        for _ in range(cfg.epochs):
+            perm = torch.randperm(T, generator=g)
+            for i in range(0, T, cfg.minibatch):
+                idx = perm[i:i + cfg.minibatch]
+                logp = a.actor.log_prob(b.obs[idx], b.actions[idx])
+                pl = ppo.clipped_surrogate(logp, b.logp[idx], adv[idx], cfg.clip)
+                vl = ((a.critic(b.obs[idx]) - ret[idx]) ** 2).mean()
+                a.actor_opt.zero_grad(set_to_none=True), a.critic_opt.zero_grad(set_to_none=True)
+                (pl + vl).backward()
+                a.actor_opt.step(), a.critic_opt.step()
+
+
+def update_one_path(agents, batches, gens, cfg):
+    ppo.ppo_update(agents, batches, cfg, gens)
+
+
+HAND_WRITTEN = {}  # the pinned commit's fast/stacked.py, loaded by --pinned
+
+
+def load_hand_written(pinned: str) -> None:
+    """fast/stacked.py of a worktree of the pinned commit (the figure runs' hand-written update), loaded by path;
+    it runs on this tree's agents through this tree's ppo (the Agent layout and the functions it calls are alike)."""
+    import importlib.util
+
+    path = Path(pinned) / "prcg_minimal" / "fast" / "stacked.py"
+    if not path.exists():
+        raise FileNotFoundError(f"--pinned {pinned}: no prcg_minimal/fast/stacked.py (a worktree of 8ba9314?)")
+    spec = importlib.util.spec_from_file_location("pinned_stacked", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    HAND_WRITTEN["update"] = mod.ppo_update_stacked
 
 
 def update_hand_written(agents, batches, gens, cfg):
-    stacked.ppo_update_stacked(agents, batches, cfg, gens)
+    HAND_WRITTEN["update"](agents, batches, cfg, gens)
 
 
 def _stack_linears(seq):
@@ -212,7 +246,7 @@ def _write_back(agents, W, B_, log_std):
 
 
 CANDIDATES = {"separate": update_separate, "torch.func": update_torch_func, "batched": update_batched,
-              "batched+fold": lambda *a: update_batched(*a, fold=True),
+              "ppo.ppo_update": update_one_path,
               "batched+fold+flat": lambda *a: update_batched(*a, fold=True, flat=True),
               "hand-written": update_hand_written}
 
@@ -251,9 +285,12 @@ def main(argv=None) -> None:
     ap.add_argument("--m", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="results/update_alternatives.csv")
+    ap.add_argument("--pinned", required=True, help="a git worktree of the pinned commit 8ba9314 (its hand-written "
+                    "update is the one measured against): git worktree add ../pinned 8ba9314")
     args = ap.parse_args(argv)
     if args.m < 1 or args.repeats < 1:
         raise ValueError(f"--m and --repeats must be >= 1; got {args.m}, {args.repeats}")
+    load_hand_written(args.pinned)
     rows = measure(args.m, args.repeats)
     print(f"\n{'candidate':17s} {'CPU s/update':>12s} {'x separate':>11s} {'x hand-written':>15s} {'max |diff|':>11s}")
     for r in rows:
@@ -264,6 +301,40 @@ def main(argv=None) -> None:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+
+
+def update_own_params(agents, batches, gens, cfg):
+    """Batched + fold with no copies: each step stacks the agents' own parameters inside the graph, so the backward
+    fills each agent's .grad and its own two Adams step (2m optimizer steps per minibatch)."""
+    xa, xc, act, lo, adv, ret = _prepared(agents, batches, cfg)
+    acts = list(cfg.activations)
+    lins = lambda seq: [m for m in seq if isinstance(m, nn.Linear)]  # noqa: E731
+    m = len(agents)
+    rows = torch.arange(m)[:, None]
+
+    def mlp(seqs, x):
+        layers = list(zip(*[lins(s) for s in seqs]))      # per layer: the m Linears
+        w = [torch.stack([lin.weight for lin in layer]) for layer in layers]
+        b = [torch.stack([lin.bias for lin in layer]).unsqueeze(1) for layer in layers]
+        return ppo._stacked_mlp(w, b, acts, x)
+
+    for _ in range(cfg.epochs):
+        perm = torch.stack([torch.randperm(T, generator=g) for g in gens])
+        e = [x[rows, perm] for x in (xa, xc, act, lo, adv, ret)]
+        for i in range(0, T, cfg.minibatch):
+            sl = slice(i, i + cfg.minibatch)
+            mu = mlp([a.actor.mu for a in agents], e[0][:, sl])
+            v = mlp([a.critic.v for a in agents], e[1][:, sl]).squeeze(-1)
+            log_std = torch.stack([a.actor.log_std for a in agents])
+            loss = _losses(mu, log_std, v, e[2][:, sl], e[3][:, sl], e[4][:, sl], e[5][:, sl], cfg.clip)
+            for a in agents:
+                a.actor_opt.zero_grad(set_to_none=True), a.critic_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            for a in agents:
+                a.actor_opt.step(), a.critic_opt.step()
+
+
+CANDIDATES["own params"] = update_own_params
 
 
 if __name__ == "__main__":

@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
+if __package__:  # imported from the package
     from envs.start_state import StartStateEnv
-except ImportError:  # copied beside start_state.py
+else:  # a copy beside its dependencies: their copies, even where the package is installed
     from start_state import StartStateEnv
 
 MAP = [[1, 1, 1, 1, 1], [1, 0, 0, 0, 1], [1, 1, 1, 0, 1], [1, 0, 0, 0, 1], [1, 1, 1, 1, 1]]  # row 0 is the top

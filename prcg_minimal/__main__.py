@@ -67,7 +67,9 @@ def _train(args) -> None:
                    fidelity=args.fidelity, resume=args.resume, eval_every=args.eval_every,
                    eval_episodes=args.eval_episodes, checkpoint_every=args.checkpoint_every, tiny=args.tiny,
                    stop_after=args.stop_after, bootstrap_truncation=args.bootstrap_truncation,
-                   fast=None if args.plain else FastPath(workers=args.workers))
+                   fast=None if args.plain else FastPath(workers=args.workers),
+                   rcg_overrides={k: v for k, v in (("start_lam", args.start_lam), ("r_min", args.r_min),
+                                                    ("r_max", args.r_max)) if v is not None})
 
 
 def _evaluate(args) -> None:
@@ -207,6 +209,10 @@ def main(argv=None) -> None:
     t.add_argument("--plain", action="store_true",
                    help="the plain path (one env step at a time, autograd updates): the code the modules describe; "
                         "default: the fast path of prcg_minimal/fast/, proved equal by parity tests")
+    t.add_argument("--start-lam", type=float, default=None,
+                   help="lambda of the start estimate R(pi, s0) (RCGConfig.start_lam; default: PPO's lambda)")
+    t.add_argument("--r-min", type=float, default=None, help="R_min of the start filter (default: the task's)")
+    t.add_argument("--r-max", type=float, default=None, help="R_max of the start filter (default: the task's)")
     t.add_argument("--bootstrap-truncation", action="store_true",
                    help="bootstrap V(s_T) at the time limit (default: T_max is the task's horizon, as in the paper)")
     t.set_defaults(fn=_train)

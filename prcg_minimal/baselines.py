@@ -28,9 +28,9 @@ import copy
 
 import torch
 
-try:
+if __package__:  # imported from the package
     from prcg_minimal import ppo, swap
-except ImportError:  # copied beside swap.py, rcg.py and ppo.py
+else:  # a copy beside its dependencies: their copies, even where the package is installed
     import ppo
     import swap
 

@@ -250,38 +250,19 @@ class Batch:
     ep_complete: list = field(default_factory=list)  # False if the batch end cut the episode
 
 
-def fold(weights: list, biases: list, activations: list, dtype=np.float64) -> tuple[list, list, list]:
-    """Merge every Linear - identity - Linear into one Linear, (h W1 + b1) W2 + b2 = h (W1 W2) + (b1 W2 + b2): the
-    paper's (tanh, identity) actor becomes two layers. weights[i] (in, out), biases[i] (out,), activations[i] the
-    one after layer i (one fewer than layers); returns the three lists folded, the products taken in `dtype`."""
-    if not len(weights) == len(biases) == len(activations) + 1:
-        raise ValueError(f"fold: need len(weights) == len(biases) == len(activations) + 1; got "
-                         f"{len(weights)}, {len(biases)}, {len(activations)}")
-    bad = [a for a in activations if a not in _NP_ACTS]
-    if bad:
-        raise ValueError(f"fold: activations must be in {sorted(_NP_ACTS)}; got {bad[0]!r}")
-    ws, bs, acts = [np.asarray(w, dtype) for w in weights], [np.asarray(b, dtype) for b in biases], list(activations)
-    i = 0
-    while i < len(acts):
-        if acts[i] == "identity":  # layer i absorbs layer i + 1; a run of identities keeps folding at i
-            ws[i:i + 2], bs[i:i + 2] = [ws[i] @ ws[i + 1]], [bs[i] @ ws[i + 1] + bs[i + 1]]
-            del acts[i]
-        else:
-            i += 1
-    return ws, bs, acts
+def actor_layers(actor: Actor) -> tuple[list, list, list]:
+    """The actor's mean network as numpy: (weights (in, out), biases (out,), the activation after each hidden layer)."""
+    lins = [m for m in actor.mu if isinstance(m, nn.Linear)]
+    acts = [next(k for k, v in _ACTS.items() if isinstance(m, v)) for m in actor.mu if not isinstance(m, nn.Linear)]
+    return [m.weight.detach().numpy().T.copy() for m in lins], [m.bias.detach().numpy().copy() for m in lins], acts
 
 
-def numpy_policy(actor: Actor, folded: bool = False):
+def numpy_policy(actor: Actor, layers: tuple | None = None):
     """A numpy copy of actor.mean: obs (obs_dim,) or (N, obs_dim) float32 -> mean action. The rollouts act with
     it: a torch call on one observation costs several times its arithmetic. A copy, made anew per batch (it does
-    not follow later updates); equal to actor.mean up to float rounding (tests/test_ppo.py). folded: the layers
-    through fold() in float32 (the fast path's speed step: one (256, 256) product less per step)."""
-    lins = [m for m in actor.mu if isinstance(m, nn.Linear)]
-    ws = [m.weight.detach().numpy().T.copy() for m in lins]             # (in, out) weights
-    bs = [m.bias.detach().numpy().copy() for m in lins]                 # (out,) biases
-    acts = [next(k for k, v in _ACTS.items() if isinstance(m, v)) for m in actor.mu if not isinstance(m, nn.Linear)]
-    if folded:
-        ws, bs, acts = fold(ws, bs, acts, np.float32)
+    not follow later updates); equal to actor.mean up to float rounding (tests/test_ppo.py). layers: the
+    (weights, biases, activations) to act with in place of actor_layers(actor), e.g. the same function folded."""
+    ws, bs, acts = layers or actor_layers(actor)
     fns = [_NP_ACTS[a] for a in acts]
     mean = actor.norm.mean.numpy().astype(np.float32)
     inv_std = (1.0 / np.sqrt(actor.norm.var.numpy() + 1e-8)).astype(np.float32)
@@ -410,49 +391,120 @@ def episode_returns_at_t0(batch: Batch, gamma: float, lam: float, monte_carlo: b
 # Step 4-5: the clipped-surrogate update
 # ---------------------------------------------------------------------------------------------------
 def clipped_surrogate(logp_new, logp_old, adv, clip: float) -> torch.Tensor:
-    """L_actor without entropy: -mean(min(ratio * A, clip(ratio, 1-eps, 1+eps) * A))."""
+    """L_actor without entropy: -mean(min(ratio * A, clip(ratio, 1-eps, 1+eps) * A)) over the last axis: (B,) -> a
+    scalar, (m, B) -> (m,)."""
     ratio = torch.exp(logp_new - logp_old)
-    return -torch.min(ratio * adv, ratio.clamp(1 - clip, 1 + clip) * adv).mean()
+    return -torch.min(ratio * adv, ratio.clamp(1 - clip, 1 + clip) * adv).mean(-1)
 
 
-def ppo_update(agent: Agent, batch: Batch, cfg: PPOConfig, gen: torch.Generator, lr_frac: float = 1.0) -> dict:
-    """E epochs of minibatch updates on actor and critic; returns the logged statistics."""
-    if batch.values is None:
-        evaluate_values(agent.critic, batch, cfg.bootstrap_truncation)
-    adv, ret = gae(batch.rewards, batch.values, batch.next_values, batch.terminated, batch.ends, cfg.gamma, cfg.lam)
-    if cfg.adv_norm:
-        adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
-    for opt in (agent.actor_opt, agent.critic_opt):
-        for g in opt.param_groups:
-            g["lr"] = cfg.lr * lr_frac
-    stats = {k: [] for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac")}
+_TORCH_ACTS = {"tanh": torch.tanh, "relu": torch.relu, "identity": lambda h: h}
+STATS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac")
+
+
+def stacked_mlp(ws: list, bs: list, acts: list, x: torch.Tensor) -> torch.Tensor:
+    """m MLPs at once: x (m, B, in) -> (m, B, out); ws[k] (m, out, in) as nn.Linear stores it, bs[k] (m, out).
+    Where the layer before the output is identity-activated (the paper's second hidden layer), its product with the
+    output layer is taken first: (h W^T + b) W_o^T + b_o = h (W_o W)^T + (b W_o^T + b_o). The same function up to
+    float rounding, and the update's main saving: W_o W is (m, out, 256), in place of a (m, B, 256) x (256, 256)
+    product per step (docs/design.md, "The update's alternatives, measured")."""
+    n = len(ws)
+    fold = n >= 3 and acts[n - 2] == "identity"
+    for k in range(n - 2 if fold else n):
+        x = torch.baddbmm(bs[k][:, None], x, ws[k].transpose(1, 2))
+        x = _TORCH_ACTS[acts[k]](x) if k < n - 1 else x
+    if not fold:
+        return x
+    w, b = torch.bmm(ws[-1], ws[-2]), torch.baddbmm(bs[-1][:, None], bs[-2][:, None], ws[-1].transpose(1, 2))
+    return torch.baddbmm(b, x, w.transpose(1, 2))
+
+
+def _own(agent: Agent) -> list:
+    """(tensor, its Adam) pairs in the stacking order: the actor's weights and biases, log_std, the critic's."""
+    lins = lambda seq: [t for m in seq if isinstance(m, nn.Linear) for t in (m.weight, m.bias)]  # noqa: E731
+    return ([(t, agent.actor_opt) for t in lins(agent.actor.mu) + [agent.actor.log_std]]
+            + [(t, agent.critic_opt) for t in lins(agent.critic.v)])
+
+
+def _stacked_adam_state(pairs: list) -> dict:
+    """The m Adams' state of one tensor, stacked (m, ...): one Adam over the stack is the m Adams, as Adam is
+    elementwise (tested), provided every model has taken as many steps. {} before the first step."""
+    states = [opt.state.get(t, {}) for t, opt in pairs]
+    steps = sorted({float(st.get("step", 0)) for st in states})
+    if len(steps) != 1:
+        raise ValueError(f"ppo_update needs models with equal Adam step counts; got {steps}")
+    return {} if steps == [0.0] else {"step": torch.tensor(steps[0]), **{
+        k: torch.stack([st[k] for st in states]) for k in ("exp_avg", "exp_avg_sq")}}
+
+
+def ppo_update(agents: list, batches: list, cfg: PPOConfig, gens: list, lr_frac: float = 1.0) -> list:
+    """Step 4-5 for m actor-critic pairs at once (m = 1 is one PPO learner): E epochs of minibatch steps, each model
+    on its own batch and minibatch order (its generator in gens), all m in one autograd pass over their stacked
+    weights; one Adam over the stacks, which is the m models' own Adams. -> m dicts of logged statistics.
+
+    The agents stay the source of truth: their weights and Adam moments are stacked before the epochs and written
+    back after them, so swaps and checkpoints see per-model tensors. Needs equal batch lengths."""
+    m, T = len(agents), batches[0].obs.shape[0]
+    if any(b.obs.shape[0] != T for b in batches):
+        raise ValueError(f"ppo_update needs equal batch lengths; got {[b.obs.shape[0] for b in batches]}")
+    advs, rets = [], []
+    for a, b in zip(agents, batches):
+        if b.values is None:
+            evaluate_values(a.critic, b, cfg.bootstrap_truncation)
+        adv, ret = gae(b.rewards, b.values, b.next_values, b.terminated, b.ends, cfg.gamma, cfg.lam)
+        advs.append((adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8) if cfg.adv_norm else adv), rets.append(ret)
+    with torch.no_grad():  # (m, T, ...): obs through each network's normalizer (frozen until step 5), a, logp, A, G
+        data = [torch.stack([a.actor.norm(b.obs) for a, b in zip(agents, batches)]),
+                torch.stack([a.critic.norm(b.obs) for a, b in zip(agents, batches)]),
+                torch.stack([b.actions for b in batches]), torch.stack([b.logp for b in batches]), torch.stack(advs),
+                torch.stack(rets)]
+    own = [_own(a) for a in agents]
+    leaves = [torch.stack([o[k][0].detach() for o in own]).requires_grad_() for k in range(len(own[0]))]
+    group = agents[0].actor_opt.param_groups[0]
+    adam = torch.optim.Adam(leaves, lr=cfg.lr * lr_frac, betas=group["betas"], eps=group["eps"], fused=True)
+    for k, leaf in enumerate(leaves):
+        if st := _stacked_adam_state([o[k] for o in own]):
+            adam.state[leaf] = st
+    na = len(agents[0].actor_opt.param_groups[0]["params"])               # the actor's tensors, log_std last
+    aw, ab, log_std, cw, cb = leaves[:na - 1:2], leaves[1:na - 1:2], leaves[na - 1], leaves[na::2], leaves[na + 1::2]
+    rows, stats = torch.arange(m)[:, None], {k: [] for k in STATS}
     for _ in range(cfg.epochs):
-        perm = torch.randperm(batch.obs.shape[0], generator=gen)
-        for i in range(0, len(perm), cfg.minibatch):
-            idx = perm[i:i + cfg.minibatch]
-            logp = agent.actor.log_prob(batch.obs[idx], batch.actions[idx])
-            ent = agent.actor.entropy()
-            pl = clipped_surrogate(logp, batch.logp[idx], adv[idx], cfg.clip)
-            vl = ((agent.critic(batch.obs[idx]) - ret[idx]) ** 2).mean()
-            # one backward through both losses: the networks share no parameters, so each gets its own gradient
-            agent.actor_opt.zero_grad(set_to_none=True)
-            agent.critic_opt.zero_grad(set_to_none=True)
-            (pl - cfg.ent_coef * ent + vl).backward()
-            for net, opt in ((agent.actor, agent.actor_opt), (agent.critic, agent.critic_opt)):
-                if cfg.max_grad_norm > 0:
-                    nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
-                opt.step()
+        perm = torch.stack([torch.randperm(T, generator=g) for g in gens])     # (m, T): each model its own order
+        x_a, x_c, act, lp_old, adv, ret = (x[rows, perm] for x in data)      # one gather per epoch, then slices
+        for i in range(0, T, cfg.minibatch):
+            mb = slice(i, i + cfg.minibatch)
+            logp = gaussian_log_prob(act[:, mb], stacked_mlp(aw, ab, cfg.activations, x_a[:, mb]), log_std[:, None])
+            ent = (log_std + 0.5 * math.log(2 * math.pi * math.e)).sum(-1)                           # (m,)
+            pl = clipped_surrogate(logp, lp_old[:, mb], adv[:, mb], cfg.clip)                         # (m,)
+            vl = ((stacked_mlp(cw, cb, cfg.activations, x_c[:, mb]).squeeze(-1) - ret[:, mb]) ** 2).mean(-1)
+            adam.zero_grad(set_to_none=True)
+            # one backward through all 2m losses: the networks share no parameters, so each gets its own gradient
+            (pl - cfg.ent_coef * ent + vl).sum().backward()
+            if cfg.max_grad_norm > 0:  # each network of each model on its own, as nn.utils.clip_grad_norm_
+                for net in (leaves[:na], leaves[na:]):
+                    norm = torch.sqrt(sum(x.grad.pow(2).reshape(m, -1).sum(1) for x in net))          # (m,)
+                    for x in net:
+                        x.grad.mul_((cfg.max_grad_norm / (norm + 1e-6)).clamp(max=1.0).view(-1, *[1] * (x.dim() - 1)))
+            adam.step()
             with torch.no_grad():
-                log_ratio = logp - batch.logp[idx]
-                stats["approx_kl"].append(float(((log_ratio.exp() - 1) - log_ratio).mean()))  # k3 estimator
-                stats["clip_frac"].append(float(((log_ratio.exp() - 1).abs() > cfg.clip).float().mean()))
-            stats["policy_loss"].append(pl.item()), stats["value_loss"].append(vl.item())
-            stats["entropy"].append(ent.item())
-    out = {k: float(np.mean(v)) for k, v in stats.items()}
-    var = float(ret.var())
-    out["explained_var"] = float(1 - (ret - batch.values).var() / var) if var > 0 else float("nan")
-    agent.actor.norm.update(batch.obs)  # step 5, after the update (see the module docstring)
-    agent.critic.norm.update(batch.obs)
+                log_ratio = logp - lp_old[:, mb]
+                kl = ((log_ratio.exp() - 1) - log_ratio).mean(-1)                                # the k3 estimator
+                clipped = ((log_ratio.exp() - 1).abs() > cfg.clip).float().mean(-1)
+                for k, v in zip(STATS, (pl, vl, ent, kl, clipped)):
+                    stats[k].append(v.detach())
+    with torch.no_grad():  # the weights and Adam moments back into the m agents
+        for k, leaf in enumerate(leaves):
+            st = adam.state[leaf]
+            for n, (t, opt) in enumerate(o[k] for o in own):
+                t.copy_(leaf[n])
+                opt.state[t] = {"step": st["step"].clone(), **{key: st[key][n].clone() for key in ("exp_avg",
+                                                                                                  "exp_avg_sq")}}
+    out = []
+    for n, (a, b) in enumerate(zip(agents, batches)):
+        var = float(rets[n].var())
+        out.append({**{k: float(torch.stack(v).double()[:, n].mean()) for k, v in stats.items()},
+                    "explained_var": float(1 - (rets[n] - b.values).var() / var) if var > 0 else float("nan")})
+        a.actor.norm.update(b.obs)  # step 5, after the update (see the module docstring)
+        a.critic.norm.update(b.obs)
     return out
 
 
@@ -493,7 +545,7 @@ def train(cfg: PPOConfig, env_fn, seed: int, total_steps: int, eval_every: int =
         batch, cursor = collect(agent, env, cfg.batch_steps, rng, cursor=cursor, seed=seed if it == 1 else None)
         frac = 1.0 - (it - 1) / n_iter if cfg.lr_schedule == "linear" else 1.0
         t1 = time.time()
-        row = {"iteration": it, **ppo_update(agent, batch, cfg, gen, frac)}
+        row = {"iteration": it, **ppo_update([agent], [batch], cfg, [gen], frac)[0]}
         steps += batch.obs.shape[0]
         recent = (recent + [r for r, ok in zip(batch.ep_return, batch.ep_complete) if ok])[-20:]
         # training time only (not the evaluation below); CPU time too, which a busy machine disturbs less

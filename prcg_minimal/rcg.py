@@ -72,9 +72,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-try:
+if __package__:  # imported from the package
     from prcg_minimal import ppo
-except ImportError:  # copied beside ppo.py into another project
+else:  # a copy beside its dependencies: their copies, even where the package is installed
     import ppo
 
 
@@ -114,6 +114,10 @@ class RCGConfig:
     gives no value; Florensa drew uniform actions)."""
     return_estimate: str = "critic"
     """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc' (Monte Carlo)."""
+    start_lam: float | None = None
+    """Lambda of the critic's estimate of R(pi, s0), the lambda-return at t = 0: None takes PPOConfig.lam (the
+    paper's "rewards and the values outputted by the critic"); 0 leaves the most to the critic, r_0 + gamma V(s_1),
+    1 the least (the episode's discounted return, bootstrapped only where the batch end cuts it)."""
     walk_through_success: bool = True
     """Whether a SampleNearby walk goes on through a termination that is a success, as Florensa's Brownian walks
     pass through the goal (see the module docstring; PAPER_FILTER: False on the KUKA tasks, where a success comes
@@ -136,6 +140,7 @@ class RCGConfig:
         need(self.horizon >= 1, "horizon", ">= 1")
         need(self.sigma > 0, "sigma", "> 0")
         need(self.return_estimate in ("critic", "mc"), "return_estimate", "'critic' or 'mc'")
+        need(self.start_lam is None or 0 <= self.start_lam <= 1, "start_lam", "None or in [0, 1]")
         need(0 <= self.dedup_decimals <= 12, "dedup_decimals", "in [0, 12]")
         need(self.stall_iterations >= 0, "stall_iterations", ">= 0")
 
@@ -321,8 +326,8 @@ class RCGLearner:
         t2 = time.perf_counter()
         # the critic *before* this iteration's update
         ppo.evaluate_values(self.agent.critic, batch, self.ppo_cfg.bootstrap_truncation)
-        rews = returns_per_start(batch, len(starts), self.ppo_cfg.gamma, self.ppo_cfg.lam,
-                                 cfg.return_estimate == "mc")                    # l. 10
+        lam = self.ppo_cfg.lam if cfg.start_lam is None else cfg.start_lam
+        rews = returns_per_start(batch, len(starts), self.ppo_cfg.gamma, lam, cfg.return_estimate == "mc")  # l. 10
         good = select_starts(starts, rews, cfg.r_min, cfg.r_max)                 # l. 11
         n_added = self.pool.add(good, iteration)                                 # l. 12
         self.stalled = 0 if n_added else self.stalled + 1
@@ -333,7 +338,12 @@ class RCGLearner:
         self.starts = good if len(good) else self.pool.sample(max(1, cfg.n_old), self.rng)
         self.good, self.batch = good, batch
         evaluated = np.isfinite(rews)
-        return {"pool": len(self.pool), "good": len(good), "added": n_added,
+        extra = {}
+        if cfg.start_lam is not None and cfg.return_estimate == "critic":  # good_frac under PPO's lambda as well
+            r_ppo = returns_per_start(batch, len(starts), self.ppo_cfg.gamma, self.ppo_cfg.lam)
+            kept = select_starts(starts, r_ppo, cfg.r_min, cfg.r_max)
+            extra["good_frac_ppo_lam"] = float(len(kept) / max(1, np.isfinite(r_ppo).sum()))
+        return {"pool": len(self.pool), "good": len(good), "added": n_added, **extra,
                 "good_frac": float(len(good) / max(1, evaluated.sum())),
                 "train_success": float(np.mean(batch.ep_success)), "episodes": len(batch.ep_t0),
                 "steps": int(batch.obs.shape[0]), "mean_R": float(np.nanmean(rews)) if evaluated.any() else 0.0,
@@ -346,15 +356,13 @@ class RCGLearner:
 
     def rollouts(self, starts: np.ndarray) -> ppo.Batch:
         """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the batch end
-        cuts is bootstrapped. Equal batch lengths let fast/stacked.py update the m models in one pass; the
+        cuts is bootstrapped. Equal batch lengths let update_learners update the m models in one pass; the
         cursor is dropped: every RCG episode begins at a start (fast/lockstep.py replaces this method)."""
         return ppo.collect(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts=starts)[0]
 
     def update(self, lr_frac: float) -> dict:
-        """Alg. 1, l. 13-14: the PPO update on this iteration's batch."""
-        stats = ppo.ppo_update(self.agent, self.batch, self.ppo_cfg, self.gen, lr_frac)
-        self.batch = None
-        return stats
+        """Alg. 1, l. 13-14: the PPO update on this iteration's batch (update_learners of this learner alone)."""
+        return update_learners([self], lr_frac)[0]
 
     # --- checkpointing: tensors and plain Python values only (torch.load(..., weights_only=True)) ---
     def state_dict(self) -> dict:
@@ -369,3 +377,13 @@ class RCGLearner:
         self.gen.set_state(sd["gen"])
         self.rng.bit_generator.state = sd["rng"]
         self.env.unwrapped.np_random.bit_generator.state = sd["env_rng"]
+
+
+def update_learners(learners: list, lr_frac: float) -> list:
+    """Alg. 1, l. 13-14 for these learners at once (m = 1 included): ppo.ppo_update on their batches and minibatch
+    generators, all m models in one batched pass. -> their m statistics dicts."""
+    ups = ppo.ppo_update([ln.agent for ln in learners], [ln.batch for ln in learners], learners[0].ppo_cfg,
+                         [ln.gen for ln in learners], lr_frac)
+    for ln in learners:
+        ln.batch = None
+    return ups

@@ -26,11 +26,11 @@ Strategies (PRCG Sec. 4.3):
 With a common pool every learner adds to and replays from the same starts_old, and the next
 SampleNearby of every learner grows from the union of all learners' good starts of this iteration.
 
-This file is the plain path: the learners one after the other, each updated by ppo.ppo_update. `train(...,
-fast=...)` takes a fast path from outside (prcg_minimal/fast/: lockstep walks and rollouts, the m updates in
-one batched pass, the learners in worker processes), through two plug points: the learner class and the team
-that holds the learners (with its update). Resume, checkpoints, evaluation and progress are the harness's: it
-hands train a Hooks object (experiments/checkpoints.RunFolder).
+This file is the plain path for the walks and rollouts: the learners collect one after the other; the
+m PPO updates run in one batched pass (rcg.update_learners). `train(..., fast=...)` takes a fast path from
+outside (prcg_minimal/fast/: lockstep walks and rollouts, the learners in worker processes), through two plug
+points: the learner class and the team that holds the learners. Resume, checkpoints, evaluation and progress are
+the harness's: it hands train a Hooks object (experiments/checkpoints.RunFolder).
 """
 from __future__ import annotations
 
@@ -39,9 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-try:
+if __package__:  # imported from the package
     from prcg_minimal import ppo, rcg
-except ImportError:  # copied beside rcg.py and ppo.py into another project
+else:  # a copy beside its dependencies: their copies, even where the package is installed
     import ppo
     import rcg
 
@@ -132,9 +132,9 @@ def link_common_pool(cfg: PRCGConfig, learners) -> None:
 
 
 def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCGConfig,
-         team_rng: np.random.Generator, update=None):
-    """Alg. 1, l. 5-14 for these learners: each collects (RCG l. 6-12), then the PPO updates; `update` is
-    fast/stacked.py's batched update of all of them, None the learners' own. -> (rows, ups, update seconds)."""
+         team_rng: np.random.Generator):
+    """Alg. 1, l. 5-14 for these learners: each collects (RCG l. 6-12), then the PPO updates of all of them in one
+    batched pass (rcg.update_learners). -> (rows, ups, update seconds)."""
     rows = [ln.collect(it) for ln in learners]                                   # l. 5-12
     if cfg.strategy.startswith("common"):
         # a common pool grows from the union of this iteration's good starts: that set replaces the starts each
@@ -144,7 +144,7 @@ def step(learners: list, it: int, frac: float, cfg: PRCGConfig, rcg_cfg: rcg.RCG
         for ln in learners:
             ln.starts = starts
     t_up = time.perf_counter()
-    ups = update(learners, frac) if update else [ln.update(frac) for ln in learners]   # l. 13-14
+    ups = rcg.update_learners(learners, frac)                                    # l. 13-14
     return rows, ups, time.perf_counter() - t_up
 
 
@@ -160,11 +160,11 @@ class Team:
     """The m learners, all in this process. It exists because fast/parallel.ProcessTeam holds them in worker
     processes instead, behind the same four methods."""
 
-    def __init__(self, cfg: PRCGConfig, learners: list, rcg_cfg: rcg.RCGConfig, team_rng, update=None):
-        self.cfg, self.learners, self.rcg_cfg, self.team_rng, self.update = cfg, learners, rcg_cfg, team_rng, update
+    def __init__(self, cfg: PRCGConfig, learners: list, rcg_cfg: rcg.RCGConfig, team_rng):
+        self.cfg, self.learners, self.rcg_cfg, self.team_rng = cfg, learners, rcg_cfg, team_rng
 
     def step(self, it: int, frac: float):
-        return step(self.learners, it, frac, self.cfg, self.rcg_cfg, self.team_rng, self.update)
+        return step(self.learners, it, frac, self.cfg, self.rcg_cfg, self.team_rng)
 
     def swap(self, pairs: list) -> None:
         for i, j in pairs:
@@ -221,10 +221,12 @@ def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = No
     env_fn() -> an env with the start-state API (one per learner). hooks: see Hooks (None: none). exchange:
     replaces the swap (baselines.AsyncExchange, ARCG): exchange.start(learners) before a new run, then
     exchange(it, learners) -> event text every iteration. fast: None (the plain path) or a
-    prcg_minimal.fast.path.FastPath, which supplies the learner class and the team (lockstep, stacked, workers).
+    prcg_minimal.fast.path.FastPath, which supplies the learner class and the team (lockstep, workers).
     verbose: print progress_line after every iteration. A learner whose pool stops growing warns why (rcg.py).
+    ppo_cfg None: PPOConfig(bootstrap_truncation=False), the time limit as the task's horizon, as R(pi, s0) assumes.
     """
-    rcg_cfg, ppo_cfg, hooks = rcg_cfg or rcg.RCGConfig(), ppo_cfg or ppo.PPOConfig(), hooks or Hooks()
+    rcg_cfg, hooks = rcg_cfg or rcg.RCGConfig(), hooks or Hooks()
+    ppo_cfg = ppo_cfg or ppo.PPOConfig(bootstrap_truncation=False)
     learners, team_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg,
                                        fast.learner_cls if fast else None)                       # l. 1-3
     history = hooks.begin(learners, team_rng, exchange)

@@ -26,7 +26,20 @@ def test_train_evaluate_and_resume_on_point(tmp_path, capsys):
     assert [r["policy"] for r in ev] == ["0", "1"] and sum(r["selected"] == "True" for r in ev) == 1
 
 
+def test_train_sets_the_start_estimate_and_band(tmp_path):
+    import json
+
+    out = tmp_path / "run"
+    cli.main(["train", "--task", "point", "--method", "rcg", "--iterations", "2", "--tiny", "--eval-every", "0",
+              "--start-lam", "0", "--r-min", "0.2", "--r-max", "0.8", "--out", str(out)])
+    rcg_cfg = json.loads((out / "config.json").read_text())["rcg"]
+    assert (rcg_cfg["start_lam"], rcg_cfg["r_min"], rcg_cfg["r_max"]) == (0.0, 0.2, 0.8)
+    assert "good_frac_ppo_lam_0" in next(csv.DictReader(open(out / "progress.csv")))
+
+
 @pytest.mark.parametrize("args, message", [
+    (["train", "--task", "point", "--method", "rcg", "--start-lam", "2", "--out", "x"],
+     "RCGConfig.start_lam must be None or in [0, 1]; got 2.0"),
     (["train", "--task", "mars", "--method", "prcg", "--out", "x"], "invalid choice: 'mars'"),
     (["train", "--task", "point", "--method", "magic", "--out", "x"], "invalid choice: 'magic'"),
     (["train", "--task", "point", "--method", "prcg", "--m", "3", "--out", "x"],

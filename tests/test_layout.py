@@ -90,10 +90,10 @@ def test_algorithm_modules_import_no_harness_or_speed_code(path):
     assert not bad, f"{path} imports {bad}"
 
 
-# Every module stays within 450 lines but two files a user copies alone: ppo.py (PPO and its rollout, with its
-# loop, checkpoint and config, and the numpy copy of the actor with the one fold that the fast path and the policy
-# file build on) and kuka_envs.py (the arm and its three tasks).
-STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 530, "envs/kuka_envs.py": 850}
+# Every module stays within 450 lines but two files a user copies alone: ppo.py (PPO and its rollout, the update of
+# m models in one batched pass, plain PPO's loop, checkpoint and config, and the numpy copy of the actor) and
+# kuka_envs.py (the arm and its three tasks).
+STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 580, "envs/kuka_envs.py": 850}
 
 
 def test_module_sizes():

@@ -14,7 +14,7 @@ from PIL import Image
 from prcg_minimal import __main__ as cli
 from prcg_minimal import evaluate, ppo
 from prcg_minimal.experiments import policy_file, registry, replay, reproduce, runs
-from prcg_minimal.fast.folded import folded_mean
+from prcg_minimal.fast.folded import fold, folded_mean
 
 META = {"task": "point", "method": "prcg", "seed": 0, "iteration": 3, "fidelity": "kinematic", "reported": "1"}
 
@@ -146,13 +146,13 @@ def test_fold_merges_a_run_of_identity_layers():
     rng = np.random.default_rng(0)
     ws = [rng.standard_normal((3, 4)), rng.standard_normal((4, 5)), rng.standard_normal((5, 2))]
     bs = [rng.standard_normal(4), rng.standard_normal(5), rng.standard_normal(2)]
-    fw, fb, fa = ppo.fold(ws, bs, ["identity", "identity"])
+    fw, fb, fa = fold(ws, bs, ["identity", "identity"])
     x = rng.standard_normal((7, 3))
     assert fa == [] and len(fw) == 1
     np.testing.assert_allclose(x @ fw[0] + fb[0], ((x @ ws[0] + bs[0]) @ ws[1] + bs[1]) @ ws[2] + bs[2], atol=1e-12)
     with pytest.raises(ValueError, match=re.escape("fold: activations must be in ['identity', 'relu', 'tanh']; "
                                                    "got 'gelu'")):
-        ppo.fold(ws, bs, ["tanh", "gelu"])
+        fold(ws, bs, ["tanh", "gelu"])
 
 
 def test_a_kuka_sized_actor_is_about_6900_numbers(tmp_path):

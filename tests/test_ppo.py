@@ -2,6 +2,7 @@
 determinism, checkpoints, bad configs, and the standalone copy."""
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -151,11 +152,113 @@ def test_update_logs_the_usual_statistics():
     cfg = ppo.PPOConfig.tiny()
     agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
     b, _ = ppo.collect(agent, TrackEnv(horizon=4), 256, np.random.default_rng(0), seed=0)
-    stats = ppo.ppo_update(agent, b, cfg, torch.Generator().manual_seed(0))
+    (stats,) = ppo.ppo_update([agent], [b], cfg, [torch.Generator().manual_seed(0)])
     assert set(stats) == {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "explained_var"}
     assert stats["approx_kl"] >= 0 and 0 <= stats["clip_frac"] <= 1
     # log_std starts at 0 and moves a little during the update: the mean entropy stays near the start value
     assert stats["entropy"] == pytest.approx(0.5 * math.log(2 * math.pi * math.e), abs=0.05)
+
+
+def _definition_update(agent, batch, cfg, gen, lr_frac=1.0):
+    """PPO's update as section 4 of the module docstring states it, one model, nn.Module forward and autograd, the
+    agent's own two Adams, no stacking and no fold: what ppo_update is held to."""
+    ppo.evaluate_values(agent.critic, batch, cfg.bootstrap_truncation)
+    adv, ret = ppo.gae(batch.rewards, batch.values, batch.next_values, batch.terminated, batch.ends, cfg.gamma, cfg.lam)
+    adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
+    for opt in (agent.actor_opt, agent.critic_opt):
+        for g in opt.param_groups:
+            g["lr"] = cfg.lr * lr_frac
+    for _ in range(cfg.epochs):
+        perm = torch.randperm(batch.obs.shape[0], generator=gen)
+        for i in range(0, len(perm), cfg.minibatch):
+            idx = perm[i:i + cfg.minibatch]
+            logp = agent.actor.log_prob(batch.obs[idx], batch.actions[idx])
+            ratio = torch.exp(logp - batch.logp[idx])
+            pl = -torch.min(ratio * adv[idx], ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv[idx]).mean()
+            vl = ((agent.critic(batch.obs[idx]) - ret[idx]) ** 2).mean()
+            agent.actor_opt.zero_grad(), agent.critic_opt.zero_grad()
+            (pl - cfg.ent_coef * agent.actor.entropy() + vl).backward()
+            for net, opt in ((agent.actor, agent.actor_opt), (agent.critic, agent.critic_opt)):
+                if cfg.max_grad_norm > 0:
+                    torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
+                opt.step()
+    agent.actor.norm.update(batch.obs), agent.critic.norm.update(batch.obs)
+
+
+def _models(m, cfg, seed=0):
+    agents = [ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(seed + n)) for n in range(m)]
+    batches = [ppo.collect(a, TrackEnv(horizon=4 + n), cfg.batch_steps, np.random.default_rng(n), seed=n)[0]
+               for n, a in enumerate(agents)]
+    return agents, batches
+
+
+def _tensors(agent):
+    return [t.detach().clone() for t in (*agent.actor.parameters(), *agent.critic.parameters(),
+                                         *agent.actor.buffers(), *agent.critic.buffers())]
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(max_grad_norm=0.5, ent_coef=0.01), dict(activations=("tanh", "tanh")),
+                                dict(hidden=(16,), activations=("relu",))])
+def test_the_batched_update_is_ppos_update_of_each_model(kw):
+    """Three models in one ppo_update, twice in a row (the second from the Adam moments the first wrote back),
+    against the definition run model by model; the identity layer's fold and one Adam over the stacks change only
+    the float rounding."""
+    cfg = ppo.PPOConfig.tiny(**kw)
+    agents, batches = _models(3, cfg)
+    ref = copy.deepcopy(agents)
+    gens, ref_gens = [torch.Generator().manual_seed(10 + n) for n in range(3)], [torch.Generator().manual_seed(10 + n)
+                                                                                   for n in range(3)]
+    for frac in (1.0, 0.6):
+        bs = [copy.deepcopy(b) for b in batches]
+        ppo.ppo_update(agents, bs, cfg, gens, frac)
+        for a, b, g in zip(ref, [copy.deepcopy(b) for b in batches], ref_gens):
+            _definition_update(a, b, cfg, g, frac)
+        for a, r in zip(agents, ref):
+            for x, y in zip(_tensors(a), _tensors(r)):
+                assert torch.allclose(x.double(), y.double(), atol=1e-5), float((x.double() - y.double()).abs().max())
+            st, rst = a.critic_opt.state_dict()["state"], r.critic_opt.state_dict()["state"]
+            assert st[0]["step"] == rst[0]["step"] and torch.allclose(st[0]["exp_avg_sq"], rst[0]["exp_avg_sq"],
+                                                                      rtol=1e-3, atol=1e-9)
+
+
+def test_a_stack_of_models_computes_what_each_computes_alone():
+    """The batched update is the one-lane update m times: each model of a stack of 3 ends where it ends alone."""
+    cfg = ppo.PPOConfig.tiny()
+    agents, batches = _models(3, cfg)
+    alone = copy.deepcopy(agents)
+    gens = [torch.Generator().manual_seed(n) for n in range(3)]
+    ppo.ppo_update(agents, [copy.deepcopy(b) for b in batches], cfg, gens)
+    for n, (a, b) in enumerate(zip(alone, batches)):
+        ppo.ppo_update([a], [copy.deepcopy(b)], cfg, [torch.Generator().manual_seed(n)])
+        for x, y in zip(_tensors(agents[n]), _tensors(a)):
+            assert torch.allclose(x, y, atol=1e-6)
+
+
+def test_one_adam_over_stacked_tensors_is_one_adam_per_model():
+    g = torch.Generator().manual_seed(0)
+    xs = [torch.randn(5, 3, generator=g, requires_grad=True) for _ in range(4)]
+    stack = torch.stack([x.detach() for x in xs]).requires_grad_()
+    opts, big = [torch.optim.Adam([x], lr=0.1) for x in xs], torch.optim.Adam([stack], lr=0.1, fused=True)
+    for _ in range(5):
+        grads = [torch.randn(5, 3, generator=g) for _ in xs]
+        for x, gr, o in zip(xs, grads, opts):
+            x.grad = gr
+            o.step()
+        stack.grad = torch.stack(grads)
+        big.step()
+    assert torch.allclose(stack, torch.stack(xs), atol=1e-6)
+
+
+def test_the_batched_update_refuses_unequal_batches_or_adam_steps():
+    cfg = ppo.PPOConfig.tiny()
+    agents, batches = _models(2, cfg)
+    short = copy.deepcopy(batches[1])
+    short.obs = short.obs[:-1]
+    with pytest.raises(ValueError, match=r"ppo_update needs equal batch lengths; got \[256, 255\]"):
+        ppo.ppo_update(agents, [batches[0], short], cfg, [torch.Generator(), torch.Generator()])
+    ppo.ppo_update(agents[:1], [copy.deepcopy(batches[0])], cfg, [torch.Generator()])
+    with pytest.raises(ValueError, match=r"ppo_update needs models with equal Adam step counts; got \[0.0, 16.0\]"):
+        ppo.ppo_update(agents, batches, cfg, [torch.Generator(), torch.Generator()])
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -70,6 +70,41 @@ def test_one_learner_iteration_grows_the_pool_from_the_goal():
     assert "approx_kl" in stats and ln.batch is None
 
 
+def _two_iterations(rcg_cfg, ppo_cfg, seed=3):
+    ln = rcg.RCGLearner(point_env, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed))
+    rows = []
+    for it in (1, 2):
+        rows.append(ln.collect(it))
+        ln.update(1.0)
+    return [{k: v for k, v in r.items() if not k.endswith("_s")} for r in rows]  # the timings differ
+
+
+def test_the_start_estimates_lambda_defaults_to_ppos():
+    """start_lam None is PPO's lambda: the same run as before, number for number; naming PPO's lambda is the same."""
+    ppo_cfg = ppo.PPOConfig.tiny(batch_steps=200)
+    base = _two_iterations(rcg.RCGConfig.tiny(r_min=0.0, r_max=2.0), ppo_cfg)
+    named = _two_iterations(rcg.RCGConfig.tiny(r_min=0.0, r_max=2.0, start_lam=ppo_cfg.lam), ppo_cfg)
+    assert "good_frac_ppo_lam" not in base[0] and [r.pop("good_frac_ppo_lam") for r in named] == \
+        [r["good_frac"] for r in base]
+    assert named == base
+
+
+def test_start_lambda_zero_is_the_first_reward_plus_the_discounted_next_value():
+    ppo_cfg = ppo.PPOConfig.tiny(batch_steps=200)
+    cfg = rcg.RCGConfig.tiny(start_lam=0.0, r_min=0.05, r_max=0.95)
+    ln = rcg.RCGLearner(point_env, ppo_cfg, cfg, np.random.SeedSequence(3))
+    row = ln.collect(1)
+    b = ln.batch
+    kept = [rcg.returns_per_start(b, max(b.ep_start) + 1, ppo_cfg.gamma, lam) for lam in (0.0, ppo_cfg.lam)]
+    kept = [int(np.sum((r > cfg.r_min) & (r < cfg.r_max))) for r in kept]
+    assert row["good"] == kept[0] != kept[1]  # the filter read the lambda-0 estimate
+    t0 = np.asarray(b.ep_t0)
+    want = b.rewards.numpy()[t0] + ppo_cfg.gamma * b.next_values.numpy()[t0]  # next_values is 0 past a termination
+    np.testing.assert_allclose(ppo.episode_returns_at_t0(b, ppo_cfg.gamma, 0.0), want, rtol=1e-5, atol=1e-6)
+    lam_ppo = ppo.episode_returns_at_t0(b, ppo_cfg.gamma, ppo_cfg.lam)
+    assert not np.allclose(lam_ppo, want)  # PPO's lambda weighs the episode's later rewards in: another estimate
+
+
 @pytest.mark.parametrize("kw, match", [
     ({"r_min": 0.96, "r_max": 0.93}, r"RCGConfig.r_min must be < r_max = 0.93"),
     ({"r_min": 0.5, "r_max": 0.5}, r"RCGConfig.r_min must be < r_max"),
@@ -78,6 +113,8 @@ def test_one_learner_iteration_grows_the_pool_from_the_goal():
     ({"n_visited": 10, "n_new": 20}, r"RCGConfig.n_visited must be >= n_new = 20"),
     ({"sigma": 0.0}, r"RCGConfig.sigma must be > 0"),
     ({"return_estimate": "td"}, r"RCGConfig.return_estimate must be 'critic' or 'mc'"),
+    ({"start_lam": -0.1}, r"RCGConfig.start_lam must be None or in \[0, 1\]; got -0.1"),
+    ({"start_lam": 1.5}, r"RCGConfig.start_lam must be None or in \[0, 1\]; got 1.5"),
 ])
 def test_bad_rcg_config_raises(kw, match):
     with pytest.raises(ValueError, match=match):

@@ -14,13 +14,13 @@ def test_rcg_with_ppo_alone(standalone):
     assert out.strip().endswith("ok 256")
 
 
-def test_stacked_with_ppo_alone(standalone):
-    out = standalone(["prcg_minimal/fast/stacked.py", "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
-        "import numpy as np, ppo, stacked\n"
+def test_batched_update_with_ppo_alone(standalone):
+    out = standalone(["prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
+        "import numpy as np, ppo\n"
         "cfg = ppo.PPOConfig.tiny()\n"
         "agents = [ppo.make_agent(4, 2, cfg, torch.Generator().manual_seed(n)) for n in range(2)]\n"
         "bs = [ppo.collect(a, env_fn(), 256, np.random.default_rng(n), seed=n)[0] for n, a in enumerate(agents)]\n"
-        "st = stacked.ppo_update_stacked(agents, bs, cfg, [torch.Generator().manual_seed(n) for n in range(2)])\n"
+        "st = ppo.ppo_update(agents, bs, cfg, [torch.Generator().manual_seed(n) for n in range(2)])\n"
         "print('ok', len(st))\n"))
     assert out.strip().endswith("ok 2")
 
@@ -52,3 +52,21 @@ def test_evaluate_alone(standalone):
         "towards_goal = lambda obs: np.clip(obs[2:] / 0.35, -1, 1)\n"
         "print('ok', evaluate.evaluate_policy(towards_goal, env, 3, experiments=(1, 4)))\n"))
     assert out.strip().startswith("ok {1: 1.0, 4: 1.0}")
+
+
+def test_a_copy_uses_its_sibling_copies_where_the_package_is_installed_too(tmp_path):
+    """The copying user's trap: with prcg_minimal installed (make venv), a copied rcg.py or swap.py must still import
+    the copied ppo.py beside it, so that edits to the copies take effect."""
+    import shutil
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    for rel in ("prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py"):
+        shutil.copy(ROOT / rel, tmp_path)
+    code = ("import prcg_minimal, swap\n"  # the package imports here: it is installed
+            "print(swap.rcg.__file__); print(swap.ppo.__file__); print(swap.rcg.ppo is swap.ppo)\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                         check=True).stdout.split()
+    assert out == [str(tmp_path / "rcg.py"), str(tmp_path / "ppo.py"), "True"]

@@ -3,6 +3,7 @@ and the standalone copy of swap.py + rcg.py + ppo.py."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import itertools
 import re
 
@@ -158,16 +159,16 @@ def test_bad_prcg_config_raises(kw, match):
         swap.PRCGConfig(**kw)
 
 
-def test_batched_and_plain_updates_train_alike(tmp_path):
-    """Parity of the stacked update inside the training loop: with lockstep off both paths draw the same
-    numbers, so the learners end equal up to float rounding; a broken update would not."""
+def test_the_fast_path_without_lockstep_is_the_plain_path(tmp_path):
+    """With lockstep off the fast path's team runs the same code (the one batched update, the one-env loops): the
+    learners end bit for bit equal."""
     from prcg_minimal.fast.path import FastPath
 
     runs = {}
-    for name, fast in (("stacked", FastPath(lockstep_walks=False)), ("plain", None)):
+    for name, fast in (("fast", FastPath(lockstep_walks=False)), ("plain", None)):
         runs[name] = swap.train(swap.PRCGConfig.tiny(), point_env, 0, RCG_T, PPO_T, fast=fast)[1]
-    for a, b in zip(_weights(runs["stacked"]), _weights(runs["plain"])):
-        torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-4)  # same math; only float rounding differs
+    for a, b in zip(_weights(runs["fast"]), _weights(runs["plain"])):
+        assert torch.equal(a, b)
 
 
 def test_rcg_m1_is_allowed_without_swapping():
@@ -197,3 +198,9 @@ def test_checkpoint_written_atomically_and_corrupt_file_named(tmp_path):
         sw.load_checkpoint(path)
     with pytest.raises(FileNotFoundError):
         sw.load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_without_a_ppo_config_the_time_limit_is_the_horizon_r_assumes():
+    cfg = swap.PRCGConfig.tiny()
+    _, learners = swap.train(dataclasses.replace(cfg, iterations=1), point_env, 0, RCG_T)
+    assert all(ln.ppo_cfg == ppo.PPOConfig(bootstrap_truncation=False) for ln in learners)

@@ -1,7 +1,7 @@
 """Policy files: a run's final deterministic policies in one small .npz that numpy alone can run.
 
 Project dependencies: none at load time (numpy only; copy this file alone into another project). `save`
-reads ppo.Actor modules and imports torch and prcg_minimal.ppo (its fold) lazily, inside the function.
+reads ppo.Actor modules and imports torch and prcg_minimal.fast.folded (its fold) lazily, inside the function.
 
 What a checkpoint holds and a policy file drops: critics, optimizer states, start pools, generators. What it
 keeps, per actor name (e.g. "0", "1", "global"):
@@ -125,9 +125,9 @@ def _actor_arrays(name: str, actor, torch) -> dict:
                                  f"{sorted(_TORCH_NAMES)}")
             acts.append(_TORCH_NAMES[type(m).__name__])
     # nn.Linear keeps weight as (out, in); the file's row-vector form wants (in, out)
-    from prcg_minimal import ppo  # its fold, in float64 here (the file stores the result in float32)
+    from prcg_minimal.fast.folded import fold  # in float64 here (the file stores the result in float32)
 
-    ws, bs, acts = ppo.fold([m.weight.detach().cpu().numpy().T for m in lins],
+    ws, bs, acts = fold([m.weight.detach().cpu().numpy().T for m in lins],
                             [m.bias.detach().cpu().numpy() for m in lins], acts)
     k = f"actor/{name}/"
     out = {f"{k}W{i}": w.astype(np.float32) for i, w in enumerate(ws)}

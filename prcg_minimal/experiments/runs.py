@@ -16,7 +16,7 @@ train_run is the plain path unless fast is given: the CLI's train and reproduce 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -95,19 +95,21 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
               iterations: int | None = None, fidelity: str = "kinematic", resume: bool = False,
               eval_every: int = 10, eval_episodes: int = 10, checkpoint_every: int = 25, tiny: bool = False,
               stop_after: int | None = None, verbose: bool = True, bootstrap_truncation: bool = False,
-              fast=None):
+              fast=None, rcg_overrides: dict | None = None):
     """Train `method` on `task` into the run folder `out`. Returns (history, learners, exchange).
 
     bootstrap_truncation=False (default) makes T_max the task's horizon, as PRCG defines R (Sec. 5.1) and as
     Baselines ppo1 treated time limits; with True the critic bootstraps V(s_T) at the time limit, and on the
     kinematic grasp its lambda-returns then stood far above the actual success (docs/design.md, section 3).
     fast: None (the plain path: ppo.py, rcg.py, swap.py as they read) or a prcg_minimal.fast.path.FastPath.
+    rcg_overrides: RCGConfig fields set over the task's (e.g. {"start_lam": 0.0, "r_min": 0.1, "r_max": 0.9});
+    config.json and the checkpoint record the result.
     The folder gets run.json (task, method, fidelity and provenance.py's record), config.json, progress.csv and
     checkpoint.pt (checkpoints.RunFolder).
     """
     iterations = iterations or registry.PAPER_ITERATIONS.get(task, 100)
     cfg = registry.method_config(method, m, K, iterations)
-    rcg_cfg = registry.rcg_config(task, tiny)
+    rcg_cfg = replace(registry.rcg_config(task, tiny), **(rcg_overrides or {}))
     ppo_cfg = registry.ppo_config(task, tiny, bootstrap_truncation)
     env_fn = registry.env_fn_for(task, fidelity)
     exchange = baselines.AsyncExchange(cfg.K) if registry.method(method).reported == "global" else None

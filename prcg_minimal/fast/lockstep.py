@@ -26,10 +26,10 @@ import math
 import numpy as np
 import torch
 
-try:
+if __package__:  # imported from the package
     from prcg_minimal import ppo, rcg
     from prcg_minimal.fast.folded import folded_mean
-except ImportError:  # copied beside rcg.py, ppo.py and folded.py
+else:  # a copy beside its dependencies: their copies, even where the package is installed
     import ppo
     import rcg
     from folded import folded_mean

@@ -37,9 +37,9 @@ import traceback
 
 import torch
 
-try:
+if __package__:  # imported from the package
     from prcg_minimal import swap
-except ImportError:  # copied beside swap.py
+else:  # a copy beside its dependencies: their copies, even where the package is installed
     import swap
 
 
@@ -74,7 +74,7 @@ def _set_part(ln, part: str, sd) -> None:
         ln.load_state_dict(sd)
 
 
-def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_cls, update) -> None:
+def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_cls) -> None:
     """A worker: builds its learners (the same ones swap.make_learners builds) and answers the parent."""
     torch.set_num_threads(1)
     learners = {n: swap.make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learner_cls) for n in owned}
@@ -86,7 +86,7 @@ def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_
                 return
             if cmd == "step":
                 it, frac = args
-                rows, ups, t_up = swap.step([learners[n] for n in owned], it, frac, cfg, rcg_cfg, None, update)
+                rows, ups, t_up = swap.step([learners[n] for n in owned], it, frac, cfg, rcg_cfg, None)
                 out = (rows, ups, t_up)
             elif cmd == "swap":
                 i, j = args
@@ -109,8 +109,7 @@ def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_
 class ProcessTeam:
     """swap.Team's four methods (step, swap, local, close) over `workers` processes."""
 
-    def __init__(self, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learners: list, workers: int, learner_cls=None,
-                 update=None):
+    def __init__(self, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learners: list, workers: int, learner_cls=None):
         self.cfg, self.learners = cfg, learners
         W, m = workers, cfg.m
         self.owner = [n * W // m for n in range(m)]
@@ -120,7 +119,7 @@ class ProcessTeam:
         for w in range(W):
             here, there = ctx.Pipe()
             p = ctx.Process(target=_serve, args=(there, self.owned[w], cfg, env_fn, seed, rcg_cfg, ppo_cfg,
-                                                 learner_cls, update), daemon=True)
+                                                 learner_cls), daemon=True)
             p.start()
             self.conns.append(here), self.procs.append(p)
         for n, ln in enumerate(learners):  # the parent's learners may come from a checkpoint: they lead

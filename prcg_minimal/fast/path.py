@@ -1,13 +1,13 @@
 """FastPath: which fast paths a run uses, and the plug points swap.train takes them through.
 
-Project dependencies: prcg_minimal.swap, .rcg, .fast.lockstep, .fast.stacked (and .fast.parallel for workers > 1).
+Project dependencies: prcg_minimal.swap, .rcg, .fast.lockstep (and .fast.parallel for workers > 1).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from prcg_minimal import rcg, swap
-from prcg_minimal.fast import lockstep, stacked
+from prcg_minimal.fast import lockstep
 
 
 @dataclass(frozen=True)
@@ -16,8 +16,6 @@ class FastPath:
 
     lockstep_walks: bool = True
     """SampleNearby walks and rollouts in lockstep where the env offers batch_step (lockstep.py)."""
-    stacked_update: bool = True
-    """The m PPO updates in one batched pass (stacked.py)."""
     workers: int = 1
     """Worker processes holding the m learners (parallel.py); 1: all in this process."""
 
@@ -27,23 +25,18 @@ class FastPath:
 
     @property
     def name(self) -> str:
-        """What a checkpoint records: e.g. 'lockstep+stacked', 'plain+2 workers'."""
-        on = (("lockstep", self.lockstep_walks), ("stacked", self.stacked_update))
-        parts = [p for p, used in on if used] or ["plain"]
-        return "+".join(parts) + (f"+{self.workers} workers" if self.workers > 1 else "")
+        """What a checkpoint records: e.g. 'lockstep', 'plain+2 workers'."""
+        workers = f"+{self.workers} workers" if self.workers > 1 else ""
+        return ("lockstep" if self.lockstep_walks else "plain") + workers
 
     @property
     def learner_cls(self):
         return lockstep.LockstepLearner if self.lockstep_walks else rcg.RCGLearner
 
-    @property
-    def update(self):
-        return stacked.update_learners if self.stacked_update else None
-
     def make_team(self, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange=None):
         """swap.Team in this process, or parallel.ProcessTeam over `workers` processes."""
         if self.workers == 1:
-            return swap.Team(cfg, learners, rcg_cfg, team_rng, self.update)
+            return swap.Team(cfg, learners, rcg_cfg, team_rng)
         if cfg.m % self.workers or self.workers > cfg.m:
             raise ValueError(f"workers must be a divisor of m = {cfg.m}; got {self.workers}")
         if cfg.strategy.startswith("common"):
@@ -52,5 +45,4 @@ class FastPath:
             raise ValueError(f"workers must be 1 with an exchange hook (ARCG); got {self.workers}")
         from prcg_minimal.fast import parallel
 
-        return parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, self.workers, self.learner_cls,
-                                    self.update)
+        return parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, self.workers, self.learner_cls)
