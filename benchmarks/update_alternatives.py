@@ -68,8 +68,10 @@ def _prepared(agents, batches, cfg):
     for b in batches:
         adv, ret = ppo.gae(b.rewards, b.values, b.next_values, b.terminated, b.ends, cfg.gamma, cfg.lam)
         advs.append((adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)), rets.append(ret)
-    obs = torch.stack([b.obs for b in batches])
-    return (ppo._normalized([a.actor.norm for a in agents], obs), ppo._normalized([a.critic.norm for a in agents], obs),
+    with torch.no_grad():
+        x_a = torch.stack([a.actor.norm(b.obs) for a, b in zip(agents, batches)])
+        x_c = torch.stack([a.critic.norm(b.obs) for a, b in zip(agents, batches)])
+    return (x_a, x_c,
             torch.stack([b.actions for b in batches]), torch.stack([b.logp for b in batches]), torch.stack(advs),
             torch.stack(rets))
 
@@ -315,8 +317,8 @@ def update_own_params(agents, batches, gens, cfg):
     def mlp(seqs, x):
         layers = list(zip(*[lins(s) for s in seqs]))      # per layer: the m Linears
         w = [torch.stack([lin.weight for lin in layer]) for layer in layers]
-        b = [torch.stack([lin.bias for lin in layer]).unsqueeze(1) for layer in layers]
-        return ppo._stacked_mlp(w, b, acts, x)
+        b = [torch.stack([lin.bias for lin in layer]) for layer in layers]
+        return ppo.stacked_mlp(w, b, acts, x)
 
     for _ in range(cfg.epochs):
         perm = torch.stack([torch.randperm(T, generator=g) for g in gens])
