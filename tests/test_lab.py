@@ -132,3 +132,55 @@ def test_the_lab_server_started_as_make_lab_does_serves_every_image_a_notebook_s
         with urllib.request.urlopen(f"{base}/lab/tree/notebooks/04_prcg_initial_positions.ipynb?token={token}",
                                     timeout=30) as r:
             assert r.status == 200
+
+
+def _kernel_language_info() -> dict:
+    """language_info as the venv's python3 kernel reports it on connect (what the lab writes into a notebook)."""
+    from jupyter_client.manager import start_new_kernel
+
+    km, kc = start_new_kernel(kernel_name="python3")
+    try:
+        kc.kernel_info()
+        return kc.get_shell_msg(timeout=30)["content"]["language_info"]
+    finally:
+        kc.stop_channels()
+        km.shutdown_kernel(now=True)
+
+
+@needs_lab
+def test_the_labs_autosave_leaves_every_notebook_as_committed():
+    """Opening a notebook in `make lab` and letting it autosave must leave `git status` clean: the lab sets the
+    notebook's kernelspec and language_info from the kernel it starts, then PUTs the model through the contents
+    API. Done here over HTTP on the server `make lab` starts; every file is restored whatever happens."""
+    import urllib.request
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from lab_screenshot import lab_server
+
+    language_info = _kernel_language_info()
+    originals = {p: p.read_bytes() for p in NOTEBOOKS}
+    changed = []
+    try:
+        with lab_server(BIN) as (base, token):
+            def api(path, method="GET", body=None):
+                req = urllib.request.Request(f"{base}/api/{path}?token={token}", method=method,
+                                             data=None if body is None else json.dumps(body).encode(),
+                                             headers={"Content-Type": "application/json"})
+                with urllib.request.urlopen(req, timeout=60) as r:
+                    return json.loads(r.read())
+
+            spec = api("kernelspecs")["kernelspecs"]["python3"]["spec"]
+            for p in NOTEBOOKS:
+                model = api(f"contents/notebooks/{p.name}")
+                meta = model["content"]["metadata"]
+                meta["kernelspec"] = {"display_name": spec["display_name"], "language": spec["language"],
+                                      "name": "python3"}
+                meta["language_info"] = language_info
+                api(f"contents/notebooks/{p.name}", "PUT", {"type": "notebook", "format": "json",
+                                                             "content": model["content"]})
+                if p.read_bytes() != originals[p]:
+                    changed.append(p.name)
+    finally:
+        for p, data in originals.items():
+            p.write_bytes(data)
+    assert not changed, f"the lab's autosave would rewrite {changed}"
