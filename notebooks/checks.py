@@ -42,11 +42,14 @@ def clip_objective(answer, ratio: float = 1.5, adv: float = 1.0, clip: float = 0
     logp_new, logp_old = torch.tensor([float(np.log(ratio))]), torch.tensor([0.0])
     truth = -ppo.clipped_surrogate(logp_new, logp_old, torch.tensor([adv]), clip).item()
     ok = abs(float(answer) - truth) < 1e-4
+    if not ok:  # the rule again, not the number
+        return _say(False, f"with r = {ratio} and A = {adv:+}, work out both terms of the min, the unclipped r A and "
+                           f"the one with r clipped to [1 - eps, 1 + eps] (eps = {clip:g}), and keep the smaller")
     why = (f"with r = {ratio} and A = {adv:+}, the objective is min({ratio * adv:.4g}, "
            f"{float(np.clip(ratio, 1 - clip, 1 + clip)) * adv:.4g}) = {truth:.4g}: ")
     why += ("the clip caps the gain of moving further" if abs(truth - ratio * adv) > 1e-5
             else "the clip does not bind here (the unclipped term is the smaller one)")
-    return _say(ok, why)
+    return _say(True, why)
 
 
 def start_length(answer, task: str = "grasp") -> bool:
@@ -70,9 +73,11 @@ def kept_by_filter(answer, returns=(0.05, 0.1, 0.5, 0.9, 0.95, float("nan")), ba
         return False
     R = np.asarray(returns, dtype=float)
     truth = sorted(int(i) for i in rcg.select_starts(np.arange(len(R)), R, *band))
-    ok = sorted(int(i) for i in answer) == truth
-    return _say(ok, f"kept {truth}: the band is strict (R = {band[0]} and R = {band[1]} fail) and a start "
-                    f"with no estimate (NaN) is dropped")
+    if sorted(int(i) for i in answer) != truth:  # the rule again, not the indices
+        return _say(False, f"not the starts Alg. 1, l. 11 keeps: recheck each R against the band ({band[0]}, "
+                           f"{band[1]}): the band is strict, and a start with no estimate (NaN) is never kept")
+    return _say(True, f"kept {truth}: the band is strict (R = {band[0]} and R = {band[1]} fail) and a start "
+                      f"with no estimate (NaN) is dropped")
 
 
 def kept_before_after_swap(answer, v_own: float = 0.95, v_partner: float = 0.5, band=(0.1, 0.9)) -> bool:
@@ -111,9 +116,11 @@ def swaps_per_learner(answer, iterations: int = 100, K: int = 20, m: int = 4) ->
     rng = np.random.default_rng(0)
     truth = sum(sum(0 in pair for pair in swap.random_pairing(m, rng)) for it in range(1, iterations + 1)
                 if it % K == 0)
-    return _say(int(answer) == truth, f"Alg. 1 swaps at iterations K, 2K, ... ({iterations // K} of them in "
-                                      f"{iterations}), and each random perfect matching puts every learner in "
-                                      f"exactly one pair: {truth}")
+    if int(answer) != truth:  # how to count, not the count
+        return _say(False, f"count the iterations of 1 .. {iterations} after which Alg. 1 swaps (l. 15), then how "
+                           f"many of the {m // 2} pairs of one random perfect matching a given learner is in")
+    return _say(True, f"Alg. 1 swaps at iterations K, 2K, ... ({iterations // K} of them in {iterations}), and each "
+                      f"random perfect matching puts every learner in exactly one pair: {truth}")
 
 
 def pools_after_linking(answer, strategy: str = "common-critics", m: int = 4) -> bool:

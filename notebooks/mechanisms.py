@@ -83,8 +83,8 @@ def gae(fn, seed: int = 0) -> bool:
         variants = _gae_variants(r, v, nv, term, end, gamma, lam)
         if not _same(out, variants["right"]):
             hint = next((GAE_HINTS[k] for k, ref in variants.items() if k != "right" and _same(out, ref)),
-                        "compute delta_t = r_t + gamma V(s_{t+1}) (1 - terminated_t) - V(s_t), then sum backwards "
-                        "from each episode's last step")
+                        "none of the usual mistakes explains the difference: recheck your one-step error and the "
+                        "backward sum against step 3 of ppo.py's docstring, one episode at a time")
             return _say(False, f"case {case} (T = {T}, gamma {gamma:.3f}, lambda {lam:.3f}, episode ends at "
                                f"{np.flatnonzero(end).tolist()}, terminations at {np.flatnonzero(term).tolist()}): "
                                f"{hint}")
@@ -103,12 +103,16 @@ def band_filter(fn, seed: int = 0) -> bool:
         starts = rng.normal(0, 1, (n, d))
         r_min, r_max = sorted(rng.uniform(0, 1, 2).round(2))
         R = rng.uniform(0, 1, n).round(2)
+        if case == 0:  # nothing in the band: every R at an edge, outside, or NaN
+            R = np.where(rng.random(n) < 0.5, rng.uniform(0, r_min, n), rng.uniform(r_max, 1.5, n)).round(2)
         R[0], R[1], R[2] = r_min, r_max, np.nan  # the edges and a start no episode used
         out, why = _call(fn, starts.copy(), R.copy(), float(r_min), float(r_max))
         if why:
             return _say(False, why)
         ref = rcg.select_starts(starts, R, r_min, r_max)
-        out_a = np.asarray(out)
+        out_a = np.asarray(out, dtype=np.float64) if not isinstance(out, np.ndarray) or out.dtype != bool else out
+        if out_a.size == 0 and out_a.dtype != bool:  # nothing kept, whatever its shape: (0,), (0, d), []
+            out_a = out_a.reshape(0, d)
         if out_a.ndim != 2 or out_a.shape[1:] != (d,):
             return _say(False, f"case {case}: return the kept starts themselves, an array ({'k'}, {d}), not a mask or "
                                f"indices; got shape {out_a.shape}")
@@ -146,8 +150,8 @@ def matching(fn, m: int = 6) -> bool:
         partner = next(p[1 - p.index(0)] for p in pairs if 0 in p)
         seen[partner] = seen.get(partner, 0) + 1
     if len(seen) == 1:
-        return _say(False, "learner 0 had the same partner under 300 seeds: the matching must be random (a random "
-                           "permutation, taken two by two)")
+        return _say(False, "learner 0 had the same partner under 300 seeds: the matching must be random, drawn anew "
+                           "from the rng at every call")
     if min(seen.get(j, 0) for j in range(1, m)) < 300 / (m - 1) / 3:
         return _say(False, f"learner 0's partners under 300 seeds: {dict(sorted(seen.items()))}; in a uniformly "
                            "random matching each of the others is about equally likely")
@@ -155,29 +159,76 @@ def matching(fn, m: int = 6) -> bool:
                       f"all {m - 1} others")
 
 
+def _state(x):
+    """A module's or an optimizer's state_dict, copied (tensors cloned), to compare by value later."""
+    import copy
+
+    return copy.deepcopy(x.state_dict())
+
+
+def _equal(a, b) -> bool:
+    """Whether two state_dicts (nested dicts, lists and tensors) hold the same values."""
+    import torch
+
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return isinstance(b, (list, tuple)) and len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b))
+    if isinstance(a, torch.Tensor):
+        return isinstance(b, torch.Tensor) and a.shape == b.shape and torch.equal(a, b)
+    return a == b
+
+
 def critic_swap(fn) -> bool:
     """fn(agent_a, agent_b) exchanges critics with their Adam state (ppo.Agent's critic and critic_opt); the actors
-    and their optimizers stay."""
+    and their optimizers stay. Either way counts: exchanging the objects, or every value they hold (weights,
+    observation normalizer, Adam moments)."""
     import torch
 
     from prcg_minimal import ppo
 
     cfg = ppo.PPOConfig.tiny()
     a, b = (ppo.make_agent(3, 2, cfg, torch.Generator().manual_seed(s)) for s in (0, 1))
-    before = {k: (id(getattr(a, k)), id(getattr(b, k))) for k in ("actor", "critic", "actor_opt", "critic_opt")}
+    g = torch.Generator().manual_seed(2)
+    for agent in (a, b):  # give every network a history: Adam moments and normalizer statistics of its own
+        for net, opt in ((agent.actor, agent.actor_opt), (agent.critic, agent.critic_opt)):
+            for p in net.parameters():
+                p.grad = torch.randn(p.shape, generator=g)
+            opt.step()
+            net.norm.update(torch.randn(16, 3, generator=g))
+    before = {(n, k): _state(getattr(x, k)) for n, x in (("a", a), ("b", b))
+              for k in ("actor", "critic", "actor_opt", "critic_opt")}
     _, why = _call(fn, a, b)
     if why:
         return _say(False, why)
-    after = {k: (id(getattr(a, k)), id(getattr(b, k))) for k in before}
-    if after["critic"] != before["critic"][::-1]:
-        same = after["critic"] == before["critic"]
-        return _say(False, "the critics did not move" if same else
-                    "after the swap, a holds b's critic and b holds a's: exchange the objects, do not copy or merge")
-    if after["actor"] != before["actor"] or after["actor_opt"] != before["actor_opt"]:
-        return _say(False, "the actors (and their optimizers) stay where they are: PRCG swaps critics only")
-    if after["critic_opt"] != before["critic_opt"][::-1]:
+    now = lambda n, k: _state(getattr(a if n == "a" else b, k))  # noqa: E731
+    if a.critic is b.critic:
+        return _say(False, "a and b now hold one and the same critic: each must end with the other's")
+    moved = _equal(now("a", "critic"), before[("b", "critic")]) and _equal(now("b", "critic"), before[("a", "critic")])
+    if not moved:
+        if _equal(now("a", "critic"), before[("a", "critic")]) and _equal(now("b", "critic"), before[("b", "critic")]):
+            return _say(False, "the critics did not move")
+        weights = lambda sd: {k: v for k, v in sd.items() if k.startswith("v.")}  # noqa: E731
+        params = {n: _equal(weights(now(n, "critic")), weights(before[("b" if n == "a" else "a", "critic")]))
+                  for n in ("a", "b")}
+        if all(params.values()):
+            return _say(False, "the weights moved but the observation normalizer (a buffer of the critic, in its "
+                               "state_dict) stayed: the critic's estimates depend on it, so it travels too")
+        return _say(False, "after the swap, a must hold b's critic and b a's, whole: exchange them, do not copy one "
+                           "way or merge")
+    for n in ("a", "b"):
+        stayed = _equal(now(n, "actor"), before[(n, "actor")]) and _equal(now(n, "actor_opt"), before[(n, "actor_opt")])
+        if not stayed:
+            return _say(False, "the actors (and their optimizers) stay where they are: PRCG swaps critics only")
+    if not (_equal(now("a", "critic_opt")["state"], before[("b", "critic_opt")]["state"])
+            and _equal(now("b", "critic_opt")["state"], before[("a", "critic_opt")]["state"])):
         return _say(False, "a critic's Adam state (critic_opt) must travel with it, or the moved critic trains on its "
                            "partner's moments")
+    for x in (a, b):
+        owned = {id(p) for grp in x.critic_opt.param_groups for p in grp["params"]}
+        if owned != {id(p) for p in x.critic.parameters()}:
+            return _say(False, "each critic_opt must step the parameters of the critic beside it: an optimizer "
+                               "holds its parameters, so it moves with its critic (or both stay and their values move)")
     return _say(True, "the critics and their Adam states changed places; the actors stayed")
 
 
@@ -231,9 +282,12 @@ def round_trip(fn, task: str = "door", seed: int = 0) -> bool:
                 return _say(False, f"case {case} ({level} start): return the start vector ({s.shape[0]} numbers, as "
                                    f"get_start() gives it), not the observation or the info; got shape {out.shape}")
             if not np.allclose(out, s, atol=1e-6):
-                return _say(False, f"case {case} ({level} start): the env did not start at s: pass it to reset as "
-                                   "options={'start': s} (a plain reset draws the env's own start), then read "
-                                   "env.unwrapped.get_start()")
+                return _say(False, f"case {case} ({level} start): the env did not start at s: a plain reset draws "
+                                   "the env's own start; the start-state API lets reset take the start you give it")
+            if not np.allclose(env.unwrapped.get_start(), s, atol=1e-6):
+                return _say(False, f"case {case} ({level} start): you returned s, but the env is not there: the "
+                                   "env itself must start an episode at s, and the start you return is the one it "
+                                   "reports")
     finally:
         env.close()
     return _say(True, f"5 starts of the {task} task round-trip through reset and get_start")
@@ -358,5 +412,6 @@ def ddpg_target(fn, seed: int = 0) -> bool:
         if hint is None and _same(out, b["rew"] + gamma * nets.q_target(s2, nets.mu_target(s2))):
             hint = "a terminated transition has no future: multiply gamma Q'(s', mu'(s')) by (1 - terminated)"
         return _say(False, f"case {case} (B = {B}, {int(b['term'].sum())} terminated): "
-                           f"{hint or 'y = r + gamma (1 - terminated) Q_target(s_next, mu_target(s_next))'}")
+                           f"{hint or 'none of the usual mistakes explains it: recheck each factor of the target, '}"
+                           f"{'' if hint else 'which state, which actor and which critic, and where gamma applies'}")
     return _say(True, "your targets equal r + gamma (1 - terminated) Q'(s', mu'(s')) on 4 random batches")

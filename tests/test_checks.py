@@ -8,17 +8,17 @@ from conftest import ROOT
 sys.path.insert(0, str(ROOT / "notebooks"))
 import checks  # noqa: E402
 
-# (check, keyword arguments, the reference answer, a wrong answer, a phrase of the reason printed)
+# (check, keyword arguments, the reference answer, a wrong answer, a phrase of the reason printed for the wrong one)
 CASES = [
-    (checks.clip_objective, {}, 1.2, 1.5, "the clip caps the gain"),
-    (checks.clip_objective, {"ratio": 0.7, "adv": 1.0}, 0.7, 0.8, "does not bind"),
+    (checks.clip_objective, {}, 1.2, 1.5, "keep the smaller"),
+    (checks.clip_objective, {"ratio": 0.7, "adv": 1.0}, 0.7, 0.8, "keep the smaller"),
     (checks.start_length, {"task": "grasp"}, 10, 7, "the grasp start is 10 numbers"),
     (checks.start_length, {"task": "door"}, 7, 10, "the door start is 7 numbers"),
     (checks.kept_by_filter, {}, [2], [1, 2, 3], "the band is strict"),
     (checks.kept_before_after_swap, {}, (False, True), (True, True), "judged by the partner's estimate"),
     (checks.reported_test_score, {}, 0.5, 0.9, "which the protocol forbids"),
-    (checks.swaps_per_learner, {}, 5, 10, "exactly one pair: 5"),
-    (checks.swaps_per_learner, {"iterations": 100, "K": 5}, 20, 10, "exactly one pair: 20"),
+    (checks.swaps_per_learner, {}, 5, 10, "how many of the 2 pairs"),
+    (checks.swaps_per_learner, {"iterations": 100, "K": 5}, 20, 10, "after which Alg. 1 swaps"),
     (checks.pools_after_linking, {}, 1, 4, "1 pool(s) for 'common-critics'"),
     (checks.pools_after_linking, {"strategy": "critics"}, 4, 1, "each learner keeps its own pool"),
     (checks.actor_input_width, {}, 8, 4, "4 observation values + z of width 4 = 8"),
@@ -36,6 +36,22 @@ def test_check_passes_the_solution_and_fails_a_wrong_answer_with_its_reason(chec
     assert check(wrong, **kw) is False
     out = capsys.readouterr().out
     assert out.startswith("wrong: ") and reason in out, out
+
+
+@pytest.mark.parametrize("check,kw,right,wrongs", [
+    (checks.clip_objective, {}, 1.2, [1.5, 0.0, -1.2, 1.0]),
+    (checks.kept_by_filter, {}, [2], [[1, 2, 3], [], [2, 5], [0, 2, 4]]),
+    (checks.swaps_per_learner, {}, 5, [10, 20, 4, 0]),
+    (checks.swaps_per_learner, {"iterations": 100, "K": 5}, 20, [10, 40, 19])])
+def test_a_wrong_warm_up_answer_is_not_told_the_right_one(check, kw, right, wrongs, capsys):
+    check(right, **kw)
+    said_right = capsys.readouterr().out
+    truth = "[2]" if check is checks.kept_by_filter else f"{right:g}" if isinstance(right, float) else f": {right}"
+    assert truth in said_right  # a right answer gets the worked answer back
+    for wrong in wrongs:
+        assert check(wrong, **kw) is False
+        out = capsys.readouterr().out
+        assert out.startswith("wrong: ") and truth not in out, (wrong, out)
 
 
 def test_an_unanswered_exercise_says_so(capsys):
@@ -107,6 +123,14 @@ def filter_other_way(starts, R, r_min, r_max):  # right: a list comprehension; N
     return np.array([s for s, x in zip(starts, R) if r_min < x < r_max]).reshape(-1, starts.shape[1])
 
 
+def filter_plain_comprehension(starts, R, r_min, r_max):  # right: shape (0,) when nothing is kept
+    return np.array([s for s, x in zip(starts, R) if r_min < x < r_max])
+
+
+def filter_list(starts, R, r_min, r_max):  # right: a list of rows
+    return [s for s, x in zip(starts, R) if x > r_min and x < r_max]
+
+
 def matching_solution(m, rng):
     p = rng.permutation(m)
     return [(int(p[k]), int(p[k + 1])) for k in range(0, m, 2)]
@@ -132,6 +156,30 @@ def swap_other_way(a, b):  # right: through a temporary pair
     b.critic, b.critic_opt = tmp
 
 
+def swap_by_value(a, b):  # right: every value exchanged, the objects stay
+    import copy
+    ca, cb = copy.deepcopy(a.critic.state_dict()), copy.deepcopy(b.critic.state_dict())
+    oa, ob = copy.deepcopy(a.critic_opt.state_dict()), copy.deepcopy(b.critic_opt.state_dict())
+    a.critic.load_state_dict(cb), b.critic.load_state_dict(ca)
+    a.critic_opt.load_state_dict(ob), b.critic_opt.load_state_dict(oa)
+
+
+def swap_weights_only_by_value(a, b):  # the normalizer stays behind
+    import copy
+    pa = {k: v for k, v in copy.deepcopy(a.critic.state_dict()).items() if k.startswith("v.")}
+    pb = {k: v for k, v in copy.deepcopy(b.critic.state_dict()).items() if k.startswith("v.")}
+    a.critic.load_state_dict(pb, strict=False), b.critic.load_state_dict(pa, strict=False)
+    oa, ob = copy.deepcopy(a.critic_opt.state_dict()), copy.deepcopy(b.critic_opt.state_dict())
+    a.critic_opt.load_state_dict(ob), b.critic_opt.load_state_dict(oa)
+
+
+def swap_critics_copy_adam(a, b):  # the critics move, the optimizers stay and take the values: they step the wrong
+    import copy                    # parameters
+    oa, ob = copy.deepcopy(a.critic_opt.state_dict()), copy.deepcopy(b.critic_opt.state_dict())
+    a.critic, b.critic = b.critic, a.critic
+    a.critic_opt.load_state_dict(ob), b.critic_opt.load_state_dict(oa)
+
+
 def swap_without_adam(a, b):
     a.critic, b.critic = b.critic, a.critic
 
@@ -154,12 +202,16 @@ def schedule_other_way(iterations, K):  # right: a stride
     return list(range(K, iterations + 1, K))
 
 
+RIGHT_MORE = {mechanisms.band_filter: [filter_plain_comprehension, filter_list],
+              mechanisms.critic_swap: [swap_by_value]}
+
 WRITE_CASES = [
     (mechanisms.gae, gae_solution, gae_other_way,
      [(gae_uncut, "the recursion must stop where an episode ends"),
       (gae_boot_terminal, "a terminated step has no future"),
       (gae_lambda_only, "not lambda alone"),
-      (lambda *a: gae_solution(*a)[:-1], "return one advantage per step")]),
+      (lambda *a: gae_solution(*a)[:-1], "return one advantage per step"),
+      (lambda r, *a: np.zeros(len(r)), "none of the usual mistakes")]),
     (mechanisms.band_filter, filter_solution, filter_other_way,
      [(lambda s, R, lo, hi: s[(R >= lo) & (R <= hi)], "the band is strict"),
       (lambda s, R, lo, hi: s[~((R <= lo) | (R >= hi))], "must be dropped; NaN compares False"),
@@ -175,8 +227,10 @@ WRITE_CASES = [
     (mechanisms.critic_swap, swap_solution, swap_other_way,
      [(swap_without_adam, "Adam state (critic_opt) must travel with it"),
       (swap_agents, "the actors (and their optimizers) stay"),
-      (swap_copy, "exchange the objects, do not copy"),
-      (lambda a, b: None, "the critics did not move")]),
+      (swap_copy, "one and the same critic"),
+      (lambda a, b: None, "the critics did not move"),
+      (swap_weights_only_by_value, "the observation normalizer"),
+      (swap_critics_copy_adam, "must step the parameters of the critic beside it")]),
     (mechanisms.swap_schedule, schedule_solution, schedule_other_way,
      [(lambda n, K: list(range(0, n + 1, K)), "iterations count from 1"),
       (lambda n, K: list(range(K, n, K)), "the last iteration I counts too"),
@@ -188,7 +242,7 @@ WRITE_IDS = [c[0].__name__ for c in WRITE_CASES]
 
 @pytest.mark.parametrize("check,solution,other,wrongs", WRITE_CASES, ids=WRITE_IDS)
 def test_a_written_mechanism_check_passes_solutions_and_names_each_mistake(check, solution, other, wrongs, capsys):
-    for right in (solution, other):
+    for right in (solution, other, *RIGHT_MORE.get(check, [])):
         assert check(right) is True, capsys.readouterr().out
         assert capsys.readouterr().out.startswith("right: ")
     for wrong, hint in wrongs:
@@ -297,7 +351,9 @@ def target_other_way(b, nets, gamma):  # right: a loop, terminated as a branch
 
 MORE_CASES = [
     (mechanisms.round_trip, round_trip_solution, round_trip_other_way,
-     [(lambda env, s: (env.reset(), env.unwrapped.get_start())[1], "pass it to reset as options={'start': s}"),
+     [(lambda env, s: (env.reset(), env.unwrapped.get_start())[1], "a plain reset draws the env's own start"),
+      (lambda env, s: s, "you returned s, but the env is not there"),
+      (lambda env, s: np.array(s, dtype=np.float64).copy(), "you returned s, but the env is not there"),
       (lambda env, s: env.reset(options={"start": s})[0], "return the start vector"),
       (lambda env, s: env.reset(options={"start": s})[1], "return the start vector"),
       (lambda env, s: s[:-1], "return the start vector")]),
@@ -318,7 +374,8 @@ MORE_CASES = [
       (lambda b, n, g: b["rew"] + g * (1 - b["term"]) * n.q_target(b["next_obs"], n.mu(b["next_obs"])),
        "the target actor mu'"),
       (lambda b, n, g: b["rew"] + g * n.q_target(b["next_obs"], n.mu_target(b["next_obs"])), "no future"),
-      (lambda b, n, g: b["rew"] + g * (1 - b["term"]) * n.q_target(b["next_obs"], b["act"]), "not the stored action")]),
+      (lambda b, n, g: b["rew"] + g * (1 - b["term"]) * n.q_target(b["next_obs"], b["act"]), "not the stored action"),
+      (lambda b, n, g: b["rew"] * 0, "none of the usual mistakes")]),
 ]
 MORE_IDS = [c[0].__name__ for c in MORE_CASES]
 
@@ -326,3 +383,17 @@ MORE_IDS = [c[0].__name__ for c in MORE_CASES]
 @pytest.mark.parametrize("check,solution,other,wrongs", MORE_CASES, ids=MORE_IDS)
 def test_more_written_mechanisms_pass_solutions_and_name_each_mistake(check, solution, other, wrongs, capsys):
     test_a_written_mechanism_check_passes_solutions_and_names_each_mistake(check, solution, other, wrongs, capsys)
+
+
+@pytest.mark.parametrize("check,wrong", [
+    (mechanisms.gae, lambda r, *a: np.zeros(len(r))), (mechanisms.ddpg_target, lambda b, n, g: b["rew"] * 0),
+    (mechanisms.round_trip, lambda env, s: (env.reset(), env.unwrapped.get_start())[1]),
+    (mechanisms.matching, lambda m, rng: [(k, k + 1) for k in range(0, m, 2)])])
+def test_a_hint_points_at_the_mistake_and_never_states_the_solution(check, wrong, capsys):
+    """The fallback hints of 01 and 08, 02's reset hint and 04's matching hint: no formula, call or method that is
+    the answer."""
+    assert check(wrong) is False
+    out = capsys.readouterr().out
+    for answer in ("delta_t = r_t", "gamma V(s_{t+1}) (1 - terminated", "r + gamma (1 - terminated)",
+                   "Q_target(s_next, mu_target", "options={'start': s}", "get_start()", "permutation"):
+        assert answer not in out, (answer, out)
