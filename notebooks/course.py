@@ -9,6 +9,10 @@ figure it reproduces (the GAP toy's PNGs, the physics GIF, the DDPG curves).
     output(committed, name)        the committed path under REDRAW, else the same file name in scratch(name)
     draw_world(ax, title)          the point task's wall and goal disc on [-1, 1]^2
     point_setup() -> (env_fn, ppo_cfg, rcg_cfg)   the live lessons' point task and tiny configs (04 to 07)
+    shown(path) -> str             a path as the lesson prints it: relative to the repository, not this machine's
+
+Importing this module also imports pybullet once with the process's output pointed away: its C code prints a build
+banner at import, which would otherwise land in the output of whichever cell first builds a KUKA env.
 """
 from __future__ import annotations
 
@@ -21,6 +25,38 @@ ROOT = Path(__file__).resolve().parents[1]
 QUICK = os.environ.get("PRCG_QUICK") == "1"
 REDRAW = os.environ.get("PRCG_REDRAW") == "1"
 _made: set = set()
+
+
+def _import_pybullet_quietly() -> None:
+    import ctypes
+    import sys
+
+    try:
+        fds = [sys.__stdout__.fileno(), sys.__stderr__.fileno()]
+    except (AttributeError, ValueError, OSError):  # no real streams: nothing would be printed anyway
+        return
+    saved = [os.dup(fd) for fd in fds]
+    try:
+        with open(os.devnull, "w") as null:
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
+            try:
+                import pybullet  # noqa: F401  (its C code prints the banner to stderr)
+            except ImportError:
+                pass
+            ctypes.CDLL(None).fflush(None)  # what C buffered goes out while it goes nowhere
+    finally:
+        for fd, keep in zip(fds, saved):
+            os.dup2(keep, fd)
+            os.close(keep)
+
+
+_import_pybullet_quietly()
+
+
+def shown(path) -> str:
+    """`path` relative to the repository (runs/notebooks/...), as a lesson prints it."""
+    return os.path.relpath(Path(path).resolve(), ROOT)
 
 
 def scratch(name: str) -> Path:

@@ -100,3 +100,16 @@ def test_stated_runtime_is_the_measured_one(path: Path):
         m = re.search(rf"{mode} mode(?:\s*\([^)]*\))?\s+about (\d+) s", first)
         assert m, f"{path.name}: the first cell states no '{mode} mode ... about N s'"
         assert abs(int(m.group(1)) - measured[mode]) <= 1, (path.name, mode, m.group(1), measured[mode])
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_committed_outputs_show_no_machine_path_or_build_banner(path: Path):
+    """What a lesson printed must read the same on any clone: no absolute path of the machine that ran it, no
+    pybullet build banner (course.py imports pybullet with its output pointed away)."""
+    import json
+
+    text = "".join(o.get("text", "") if isinstance(o.get("text", ""), str) else "".join(o["text"])
+                   for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code"
+                   for o in c.get("outputs", []))
+    assert "pybullet build time" not in text, path.name
+    assert str(ROOT) not in text and not re.search(r"(?<![\w.])/(work|home|root|tmp)/", text), path.name
