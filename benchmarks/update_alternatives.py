@@ -76,6 +76,17 @@ def _prepared(agents, batches, cfg):
             torch.stack(rets))
 
 
+def _minibatches(data, gens, cfg):
+    """Every minibatch of the update, as ppo_update draws them: per epoch one permutation per model (its own
+    generator), then slices of B; yields [actor obs, critic obs, a, log pi_old, A, G], each (m, B, ...)."""
+    rows = torch.arange(len(gens))[:, None]
+    for _ in range(cfg.epochs):
+        perm = torch.stack([torch.randperm(T, generator=g) for g in gens])
+        e = [x[rows, perm] for x in data]
+        for i in range(0, T, cfg.minibatch):
+            yield [x[:, i:i + cfg.minibatch] for x in e]
+
+
 def _losses(mu, log_std, v, act, logp_old, adv, ret, clip):
     """Per-model PPO loss summed over the models: mu (m, B, A), log_std (m, A), v (m, B)."""
     logp = ppo.gaussian_log_prob(act, mu, log_std[:, None])
@@ -178,20 +189,14 @@ def update_batched(agents, batches, gens, cfg, fold: bool = False, flat: bool = 
                 x = torch.tanh(x) if acts[k] is nn.Tanh else torch.relu(x) if acts[k] is nn.ReLU else x
         return x
 
-    m = len(agents)
-    rows = torch.arange(m)[:, None]
-    for _ in range(cfg.epochs):
-        perm = torch.stack([torch.randperm(T, generator=g) for g in gens])
-        e = [x[rows, perm] for x in (xa, xc, act, lo, adv, ret)]
-        for i in range(0, T, cfg.minibatch):
-            sl = slice(i, i + cfg.minibatch)
-            w_, b_, ls = views()
-            mu = mlp(w_["mu"], b_["mu"], e[0][:, sl])
-            v = mlp(w_["v"], b_["v"], e[1][:, sl]).squeeze(-1)
-            loss = _losses(mu, ls, v, e[2][:, sl], e[3][:, sl], e[4][:, sl], e[5][:, sl], cfg.clip)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
+    for e in _minibatches((xa, xc, act, lo, adv, ret), gens, cfg):
+        w_, b_, ls = views()
+        mu = mlp(w_["mu"], b_["mu"], e[0])
+        v = mlp(w_["v"], b_["v"], e[1]).squeeze(-1)
+        loss = _losses(mu, ls, v, *e[2:], cfg.clip)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
     w_, b_, ls = views()
     _write_back(agents, w_, b_, ls)
 
@@ -220,17 +225,11 @@ def update_torch_func(agents, batches, gens, cfg):
     g_fn = vmap(grad(loss, argnums=(0, 1, 2)))
     params = list(pa.values()) + list(pc.values()) + [log_std]
     opt = torch.optim.Adam(params, lr=cfg.lr, eps=cfg.adam_eps, fused=True)
-    m = len(agents)
-    rows = torch.arange(m)[:, None]
-    for _ in range(cfg.epochs):
-        perm = torch.stack([torch.randperm(T, generator=g) for g in gens])
-        e = [x[rows, perm] for x in (xa, xc, act, lo, adv, ret)]
-        for i in range(0, T, cfg.minibatch):
-            sl = slice(i, i + cfg.minibatch)
-            ga, gc, gl = g_fn(pa, pc, log_std, *(x[:, sl] for x in e))
-            for p, g in zip(params, list(ga.values()) + list(gc.values()) + [gl]):
-                p.grad = g
-            opt.step()
+    for e in _minibatches((xa, xc, act, lo, adv, ret), gens, cfg):
+        ga, gc, gl = g_fn(pa, pc, log_std, *e)
+        for p, g in zip(params, list(ga.values()) + list(gc.values()) + [gl]):
+            p.grad = g
+        opt.step()
     with torch.no_grad():
         for n, a in enumerate(agents):
             a.actor.mu.load_state_dict({k: v[n] for k, v in pa.items()})
@@ -311,8 +310,6 @@ def update_own_params(agents, batches, gens, cfg):
     xa, xc, act, lo, adv, ret = _prepared(agents, batches, cfg)
     acts = list(cfg.activations)
     lins = lambda seq: [m for m in seq if isinstance(m, nn.Linear)]  # noqa: E731
-    m = len(agents)
-    rows = torch.arange(m)[:, None]
 
     def mlp(seqs, x):
         layers = list(zip(*[lins(s) for s in seqs]))      # per layer: the m Linears
@@ -320,20 +317,16 @@ def update_own_params(agents, batches, gens, cfg):
         b = [torch.stack([lin.bias for lin in layer]) for layer in layers]
         return ppo.stacked_mlp(w, b, acts, x)
 
-    for _ in range(cfg.epochs):
-        perm = torch.stack([torch.randperm(T, generator=g) for g in gens])
-        e = [x[rows, perm] for x in (xa, xc, act, lo, adv, ret)]
-        for i in range(0, T, cfg.minibatch):
-            sl = slice(i, i + cfg.minibatch)
-            mu = mlp([a.actor.mu for a in agents], e[0][:, sl])
-            v = mlp([a.critic.v for a in agents], e[1][:, sl]).squeeze(-1)
-            log_std = torch.stack([a.actor.log_std for a in agents])
-            loss = _losses(mu, log_std, v, e[2][:, sl], e[3][:, sl], e[4][:, sl], e[5][:, sl], cfg.clip)
-            for a in agents:
-                a.actor_opt.zero_grad(set_to_none=True), a.critic_opt.zero_grad(set_to_none=True)
-            loss.backward()
-            for a in agents:
-                a.actor_opt.step(), a.critic_opt.step()
+    for e in _minibatches((xa, xc, act, lo, adv, ret), gens, cfg):
+        mu = mlp([a.actor.mu for a in agents], e[0])
+        v = mlp([a.critic.v for a in agents], e[1]).squeeze(-1)
+        log_std = torch.stack([a.actor.log_std for a in agents])
+        loss = _losses(mu, log_std, v, *e[2:], cfg.clip)
+        for a in agents:
+            a.actor_opt.zero_grad(set_to_none=True), a.critic_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        for a in agents:
+            a.actor_opt.step(), a.critic_opt.step()
 
 
 CANDIDATES["own params"] = update_own_params

@@ -40,7 +40,8 @@ through env.unwrapped. Decisions, each a parameter a user can change:
 - A goal-conditioned env's dict observation is flattened into one Box: observation, then desired goal.
 - Feasible: finite, the right length, and qpos inside the model's joint ranges where they are limited, and
   is_feasible(s) where one is given; reset refuses a start outside a limited joint's range. A bad argument is
-  refused at construction in one line naming it.
+  refused at construction in one line naming it: every goal state and eval start is checked there, and each goal
+  state must satisfy is_success (RCG grows its curriculum from them), which also tries the predicate's signature.
 - info: the inner env's keys that start with "reward" (its dense reward terms, which the sparse task ignores)
   are dropped; info["is_success"] is the task's success.
 - reset() without a start and without start_sampler begins at a goal state; the first step of such an episode
@@ -50,12 +51,15 @@ through env.unwrapped. Decisions, each a parameter a user can change:
 """
 from __future__ import annotations
 
+import numbers
 import warnings
 from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+LEVELS = ("near", "mid", "far")  # the distances of the six experiments' starts (eval_starts' keys)
 
 
 class StartStateEnv(gym.Env):
@@ -77,18 +81,27 @@ class StartStateEnv(gym.Env):
         for name, fn in (("is_feasible", is_feasible), ("start_sampler", start_sampler), ("observe", observe)):
             if fn is not None and not callable(fn):
                 raise ValueError(f"{name} must be a function or None; got {fn!r}")
-        if goal_states is None or np.size(goal_states) == 0:
+        # one row per goal state, each checked on its own (a ragged list gets its row named, not numpy's error)
+        rows = [] if goal_states is None else list(np.atleast_2d(goal_states)) if isinstance(
+            goal_states, np.ndarray) else list(goal_states)
+        if rows and all(np.isscalar(x) for x in rows):  # one start given as a flat list
+            rows = [rows]
+        if not rows or all(np.size(r) == 0 for r in rows):
             raise ValueError("goal_states must hold at least one start (a list of [qpos, qvel] vectors); got "
                              f"{goal_states!r}")
-        if not (np.isfinite(perturb_scale) and perturb_scale >= 0):
+        if not (isinstance(perturb_scale, numbers.Real) and not isinstance(perturb_scale, bool)
+                and np.isfinite(perturb_scale) and perturb_scale >= 0):
             raise ValueError(f"perturb_scale must be a finite number >= 0; got {perturb_scale!r}")
+        if eval_starts is not None and (not isinstance(eval_starts, dict) or set(eval_starts) != set(LEVELS)):
+            raise ValueError(f"eval_starts must be None or a dict of one start per level {LEVELS}; got "
+                             f"{eval_starts!r}")
         if extra_dim and (get_extra is None or set_extra is None):
             raise ValueError("extra_dim > 0 needs both get_extra(env) and set_extra(env, values)")
         self.inner, self.sim = env, base
         self.nq, self.nv, self.extra_dim = base.model.nq, base.model.nv, int(extra_dim)
         self.start_dim = self.nq + self.nv + self.extra_dim
         self.start_layout = f"qpos ({self.nq}), qvel ({self.nv})" + (f", extra ({extra_dim})" if extra_dim else "")
-        self.goal = np.stack([self._check_start(s, "goal_states") for s in np.atleast_2d(goal_states)])
+        self.goal = np.stack([self._check_start(s, f"goal_states[{i}]") for i, s in enumerate(rows)])
         self._warned_goal_reset, self._unasked_goal = False, False
         self._is_success, self._is_feasible = is_success, is_feasible
         self.perturb_scale, self.eval_starts = float(perturb_scale), eval_starts
@@ -102,6 +115,18 @@ class StartStateEnv(gym.Env):
             obs_space = spaces.Box(-np.inf, np.inf, (dim,), np.float64)
         self.observation_space = obs_space
         self.metadata = getattr(env, "metadata", {})
+        for level in eval_starts or {}:
+            self._check_start(eval_starts[level], f"eval_starts[{level!r}]")
+        for i, g in enumerate(self.goal):  # RCG grows its curriculum from the goal states: each must be a success
+            self._put(g)
+            try:
+                ok = self._is_success(self)
+            except Exception as err:
+                raise ValueError(f"is_success must be a function env -> bool, called with this StartStateEnv; at "
+                                 f"goal_states[{i}] it raised {type(err).__name__}: {err}") from err
+            if not ok:
+                raise ValueError(f"goal_states[{i}] does not satisfy is_success: RCG grows its curriculum from the "
+                                 "goal states, so each must count as a success (check the predicate, or the state)")
 
     # --- the start vector ---------------------------------------------------------------------------------
     def state(self) -> np.ndarray:
@@ -116,6 +141,12 @@ class StartStateEnv(gym.Env):
 
     def goal_starts(self) -> np.ndarray:
         return self.goal.copy()
+
+    def _put(self, s: np.ndarray) -> None:
+        """The simulator at the (checked) start s: qpos and qvel through set_state, the extra through set_extra."""
+        self.sim.set_state(s[:self.nq], s[self.nq:self.nq + self.nv])
+        if self.extra_dim:
+            self._set_extra(self, s[self.nq + self.nv:])
 
     def _check_start(self, s, name: str = "start") -> np.ndarray:
         s = np.asarray(s, dtype=np.float64).reshape(-1)
@@ -171,10 +202,7 @@ class StartStateEnv(gym.Env):
         if start is None:
             start = (self.start_sampler(self.np_random) if self.start_sampler is not None
                      else self.goal[self.np_random.integers(len(self.goal))])
-        s = self._check_start(start)
-        self.sim.set_state(s[:self.nq], s[self.nq:self.nq + self.nv])
-        if self.extra_dim:
-            self._set_extra(self, s[self.nq + self.nv:])
+        self._put(self._check_start(start))
         if self._observe is not None:
             obs = self._observe(self)
         elif hasattr(self.sim, "_get_obs"):

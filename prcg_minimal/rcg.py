@@ -136,6 +136,8 @@ class RCGConfig:
         need(self.n_old >= 0, "n_old", ">= 0")
         need(math.isfinite(self.r_min) and math.isfinite(self.r_max), "r_min", "finite (and r_max too)")
         need(self.r_min < self.r_max, "r_min", f"< r_max = {self.r_max}")
+        need(0 <= self.r_min and self.r_max <= 1, "r_min",
+             f"in [0, r_max) and r_max <= 1 (R is a discounted success probability; r_max = {self.r_max})")
         need(self.n_visited >= self.n_new, "n_visited", f">= n_new = {self.n_new}")
         need(self.horizon >= 1, "horizon", ">= 1")
         need(self.sigma > 0, "sigma", "> 0")
@@ -240,8 +242,10 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
 
 
-def stall_reason(returns: np.ndarray, cfg: RCGConfig, walk: dict | None) -> str:
-    """Why a filter keeps nothing new, in the user's terms, from the last iteration's walks and estimates."""
+def stall_reason(returns: np.ndarray, cfg: RCGConfig, walk: dict | None, episodes: dict | None = None) -> str:
+    """Why a filter keeps nothing new, in the user's terms, from the last iteration's walks, estimates and episodes
+    (episodes: {"n", "successes", "instant"}: how many, how many succeeded, how many succeeded at their first step).
+    Where the success predicate itself is the likely cause, it says so before blaming the band."""
     if walk and walk["walks"] and walk["first_step_ends"] >= 0.9 * walk["walks"]:
         return (f"{walk['first_step_ends']} of {walk['walks']} walks ended at their first step: the goal states lie "
                 "in a region where the episode terminates (a success region wider than one step?); "
@@ -253,6 +257,12 @@ def stall_reason(returns: np.ndarray, cfg: RCGConfig, walk: dict | None) -> str:
     if len(r) == 0:
         return "no candidate start was evaluated (no episode began at one): raise PPOConfig.batch_steps"
     hi, lo = float(np.mean(r >= cfg.r_max)), float(np.mean(r <= cfg.r_min))
+    if episodes and episodes["n"] and episodes["instant"] >= 0.9 * episodes["n"] and hi >= 0.9:
+        return (f"{episodes['instant']} of {episodes['n']} episodes succeeded at their first step, whatever the "
+                "start: the success predicate (is_success) may hold almost everywhere; check it before the band")
+    if episodes and episodes["n"] and episodes["successes"] == 0 and lo >= 0.9:
+        return (f"none of {episodes['n']} episodes from the goal's neighbourhood succeeded: check that the success "
+                "predicate (is_success) holds at and near the goal states before lowering r_min")
     if hi >= 0.9:
         return (f"{hi:.0%} of the candidate starts scored R >= R_max = {cfg.r_max} (too easy: solved at once); "
                 "raise r_max, or walk further (horizon, sigma) so that the candidates get harder")
@@ -314,6 +324,7 @@ class RCGLearner:
         self.good, self.batch = goal[:0], None  # this iteration's good starts; its rollouts
         self.walk_stats: dict | None = None        # the last SampleNearby's counts (the plain path fills them)
         self.stalled = 0                           # iterations in a row without a new pool start
+        self.name = ""                             # how a warning names this learner ("learner 2" among m > 1)
 
     def collect(self, iteration: int) -> dict:
         """Alg. 1, l. 6-12 for this learner; the PPO update is left to `update` (l. 13-14)."""
@@ -332,8 +343,12 @@ class RCGLearner:
         n_added = self.pool.add(good, iteration)                                 # l. 12
         self.stalled = 0 if n_added else self.stalled + 1
         if cfg.stall_iterations and self.stalled == cfg.stall_iterations:
-            warnings.warn(f"RCG: no new start in {self.stalled} iterations (pool {len(self.pool)}): "
-                          f"{stall_reason(rews, cfg, self.walk_stats)}", RuntimeWarning, stacklevel=2)
+            eps = {"n": len(batch.ep_t0), "successes": int(np.sum(batch.ep_success)),
+                   "instant": int(sum(n == 1 and s for n, s in zip(batch.ep_len, batch.ep_success)))}
+            who = f"RCG {self.name}" if self.name else "RCG"
+            warnings.warn(f"{who}: no new start in {self.stalled} iterations (pool {len(self.pool)}; a pool can "
+                          f"stall and grow again): {stall_reason(rews, cfg, self.walk_stats, eps)}", RuntimeWarning,
+                          stacklevel=2)
         # An empty filter result would leave SampleNearby nothing to grow from: draw from the pool then.
         self.starts = good if len(good) else self.pool.sample(max(1, cfg.n_old), self.rng)
         self.good, self.batch = good, batch

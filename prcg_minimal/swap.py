@@ -112,7 +112,9 @@ def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGCon
     depend on m or on the method, so learner 0 of every method run with one seed starts from the same streams: such
     runs are paired, not independent (docs/design.md, "Provenance and the planned run counts")."""
     cls = learner_cls or rcg.RCGLearner
-    return cls(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
+    learner = cls(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
+    learner.name = f"learner {n}" if cfg.m > 1 else ""
+    return learner
 
 
 def make_learners(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,

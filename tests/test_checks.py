@@ -174,7 +174,7 @@ def swap_weights_only_by_value(a, b):  # the normalizer stays behind
 
 
 def swap_critics_copy_adam(a, b):  # the critics move, the optimizers stay and take the values: they step the wrong
-    import copy                    # parameters
+    import copy  # parameters
     oa, ob = copy.deepcopy(a.critic_opt.state_dict()), copy.deepcopy(b.critic_opt.state_dict())
     a.critic, b.critic = b.critic, a.critic
     a.critic_opt.load_state_dict(ob), b.critic_opt.load_state_dict(oa)
@@ -266,19 +266,28 @@ def test_a_failing_check_never_prints_the_expected_output(capsys):
     assert "kept" not in out.split(":", 1)[1].replace("is not kept", "").replace("never kept", "")
 
 
-@pytest.mark.parametrize("predicate, says", [
-    (lambda env: True, "a predicate that is always true"),
-    (lambda env: False, "a goal state does not satisfy your is_success"),
-    (lambda env: env.state()[1] > 5.0, "a goal state does not satisfy your is_success")])  # goal height 1.25
-def test_the_start_state_check_fails_a_constant_predicate_and_goal_states_that_fail_it(predicate, says, capsys):
+def test_the_start_state_check_fails_a_constant_predicate(capsys):
     import gymnasium as gym
 
     from envs.start_state import StartStateEnv
     base = gym.make("Hopper-v5").unwrapped
-    env = StartStateEnv(base, goal_states=[np.concatenate([base.init_qpos, base.init_qvel])], is_success=predicate)
+    env = StartStateEnv(base, goal_states=[np.concatenate([base.init_qpos, base.init_qvel])],
+                        is_success=lambda env: True)
     assert checks.start_state_api(env) is False
     out = capsys.readouterr().out
-    assert out.startswith("wrong: ") and says in out, out
+    assert out.startswith("wrong: ") and "a predicate that is always true" in out, out
+
+
+@pytest.mark.parametrize("predicate", [lambda env: False, lambda env: env.state()[1] > 5.0])  # goal height 1.25
+def test_goal_states_that_fail_the_predicate_are_refused_by_the_wrapper_itself(predicate):
+    import re
+
+    import gymnasium as gym
+
+    from envs.start_state import StartStateEnv
+    base = gym.make("Hopper-v5").unwrapped
+    with pytest.raises(ValueError, match=re.escape("goal_states[0] does not satisfy is_success")):
+        StartStateEnv(base, goal_states=[np.concatenate([base.init_qpos, base.init_qvel])], is_success=predicate)
 
 
 def round_trip_solution(env, s):

@@ -3,7 +3,6 @@ its power table against design.md, its inputs recomputed from the fresh seeds, a
 runs was trained at the pinned commit after the plan was committed."""
 import datetime
 import json
-import subprocess
 
 import numpy as np
 import pytest
@@ -116,10 +115,7 @@ def test_the_fresh_seeds_give_the_numbers_the_plan_was_made_from():
 
 
 def _plan_commit_date() -> datetime.datetime:
-    out = subprocess.run(["git", "-C", str(ROOT), "log", "--reverse", "--format=%cI", "-S", claims.PLAN_HEADING,
-                          "--", "docs/design.md"], capture_output=True, text=True, check=True).stdout.split()
-    assert out, f"no commit adds {claims.PLAN_HEADING!r} to docs/design.md"
-    return datetime.datetime.fromisoformat(out[0])
+    return confirm.plan_commit_date(ROOT, claims.PLAN_HEADING)
 
 
 def test_every_planned_run_started_after_the_plan_was_committed():

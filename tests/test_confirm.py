@@ -2,7 +2,6 @@
 and the check that every one of its runs started after the plan was committed."""
 import datetime
 import json
-import subprocess
 
 import numpy as np
 import pytest
@@ -146,10 +145,7 @@ def test_import_stamps_the_run_folders_start(tmp_path):
 
 
 def _plan_commit_date() -> datetime.datetime:
-    out = subprocess.run(["git", "-C", str(ROOT), "log", "--reverse", "--format=%cI", "-S", confirm.PLAN_HEADING,
-                          "--", "docs/design.md"], capture_output=True, text=True, check=True).stdout.split()
-    assert out, f"no commit adds {confirm.PLAN_HEADING!r} to docs/design.md"
-    return datetime.datetime.fromisoformat(out[0])
+    return confirm.plan_commit_date(ROOT, confirm.PLAN_HEADING)
 
 
 def test_every_confirmatory_run_started_after_the_plan_was_committed():

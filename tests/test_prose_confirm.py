@@ -19,6 +19,9 @@ THREE = re.compile(r"(?<![\d.])[+-]?\d\.\d{3}(?!\d)")
 FOUR = re.compile(r"(?<![\d.])\d\.\d{4}(?!\d)")
 SOLVED = re.compile(r"(\d+/\d+) against (\d+/\d+)")
 POWER = re.compile(r"\bpower (\d\.\d\d)")
+POWER_AT = re.compile(r"\bpower (\d\.\d\d) at (\d\.\d\d (?:vs|against) \d\.\d\d|[+-]\d\.\d{3})")
+EFFECT = re.compile(r"(?<![\d./])(\d\.\d\d) (?:vs|against) (\d\.\d\d)(?![\d/])")
+NEGATED = re.compile(r"\bnot (?:called |calling |be called )?(?:level|confirmed)\b(?! at this power)")
 WORDS = {"not confirmed at this power": "not confirmed at this power", "confirmed: ahead": "confirmed",
          "reversed": "reversed", "level": "level"}
 
@@ -48,16 +51,21 @@ def allowed(res: dict) -> dict:
         pairs += [pool["H1"][:2], pool["earlier"]]
         values |= set(pool["H2"][:2])
     intervals = {f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}]" for d, lo, hi in triples}
-    return {"intervals": intervals, "pairs": set(pairs),
-            "three": values | {f"{x:+.3f}" for t in triples for x in t} | {e for e, _ in res["power"]["H2"]},
+    fresh = res.get("power_fresh", {"sds": (), "H2": []})
+    power_at = {(f"{p:.2f}", e.replace(" vs ", " against ")) for at in res["power"].values() for e, p in at}
+    power_at |= {(f"{p:.2f}", e) for e, p in fresh["H2"]}
+    effects = {tuple(e.split(" vs ")) for e, _ in res["power"]["H1"]}
+    return {"intervals": intervals, "pairs": set(pairs), "power_at": power_at, "effects": effects,
+            "three": values | {f"{x:+.3f}" for t in triples for x in t} | {e for e, _ in res["power"]["H2"]}
+            | {f"{s:.3f}" for s in fresh["sds"]},
             "four": {f"{r[k]:.4f}" for r in rows for k in ("p", "p_holm")},
-            "power": {f"{p:.2f}" for at in res["power"].values() for _, p in at},
+            "power": {f"{p:.2f}" for at in [*res["power"].values(), fresh["H2"]] for _, p in at},
             "called": {r["hypothesis"]: r["called"] for r in rows}}
 
 
 def called_in(chunk: str) -> set:
     """The plan's words a text uses ("not confirmed at this power" is not also "confirmed")."""
-    used, rest = set(), chunk.lower()
+    used, rest = set(), NEGATED.sub(" ", chunk.lower())  # "not called level" calls nothing
     for word in ("not confirmed at this power", "confirmed", "reversed", "level"):
         if re.search(rf"\b{re.escape(word)}\b", rest):
             used.add(word)
@@ -74,15 +82,27 @@ def wrong(text: str, res: dict) -> list:
     bad += [f"p-value {m.group(0)!r}" for m in FOUR.finditer(t) if m.group(0) not in ok["four"]]
     bad += [f"seeds solved {m.group(0)!r}" for m in SOLVED.finditer(t) if m.groups() not in ok["pairs"]]
     bad += [f"power {m.group(1)!r}" for m in POWER.finditer(t) if m.group(1) not in ok["power"]]
-    # each sentence that names a hypothesis calls it by its row's word (one naming both, by words of both rows)
-    sentences = [c for part in re.split(r"\n- |\n\n", text) for c in re.split(r"(?<=\.) |(?<=\.\*\*) ", " ".join(
-        part.split()))]
-    for chunk in sentences:
-        named = [h for h in confirm.FAMILY if re.search(rf"\b{h}\b", chunk)]
-        want = {WORDS[ok["called"][h]] for h in named}
-        used = called_in(chunk)
-        if named and used and not used <= want:
-            bad.append(f"{'/'.join(named)} called {sorted(used)}, the rows say {sorted(want)}")
+    bad += [f"power {m.group(1)} at {m.group(2)}" for m in POWER_AT.finditer(t)
+            if (m.group(1), m.group(2).replace(" vs ", " against ")) not in ok["power_at"]]
+    bad += [f"effect {m.group(0)!r}" for m in EFFECT.finditer(t) if m.groups() not in ok["effects"]]
+    # each sentence calls the hypotheses it names, or else those its bullet's lead names, by their rows' words (one
+    # naming both, by words of both rows); a sentence naming none, in a bullet naming none, may not say "confirmed"
+    # unless a row is confirmed
+    confirmed = any(c == "confirmed: ahead" for c in ok["called"].values())
+    for part in re.split(r"\n- |\n\n", text):
+        part = " ".join(part.split())
+        chunks = re.split(r"(?<=\.) |(?<=\.\*\*) |; ", part)
+        in_part = [h for h in confirm.FAMILY if re.search(rf"\b{h}\b", chunks[0])]  # the hypotheses its lead names
+        for chunk in chunks:
+            own = [h for h in confirm.FAMILY if re.search(rf"\b{h}\b", chunk)]
+            # a sentence naming none speaks of its bullet's hypotheses, unless it quotes an interval of its own
+            named = own or ([] if re.search(r"\[[+-]\d\.\d\d, [+-]\d\.\d\d\]", chunk) else in_part)
+            want = {WORDS[ok["called"][h]] for h in named}
+            used = called_in(chunk)
+            if named and used and not used <= want:
+                bad.append(f"{'/'.join(named)} called {sorted(used)}, the rows say {sorted(want)}: {chunk[:80]!r}")
+            if not named and "confirmed" in used and not confirmed:
+                bad.append(f"'confirmed' where no hypothesis is: {chunk[:80]!r}")
     return bad
 
 
@@ -111,7 +131,10 @@ PROSE = ("- **H1, Experiment 3 seeds solved: not confirmed at this power** (powe
          "  25/40 against 18/40, +0.175 [-0.062, +0.389], p 0.1195, Holm 0.2390.\n"
          "- **H2, Experiments 5 and 6: not confirmed at this power**: 0.351 against 0.330, +0.021 [-0.018, +0.060].\n"
          "- Estimates over seeds 0-59: 39/60 against 24/60, +0.250 [+0.061, +0.417]; H2 +0.023 [-0.004, +0.050].\n"
-         "- **H1 and H2 not confirmed at this power.** Seeds 0-19 had 14/20 against 6/20.")
+         "- **H1 and H2 not confirmed at this power.** Seeds 0-19 had 14/20 against 6/20.\n"
+         "- H2's interval passes -0.05, so the two are not called level either.\n"
+         "- An effect as large as seeds 0-19's (0.70 against 0.30) would most likely have shown.\n\n"
+         "Swapping critics adds nothing detectable here.")
 
 
 def test_the_fake_prose_reads_clean():
@@ -129,6 +152,10 @@ def test_the_fake_prose_reads_clean():
     ("H2, Experiments 5 and 6: not confirmed at this power", "H2, Experiments 5 and 6: level"),
     ("H1 and H2 not confirmed at this power", "H1 and H2 confirmed"),  # a sentence naming both
     ("14/20 against 6/20", "14/20 against 3/20"),                      # seeds 0-19's counts
+    ("adds nothing detectable here", "is confirmed to help"),          # "confirmed" naming no hypothesis
+    ("(power 0.91 at 0.70 vs 0.30)", "(power 0.29 at 0.70 vs 0.30)"),  # a power swapped for another allowed one
+    ("so the two are not called level either", "so the two are called level"),  # a negation dropped
+    ("(0.70 against 0.30)", "(0.80 against 0.30)"),                    # an effect in parentheses
 ])
 def test_each_edit_of_the_confirmatory_prose_is_caught(old, new):
     assert old in PROSE

@@ -59,12 +59,12 @@ def test_sample_nearby_returns_exactly_n_new_feasible_nearby_states():
 
 
 def test_one_learner_iteration_grows_the_pool_from_the_goal():
-    ln = rcg.RCGLearner(point_env, ppo.PPOConfig.tiny(batch_steps=200), rcg.RCGConfig.tiny(r_min=0.0, r_max=2.0),
+    ln = rcg.RCGLearner(point_env, ppo.PPOConfig.tiny(batch_steps=200), rcg.RCGConfig.tiny(r_min=0.0, r_max=1.0),
                         np.random.SeedSequence(0))
     assert len(ln.pool) == len(PointEnv().goal_starts()) and set(ln.pool.found.tolist()) == {0}
     row = ln.collect(1)
     assert row["steps"] == 200 and ln.batch.ends[-1]  # exactly batch_steps; the last episode cut
-    # with the band (0, 2) every evaluated start with a positive return is kept
+    # with the band (0, 1) every evaluated start with a positive return below 1 is kept
     assert row["good"] > 0 and row["pool"] == len(ln.pool) and (ln.pool.found == 1).sum() == row["added"]
     stats = ln.update(1.0)
     assert "approx_kl" in stats and ln.batch is None
@@ -82,8 +82,8 @@ def _two_iterations(rcg_cfg, ppo_cfg, seed=3):
 def test_the_start_estimates_lambda_defaults_to_ppos():
     """start_lam None is PPO's lambda: the same run as before, number for number; naming PPO's lambda is the same."""
     ppo_cfg = ppo.PPOConfig.tiny(batch_steps=200)
-    base = _two_iterations(rcg.RCGConfig.tiny(r_min=0.0, r_max=2.0), ppo_cfg)
-    named = _two_iterations(rcg.RCGConfig.tiny(r_min=0.0, r_max=2.0, start_lam=ppo_cfg.lam), ppo_cfg)
+    base = _two_iterations(rcg.RCGConfig.tiny(r_min=0.0, r_max=1.0), ppo_cfg)
+    named = _two_iterations(rcg.RCGConfig.tiny(r_min=0.0, r_max=1.0, start_lam=ppo_cfg.lam), ppo_cfg)
     assert "good_frac_ppo_lam" not in base[0] and [r.pop("good_frac_ppo_lam") for r in named] == \
         [r["good_frac"] for r in base]
     assert named == base
@@ -114,6 +114,9 @@ def test_start_lambda_zero_is_the_first_reward_plus_the_discounted_next_value():
     ({"sigma": 0.0}, r"RCGConfig.sigma must be > 0"),
     ({"return_estimate": "td"}, r"RCGConfig.return_estimate must be 'critic' or 'mc'"),
     ({"start_lam": -0.1}, r"RCGConfig.start_lam must be None or in \[0, 1\]; got -0.1"),
+    ({"r_min": -1.0, "r_max": 0.0}, r"RCGConfig.r_min must be in \[0, r_max\) and r_max <= 1 \(R is a discounted "
+                                    r"success probability; r_max = 0.0\); got -1.0"),
+    ({"r_min": 0.5, "r_max": 1.5}, r"RCGConfig.r_min must be in \[0, r_max\) and r_max <= 1"),
     ({"start_lam": 1.5}, r"RCGConfig.start_lam must be None or in \[0, 1\]; got 1.5"),
 ])
 def test_bad_rcg_config_raises(kw, match):
@@ -170,19 +173,49 @@ def _stall_warnings(iterations=6, feasible=lambda s: True, radius=0.05, **kw):
         for it in range(1, iterations + 1):
             ln.collect(it)
             ln.update(1.0)
-    return [str(w.message) for w in caught if str(w.message).startswith("RCG: no new start")]
+    return [str(w.message) for w in caught if str(w.message).startswith("RCG: no new start")]  # m = 1: unnamed
 
 
 @pytest.mark.parametrize("kw, feasible, says", [
     # a success region of radius 0.5 against steps of sd 0.02: every walk from the goal ends at its first step
     (dict(walk_through_success=False, sigma=0.1, radius=0.5), None, "walks ended at their first step"),
-    (dict(r_min=-2.0, r_max=-1.0), None, "R >= R_max = -1.0 (too easy"),
-    (dict(r_min=1.5, r_max=2.0), None, "R <= R_min = 1.5 (too hard"),
     # the feasible states all lie in the success region, which the walks pass through and leave
     (dict(sigma=1.0, radius=0.5), lambda s: abs(s[0]) < 0.1, "walk states were infeasible")])
 def test_a_stalled_curriculum_says_why(kw, feasible, says):
     msgs = _stall_warnings(feasible=feasible or (lambda s: True), **kw)
     assert msgs and says in msgs[0], msgs
+
+
+@pytest.mark.parametrize("returns, episodes, says", [
+    ([0.99] * 9 + [0.5], None, "90% of the candidate starts scored R >= R_max = 0.96 (too easy"),
+    ([0.2] * 10, None, "100% of the candidate starts scored R <= R_min = 0.93 (too hard"),
+    ([0.99] * 10, {"n": 50, "successes": 50, "instant": 48}, "48 of 50 episodes succeeded at their first step"),
+    ([0.0] * 10, {"n": 40, "successes": 0, "instant": 0}, "none of 40 episodes from the goal's neighbourhood"),
+    ([0.99] * 10, {"n": 50, "successes": 50, "instant": 10}, "(too easy"),  # they took steps: the band's call
+    ([0.0] * 10, {"n": 40, "successes": 3, "instant": 0}, "(too hard")])
+def test_the_stall_reason_names_the_predicate_where_it_is_the_likely_cause(returns, episodes, says):
+    cfg = rcg.RCGConfig(**rcg.PAPER_FILTER)
+    assert says in rcg.stall_reason(np.array(returns), cfg, None, episodes)
+
+
+def test_an_always_true_predicate_stalls_with_the_predicate_named_and_the_learner_too():
+    import warnings
+
+    from prcg_minimal import swap
+
+    class Everywhere(_Line):
+        def step(self, action):
+            obs, _, _, trunc, _ = super().step(action)
+            return obs, 1.0, True, trunc, {"is_success": True}
+
+    cfg = swap.PRCGConfig(m=2, K=1, iterations=4, strategy="none")
+    env_fn = lambda: gym.wrappers.TimeLimit(Everywhere(), 10)  # noqa: E731
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        swap.train(cfg, env_fn, 0, rcg.RCGConfig.tiny(stall_iterations=2), ppo.PPOConfig.tiny(batch_steps=128))
+    msgs = [str(w.message) for w in caught if "no new start" in str(w.message)]
+    assert {m.split(":")[0] for m in msgs} == {"RCG learner 0", "RCG learner 1"}, msgs
+    assert all("the success predicate (is_success) may hold almost everywhere" in m for m in msgs), msgs
 
 
 def test_a_growing_curriculum_warns_nothing():

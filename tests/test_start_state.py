@@ -184,10 +184,22 @@ def _base():
     (dict(is_success=None), "is_success must be a function env -> bool (your success predicate); got None"),
     (dict(is_success=True), "is_success must be a function env -> bool (your success predicate); got True"),
     (dict(start_sampler=3), "start_sampler must be a function or None; got 3"),
-    (dict(goal_states=[[5.0, 0.0, 0.0, 0.0]]), "goal_states puts joint 'slider' at 5, outside its range [-1, 1]"),
+    (dict(goal_states=[[5.0, 0.0, 0.0, 0.0]]), "goal_states[0] puts joint 'slider' at 5, outside its range [-1, 1]"),
+    (dict(goal_states=[np.zeros(4), np.zeros(3)]), "goal_states[1] must have 4 numbers (qpos (2), qvel (2)); got 3"),
+    (dict(perturb_scale="0.05"), "perturb_scale must be a finite number >= 0; got '0.05'"),
+    (dict(perturb_scale=True), "perturb_scale must be a finite number >= 0; got True"),
+    (dict(eval_starts={"far": np.zeros(4)}), "eval_starts must be None or a dict of one start per level ('near', "
+     "'mid', 'far'); got"),
+    (dict(eval_starts=[np.zeros(4)] * 3), "eval_starts must be None or a dict of one start per level"),
+    (dict(eval_starts={"near": np.zeros(4), "mid": np.zeros(4), "far": np.zeros(5)}),
+     "eval_starts['far'] must have 4 numbers (qpos (2), qvel (2)); got 5"),
+    (dict(is_success=lambda: True), "is_success must be a function env -> bool, called with this StartStateEnv; at "
+     "goal_states[0] it raised TypeError"),
+    (dict(is_success=lambda e: e.state()[1] > 0.5), "goal_states[0] does not satisfy is_success: RCG grows its "
+     "curriculum from the goal states"),
 ])
 def test_bad_wrapper_arguments_are_refused_at_construction(kw, message):
-    args = {"goal_states": [np.zeros(4)], "is_success": lambda e: False, **kw}
+    args = {"goal_states": [np.zeros(4)], "is_success": lambda e: abs(e.state()[1]) < 0.05, **kw}
     with pytest.raises(ValueError, match=re.escape(message)):
         StartStateEnv(_base(), **args)
 
@@ -210,7 +222,8 @@ def test_a_start_outside_a_limited_joint_is_refused_and_infeasible():
 
 def test_dense_reward_terms_of_the_inner_env_are_dropped():
     base = gym.make("Reacher-v5").unwrapped
-    env = StartStateEnv(base, goal_states=[np.zeros(base.model.nq + base.model.nv)], is_success=lambda e: False)
+    env = StartStateEnv(base, goal_states=[np.zeros(base.model.nq + base.model.nv)],
+                        is_success=lambda e: bool(np.all(e.state() == 0)))  # the goal state alone
     env.reset(seed=0, options={"start": env.goal_starts()[0]})
     _, reward, _, _, info = env.step(env.action_space.sample())
     assert reward == 0.0 and not any(k.startswith("reward") for k in info) and info["is_success"] is False

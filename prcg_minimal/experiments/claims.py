@@ -23,7 +23,6 @@ is in (no interim look):
 """
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from statistics import NormalDist
 
@@ -212,20 +211,8 @@ def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROO
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m prcg_minimal.experiments.claims", description=__doc__.split("\n")[0])
-    sub = ap.add_subparsers(dest="command", required=True)
-    i = sub.add_parser("import", help="copy a pinned worktree's exports of the plan's runs and stamp their start")
-    i.add_argument("pinned_results", help="the worktree's results/ (its runs/NAME/ exports)")
-    i.add_argument("pinned_runs", help="the worktree's run folders (runs/full)")
-    sub.add_parser("report", help="the plan's tables, or how many runs are in")
-    args = ap.parse_args(argv)
-    if args.command == "import":
-        for name in planned_names():
-            src = Path(args.pinned_results) / "runs" / name
-            if (src / "summary.json").exists() and not (Path(ROOT) / "runs" / name).exists():
-                print(f"imported {import_run(src, Path(args.pinned_runs) / name)}")
-        return
-    print(markdown())
+    confirm.command_line(argv, "python -m prcg_minimal.experiments.claims", __doc__.split("\n")[0], planned_names(),
+                         ROOT, import_run, markdown, "the plan's tables")
 
 
 if __name__ == "__main__":

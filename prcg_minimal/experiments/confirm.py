@@ -190,6 +190,7 @@ def analyse(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) ->
     p = [fisher_exact(ka, n, kb, n), permutation_p(a[:, 1], b[:, 1])]
     lo2, hi2 = boot_mean_diff(a[:, 1], b[:, 1], level)
     adj = stats.holm(p)
+    sds = tuple(round(float(np.std(x[:, 1], ddof=1)), 3) for x in (a, b))  # the fresh seeds' spread, as observed
     rows = [{"hypothesis": "H1", "measure": f"exp {H1_EXP} seeds solved", "a": na, "b": nb,
              "a_value": f"{ka}/{n}", "b_value": f"{kb}/{n}", "diff": d1, "ci_low": lo1, "ci_high": hi1,
              "p": p[0], "p_holm": adj[0], "called": called(adj[0], lo1, hi1)},
@@ -197,7 +198,9 @@ def analyse(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) ->
              "a_value": f"{a[:, 1].mean():.3f}", "b_value": f"{b[:, 1].mean():.3f}",
              "diff": float(a[:, 1].mean() - b[:, 1].mean()), "ci_low": lo2, "ci_high": hi2,
              "p": p[1], "p_holm": adj[1], "called": called(adj[1], lo2, hi2, LEVEL_BAND)}]
-    return {"complete": True, "level": level, "rows": rows, "power": powers(n), "pooled": pooled(sc, earlier_root)}
+    fresh = {"sds": sds, "H2": [(f"{d:+.3f}", h2_power(d, *sds, n, ALPHA / len(FAMILY))) for d in POWER_AT["H2"]]}
+    return {"complete": True, "level": level, "rows": rows, "power": powers(n), "power_fresh": fresh,
+            "pooled": pooled(sc, earlier_root)}
 
 
 def pooled(fresh: dict, earlier_root: str | Path = EARLIER_ROOT) -> dict | None:
@@ -230,6 +233,10 @@ def markdown(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -
     for h, at in res["power"].items():
         lines.append(f"\nPower of {h} at alpha {ALPHA / len(FAMILY)} (Holm's first step), {len(SEEDS)} seeds a side: "
                      + "; ".join(f"{p:.2f} at {e}" for e, p in at) + ".")
+    fresh = res["power_fresh"]
+    lines.append(f"\nPower of H2 at the fresh seeds' own spread (per-run sds {fresh['sds'][0]:.3f} and "
+                 f"{fresh['sds'][1]:.3f}, not the plan's {H2_SDS[0]} and {H2_SDS[1]}): "
+                 + "; ".join(f"{p:.2f} at {e}" for e, p in fresh["H2"]) + ".")
     pool = res["pooled"]
     if pool is not None:
         lines.append(f"\nEstimates over seeds 0-59 ({pool['n']} runs a side, 95%; they decide nothing):")
@@ -239,21 +246,39 @@ def markdown(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -
     return "\n".join(lines)
 
 
-def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m prcg_minimal.experiments.confirm", description=__doc__.split("\n")[0])
+def command_line(argv, prog: str, description: str, names, root, import_fn, report_fn, what: str) -> None:
+    """A plan's command line: `import PINNED_RESULTS PINNED_RUNS` (copy and stamp the plan's exports not yet
+    imported) or `report` (its tables, or how many runs are in). Shared by this plan and experiments/claims.py."""
+    ap = argparse.ArgumentParser(prog=prog, description=description)
     sub = ap.add_subparsers(dest="command", required=True)
     i = sub.add_parser("import", help="copy a pinned worktree's exports of the plan's runs and stamp their start")
     i.add_argument("pinned_results", help="the worktree's results/ (its runs/NAME/ exports)")
     i.add_argument("pinned_runs", help="the worktree's run folders (runs/full)")
-    sub.add_parser("report", help="the confirmatory table, or how many runs are in")
+    sub.add_parser("report", help=f"{what}, or how many runs are in")
     args = ap.parse_args(argv)
     if args.command == "import":
-        for name in planned_names():
+        for name in names:
             src = Path(args.pinned_results) / "runs" / name
-            if (src / "summary.json").exists() and not (Path(ROOT) / "runs" / name).exists():
-                print(f"imported {import_run(src, Path(args.pinned_runs) / name)}")
+            if (src / "summary.json").exists() and not (Path(root) / "runs" / name).exists():
+                print(f"imported {import_fn(src, Path(args.pinned_runs) / name)}")
         return
-    print(markdown())
+    print(report_fn())
+
+
+def plan_commit_date(repo: str | Path, heading: str) -> datetime.datetime:
+    """When the commit that first added `heading` to docs/design.md was made: the time a plan was fixed."""
+    import subprocess
+
+    out = subprocess.run(["git", "-C", str(repo), "log", "--reverse", "--format=%cI", "-S", heading, "--",
+                          "docs/design.md"], capture_output=True, text=True, check=True).stdout.split()
+    if not out:
+        raise ValueError(f"no commit adds {heading!r} to docs/design.md")
+    return datetime.datetime.fromisoformat(out[0])
+
+
+def main(argv=None) -> None:
+    command_line(argv, "python -m prcg_minimal.experiments.confirm", __doc__.split("\n")[0], planned_names(), ROOT,
+                 import_run, markdown, "the confirmatory table")
 
 
 if __name__ == "__main__":
