@@ -258,8 +258,9 @@ def stall_reason(returns: np.ndarray, cfg: RCGConfig, walk: dict | None, episode
         return "no candidate start was evaluated (no episode began at one): raise PPOConfig.batch_steps"
     hi, lo = float(np.mean(r >= cfg.r_max)), float(np.mean(r <= cfg.r_min))
     if episodes and episodes["n"] and episodes["instant"] >= 0.9 * episodes["n"] and hi >= 0.9:
-        return (f"{episodes['instant']} of {episodes['n']} episodes succeeded at their first step, whatever the "
-                "start: the success predicate (is_success) may hold almost everywhere; check it before the band")
+        return (f"{episodes['instant']} of {episodes['n']} episodes succeeded at their first step: the candidate "
+                "starts lie in the success region already, so either the walks do not leave it (walk further: "
+                "horizon, sigma) or the success predicate (is_success) holds almost everywhere; check both first")
     if episodes and episodes["n"] and episodes["successes"] == 0 and lo >= 0.9:
         return (f"none of {episodes['n']} episodes from the goal's neighbourhood succeeded: check that the success "
                 "predicate (is_success) holds at and near the goal states before lowering r_min")

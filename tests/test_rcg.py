@@ -215,7 +215,7 @@ def test_an_always_true_predicate_stalls_with_the_predicate_named_and_the_learne
         swap.train(cfg, env_fn, 0, rcg.RCGConfig.tiny(stall_iterations=2), ppo.PPOConfig.tiny(batch_steps=128))
     msgs = [str(w.message) for w in caught if "no new start" in str(w.message)]
     assert {m.split(":")[0] for m in msgs} == {"RCG learner 0", "RCG learner 1"}, msgs
-    assert all("the success predicate (is_success) may hold almost everywhere" in m for m in msgs), msgs
+    assert all("or the success predicate (is_success) holds almost everywhere" in m for m in msgs), msgs
 
 
 def test_a_growing_curriculum_warns_nothing():
