@@ -177,7 +177,8 @@ def start_state_api(answer, seed: int = 0) -> bool:
     """The start-state API that rcg.py uses, on an env of the reader's own: goal_starts() feasible, a start near a
     goal start round-trips (reset(options={"start": s}) then get_start() gives s back), every goal state satisfies
     the success predicate, the predicate is not true everywhere, and a step reports info["is_success"] with the
-    sparse reward equal to it."""
+    sparse reward equal to it. The predicate must fail at the env's far test start where it names one (eval_starts),
+    else at some start that random steps reach from starts drawn ever further from the goal."""
     if _unanswered(answer):
         return False
     base = answer.unwrapped
@@ -201,7 +202,12 @@ def start_state_api(answer, seed: int = 0) -> bool:
         if not info.get("is_success", False):
             return _say(False, "a goal state does not satisfy your is_success: RCG grows its curriculum from goal "
                                "states, so each must count as a success (check the predicate, or the goal states)")
-    if _always_successful(answer, base, goal, rng):
+    if getattr(base, "eval_starts", None):  # the env names its own far start: the predicate must fail there
+        _, info = answer.reset(seed=seed, options={"start": base.eval_start("far", False, rng)})
+        if info.get("is_success", False):
+            return _say(False, "is_success holds at your far test start already: a predicate true that far from the "
+                               "goal leaves RCG nothing to learn (check the predicate, or eval_starts['far'])")
+    elif _always_successful(answer, base, goal, rng):
         return _say(False, "is_success held at every start tried, far from the goal too: a predicate that is always "
                            "true (or true almost everywhere) leaves RCG nothing to learn")
     answer.reset(seed=seed, options={"start": s})

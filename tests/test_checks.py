@@ -406,3 +406,19 @@ def test_a_hint_points_at_the_mistake_and_never_states_the_solution(check, wrong
     for answer in ("delta_t = r_t", "gamma V(s_{t+1}) (1 - terminated", "r + gamma (1 - terminated)",
                    "Q_target(s_next, mu_target", "options={'start': s}", "get_start()", "permutation"):
         assert answer not in out, (answer, out)
+
+
+def test_the_start_state_check_passes_the_projects_own_maze_and_refuses_a_predicate_true_at_its_far_start(capsys):
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers prcg/PointMaze-v0)
+    from envs.start_state import StartStateEnv
+    assert checks.start_state_api(gym.make("prcg/PointMaze-v0")) is True
+    assert capsys.readouterr().out.startswith("right: ")
+    base = gym.make("InvertedPendulum-v5").unwrapped
+    wide = StartStateEnv(base, goal_states=[np.zeros(4)], is_success=lambda env: abs(env.state()[1]) < 1.0,
+                         eval_starts={lvl: np.array([0.0, a, 0.0, 0.0]) for lvl, a in (("near", 0.07), ("mid", 0.1),
+                                                                                       ("far", 0.14))})
+    assert checks.start_state_api(wide) is False
+    out = capsys.readouterr().out
+    assert out.startswith("wrong: is_success holds at your far test start already"), out
