@@ -24,8 +24,9 @@ unclipped (the log-prob must be of the sampled action), clipped only when sent t
 initializers use the global RNG, so every weight is re-drawn here from an explicit generator.
 
 What rcg.py uses: `collect(..., starts=...)` (episodes from given starts, each drawn uniformly, and which start
-each used), `episode_returns_at_t0` (the lambda-return at t = 0, or Monte Carlo), `ppo_update`, and
-`PPOConfig.bootstrap_truncation=False` (the time limit as the task's horizon: PRCG's finite-horizon R).
+each used), `episode_returns_at_t0` (the lambda-return at t = 0, or Monte Carlo), `ppo_update` (steps 4-5 for a list
+of m models at once, stacked: one model is a list of one), and `PPOConfig.bootstrap_truncation=False` (the time
+limit as the task's horizon: PRCG's finite-horizon R).
 """
 from __future__ import annotations
 
