@@ -98,10 +98,12 @@ def test_the_power_table_in_design_md_is_the_modules():
     assert claims.power_row(len(claims.Q3_SEEDS), 2)["exp6"] < claims.CONFIRMATORY_POWER  # hence exploratory
 
 
-def test_fisher_power_with_unequal_arms_reduces_to_the_equal_case():
-    assert claims.fisher_power(0.7, 20, 0.3, 20, 0.025) == pytest.approx(confirm.h1_power(0.7, 0.3, 20, 0.025))
-    assert claims.mean_power(0.05, 0.09, 40, 0.08, 40, 0.025) == pytest.approx(
-        confirm.h2_power(0.05, 0.09, 0.08, 40, 0.025))
+def test_the_unequal_arm_powers_match_closed_forms():
+    # se = sqrt(0.1^2 / 4 + 0.2^2 / 16) = 0.0707: a difference of se * (1.959964 + 1) has power Phi(1) + Phi(-4.92)
+    se = (0.1 ** 2 / 4 + 0.2 ** 2 / 16) ** 0.5
+    assert confirm.mean_power(se * 2.959964, 0.1, 4, 0.2, 16, 0.05) == pytest.approx(0.841345, abs=1e-5)
+    assert confirm.fisher_power(0.9, 1, 0.1, 30, 0.05) < confirm.fisher_power(0.9, 10, 0.1, 30, 0.05)  # more runs
+    assert 0 < confirm.fisher_power(0.4, 12, 0.4, 40, 0.05) <= 0.05  # equal rates: at most the test's size
 
 
 def test_the_fresh_seeds_give_the_numbers_the_plan_was_made_from():

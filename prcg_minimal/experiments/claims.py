@@ -103,35 +103,17 @@ def scores(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT)
 
 # --- the power of the plan ---------------------------------------------------------------------------------------
 
-def fisher_power(rate_a: float, na: int, rate_b: float, nb: int, alpha: float) -> float:
-    """Exact power of confirm.fisher_exact at `alpha` with na and nb runs: both binomials enumerated."""
-    from math import comb
-
-    pa = [comb(na, k) * rate_a ** k * (1 - rate_a) ** (na - k) for k in range(na + 1)]
-    pb = [comb(nb, k) * rate_b ** k * (1 - rate_b) ** (nb - k) for k in range(nb + 1)]
-    return float(sum(pa[i] * pb[j] for i in range(na + 1) for j in range(nb + 1)
-                     if confirm.fisher_exact(i, na, j, nb) < alpha))
-
-
-def mean_power(diff: float, sd_a: float, na: int, sd_b: float, nb: int, alpha: float) -> float:
-    """Power of a two-sided test of a difference of means at `alpha`, normal scores: P(|Z| > z) for
-    Z ~ N(diff / se, 1), se = sqrt(sd_a^2 / na + sd_b^2 / nb)."""
-    nd, se = NormalDist(), (sd_a ** 2 / na + sd_b ** 2 / nb) ** 0.5
-    z = nd.inv_cdf(1 - alpha / 2)
-    return float(nd.cdf(diff / se - z) + nd.cdf(-diff / se - z))
-
-
 def power_row(n_new: int, family_size: int, n_ref: int = len(confirm.SEEDS)) -> dict:
     """The plan's power table row: each measure at its effect, n_new runs of a new arm against n_ref references,
     at Holm's first step (alpha / family_size). A new arm spreads as the wider reference arm."""
     a, sd = ALPHA / family_size, {m: max(v) for m, v in FRESH_SDS.items()}
     (r_k20, r_none), (e6_k20, _) = FRESH_SDS["rate"], FRESH_SDS["exp6"]
-    return {"rate vs K = 20": mean_power(POWER_AT["rate"], r_k20, n_ref, sd["rate"], n_new, a),
-            "rate vs no swap": mean_power(POWER_AT["rate"], r_none, n_ref, sd["rate"], n_new, a),
-            "exp6": mean_power(POWER_AT["exp6"], e6_k20, n_ref, sd["exp6"], n_new, a),
-            "drawdown": tuple(mean_power(d, FRESH_SDS["drawdown"][0], n_ref, sd["drawdown"], n_new, a)
+    return {"rate vs K = 20": confirm.mean_power(POWER_AT["rate"], r_k20, n_ref, sd["rate"], n_new, a),
+            "rate vs no swap": confirm.mean_power(POWER_AT["rate"], r_none, n_ref, sd["rate"], n_new, a),
+            "exp6": confirm.mean_power(POWER_AT["exp6"], e6_k20, n_ref, sd["exp6"], n_new, a),
+            "drawdown": tuple(confirm.mean_power(d, FRESH_SDS["drawdown"][0], n_ref, sd["drawdown"], n_new, a)
                               for d in POWER_AT["drawdown"]),
-            "exp3": tuple(fisher_power(ra, n_ref, rb, n_new, a) for ra, rb in POWER_AT["exp3"])}
+            "exp3": tuple(confirm.fisher_power(ra, n_ref, rb, n_new, a) for ra, rb in POWER_AT["exp3"])}
 
 
 # --- the analysis ------------------------------------------------------------------------------------------------

@@ -137,20 +137,31 @@ def called(p_adj: float, low: float, high: float, level_band: float | None = Non
     return "not confirmed at this power"
 
 
-def h1_power(rate_a: float, rate_b: float, n: int, alpha: float) -> float:
-    """Exact power of fisher_exact at `alpha` with n seeds a side: the probability, over both binomials, of a
+def fisher_power(rate_a: float, na: int, rate_b: float, nb: int, alpha: float) -> float:
+    """Exact power of fisher_exact at `alpha` with na and nb runs: the probability, over both binomials, of a
     table whose p-value is below alpha."""
-    pa = [comb(n, k) * rate_a ** k * (1 - rate_a) ** (n - k) for k in range(n + 1)]
-    pb = [comb(n, k) * rate_b ** k * (1 - rate_b) ** (n - k) for k in range(n + 1)]
-    return float(sum(pa[i] * pb[j] for i in range(n + 1) for j in range(n + 1) if fisher_exact(i, n, j, n) < alpha))
+    pa = [comb(na, k) * rate_a ** k * (1 - rate_a) ** (na - k) for k in range(na + 1)]
+    pb = [comb(nb, k) * rate_b ** k * (1 - rate_b) ** (nb - k) for k in range(nb + 1)]
+    return float(sum(pa[i] * pb[j] for i in range(na + 1) for j in range(nb + 1)
+                     if fisher_exact(i, na, j, nb) < alpha))
+
+
+def mean_power(diff: float, sd_a: float, na: int, sd_b: float, nb: int, alpha: float) -> float:
+    """Power of a two-sided test of a difference of means at `alpha`, normal scores with these sds:
+    P(|Z| > z_(1 - alpha/2)) for Z ~ N(diff / se, 1), se = sqrt(sd_a^2 / na + sd_b^2 / nb)."""
+    nd, se = NormalDist(), (sd_a ** 2 / na + sd_b ** 2 / nb) ** 0.5
+    z = nd.inv_cdf(1 - alpha / 2)
+    return float(nd.cdf(diff / se - z) + nd.cdf(-diff / se - z))
+
+
+def h1_power(rate_a: float, rate_b: float, n: int, alpha: float) -> float:
+    """fisher_power with n seeds a side (H1's plan)."""
+    return fisher_power(rate_a, n, rate_b, n, alpha)
 
 
 def h2_power(diff: float, sd_a: float, sd_b: float, n: int, alpha: float) -> float:
-    """Power of a two-sided test of a difference of means at `alpha`, n runs a side, normal scores with these sds:
-    P(|Z| > z_(1 - alpha/2)) for Z ~ N(diff / se, 1), se = sqrt((sd_a^2 + sd_b^2) / n)."""
-    nd, se = NormalDist(), ((sd_a ** 2 + sd_b ** 2) / n) ** 0.5
-    z = nd.inv_cdf(1 - alpha / 2)
-    return float(nd.cdf(diff / se - z) + nd.cdf(-diff / se - z))
+    """mean_power with n runs a side (H2's plan)."""
+    return mean_power(diff, sd_a, n, sd_b, n, alpha)
 
 
 def powers(n: int = len(SEEDS), alpha: float = ALPHA / len(FAMILY)) -> dict:
