@@ -17,8 +17,8 @@ keeps the pairing RNG and a copy of every learner that it refreshes only when it
 
 The same computation as W = 1: every learner owns its generators, and the learners of a non-common strategy
 interact only through the swaps. The numbers agree up to float rounding, not bit for bit: the batched update
-over a stack of m / W models rounds a few layer-1 weights differently from a stack of m (about 1e-10 after one
-update, tested), and RL amplifies such differences over a run. So each worker count is deterministic on its
+over a stack of m / W models can round weights differently from a stack of m (within 1e-6 after one update,
+tested), and RL amplifies such differences over a run. So each worker count is deterministic on its
 own, resume is bit-identical, and a checkpoint resumes only with the worker count that wrote it (the
 checkpoint records the path, workers included). The common-pool strategies (-ci) couple the learners inside
 an iteration (they add to and sample from one pool in turn) and ARCG's exchange edits all models at once:
