@@ -1,58 +1,75 @@
-"""Wall time of PRCG iterations on the kinematic grasp task, broken into its parts, and the projection to
-the paper's 500-iteration run.
+"""Wall time of PRCG iterations on the kinematic grasp task, broken into its parts: the one path against the pinned
+commit's fast path, side by side in one run, and against the floor of the update's arithmetic.
 
-For m = 4 (PRCG(4, 20)) and m = 1 (RCG) in one process with one torch thread, for PRCG(4, 20) with its
-learners in two worker processes (fast/parallel.py: the two cores each run two learners), and for RCG with
-two torch threads (both cores for one model: the fair baseline of the two-worker m=4 / m=1 ratio), all on the
-fast path the figure runs use (prcg_minimal/fast/), and for PRCG(4, 20) on the plain path, it trains a
-few iterations with the paper's settings (PPO batch 2056, N_new 200, N_old 100, M = 10,000 Brownian steps) and
-reports, per iteration and summed over the models: SampleNearby (Procedure 1), the PPO rollouts, the start
-evaluation and filter (critic pass + Alg. 1 l. 10-12), and the PPO update (Alg. 1 l. 13-14; with workers,
-the slower worker's). With workers the parts are summed over both processes, so they add up to more than the
-wall time. The first iteration is a warm-up and is left out of the means when there are at least three.
+For PRCG(4, 20) and RCG (m = 1), each in one process with one torch thread, it trains a few iterations with the
+paper's settings (PPO batch 2056, N_new 200, N_old 100, M = 10,000 Brownian steps) from this checkout (the one
+path: swap.py, rcg.py, lanes.py, ppo.py) and, with --pinned DIR, from a worktree of the pinned commit (its
+prcg_minimal/fast/: lockstep walks and rollouts, the hand-written stacked update), each in a fresh subprocess. Per
+iteration and summed over the models it reports SampleNearby (Procedure 1), the rollouts, the start evaluation and
+filter (critic pass + Alg. 1 l. 10-12) and the PPO update (Alg. 1 l. 13-14). For the one path it also times
+PRCG(4, 20) with its learners in two worker processes (workers.py) and RCG with two torch threads (both cores for
+one model: the fair baseline of the two-worker m=4 / m=1 ratio); with workers the parts are summed over both
+processes, so they add up to more than the wall time. The first iteration is a warm-up and is left out of the
+means when there are at least three.
 
-    python benchmarks/prcg_walltime.py [--task grasp] [--iterations 4] [--out results/prcg_walltime.csv]
+    python benchmarks/prcg_walltime.py --pinned ../pinned [--task grasp] [--iterations 4]
+                                       [--out results/prcg_walltime.csv]
 
-It also times the update's unavoidable arithmetic alone: the forward and backward matrix products of the m
-actors and critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in the
-hand-written update's formulation (the linear second hidden layer folded into the output layer; no loss,
-optimizer or data movement). That floor, plus the measured non-update parts, is the fastest this iteration could
-run in float32 on this core with this formulation; it says how far the implementation is from the hardware.
+The floor: the update's unavoidable arithmetic alone, the forward and backward matrix products of the m actors and
+critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in the chosen update's
+formulation (ppo.ppo_update: nn.Linear's (out, in) layout, the linear second hidden layer folded into the output
+layer; no loss, optimizer or data movement). The floor of an iteration is its measured non-update parts plus
+that: the fastest this iteration could run in float32 on this core with this update.
 
-Caveat: early iterations only. Later iterations differ (episodes get shorter as the policy succeeds sooner,
-which makes rollouts and SampleNearby walks cheaper or dearer), so the projection is a rough guide.
+Caveat: early iterations only. Later iterations differ (episodes get shorter as the policy succeeds sooner, which
+makes rollouts and SampleNearby walks cheaper or dearer), so the projection to 500 iterations is a rough guide.
 """
 from __future__ import annotations
 
 import argparse
 import csv
-import tempfile
+import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from prcg_minimal.experiments import registry, runs
-from prcg_minimal.fast.path import FastPath
+ROOT = Path(__file__).resolve().parents[1]
+
+# What each checkout's subprocess runs: its own train_run, a few iterations, the history's timing columns as JSON.
+_TRAIN = """
+import json, sys, tempfile, torch
+torch.set_num_threads({threads})
+{imports}
+with tempfile.TemporaryDirectory() as tmp:
+    hist, _, _ = runs.train_run({task!r}, {method!r}, tmp, seed=0, m={m}, K=20, iterations=500, eval_every=0,
+                                checkpoint_every=0, stop_after={iterations}, verbose=False, {path})
+keys = [k for k in hist[0] if k.split("_")[0] in ("nearby", "rollout", "filter") or k in ("update_s", "time_s")]
+print("ROWS" + json.dumps([{{k: r[k] for k in keys}} for r in hist]))
+"""
+_ONE_PATH = dict(imports="from prcg_minimal.experiments import runs", path="n_workers={workers}")
+_PINNED = dict(imports="from prcg_minimal import runs\nfrom prcg_minimal.fast.path import FastPath",
+               path="fast=FastPath(workers={workers})")
 
 
-def measure(task: str, method: str, m: int, iterations: int, workers: int = 1, threads: int = 1,
-            plain: bool = False) -> dict:
-    torch.set_num_threads(threads)
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.time()
-        fast = None if plain else FastPath(workers=workers)  # the figure runs' path unless plain
-        hist, _, _ = runs.train_run(task, method, tmp, seed=0, m=m, K=20, iterations=500, eval_every=0,
-                                    checkpoint_every=0, stop_after=iterations, verbose=True, fast=fast)
-        total = time.time() - t0
+def measure(checkout: Path, pinned: bool, task: str, method: str, m: int, iterations: int, workers: int = 1,
+            threads: int = 1) -> dict:
+    """One timed run in a fresh subprocess of `checkout` (its own package first on the path)."""
+    spec = _PINNED if pinned else _ONE_PATH
+    code = _TRAIN.format(threads=threads, imports=spec["imports"], task=task, method=method, m=m,
+                         iterations=iterations, path=spec["path"].format(workers=workers))
+    t0 = time.time()
+    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, capture_output=True, text=True, check=True)
+    total = time.time() - t0
+    hist = json.loads(out.stdout.split("ROWS", 1)[1])
     rows = hist[1:] if len(hist) >= 3 else hist
     part = lambda key: float(np.mean([sum(r[f"{key}_{n}"] for n in range(m)) for r in rows]))  # noqa: E731
     it = float(np.mean([r["time_s"] for r in rows]))
-    torch.set_num_threads(1)
-    return {"task": task, "method": method, "m": m, "path": fast.name if fast else "plain", "workers": workers,
-            "threads": threads,
-            "iterations_timed": len(rows),
+    return {"task": task, "method": method, "m": m, "checkout": "pinned fast path" if pinned else "one path",
+            "workers": workers, "threads": threads, "iterations_timed": len(rows),
             "sample_nearby_s": part("nearby_s"), "rollouts_s": part("rollout_s"), "start_filter_s": part("filter_s"),
             "update_s": float(np.mean([r["update_s"] for r in rows])), "iteration_s": it,
             "projected_500_min": it * 500 / 60, "run_total_s": total}
@@ -61,22 +78,22 @@ def measure(task: str, method: str, m: int, iterations: int, workers: int = 1, t
 def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, obs: int = 19, act: int = 7,
                  hidden: int = 256, repeats: int = 3) -> float:
     """Seconds per iteration of the update's matrix products alone (both networks, forward + backward, m models),
-    in the hand-written update's formulation ((in, out) weights): the linear second hidden layer folded into the
-    output layer, V = W2 W3."""
+    in ppo.ppo_update's formulation: weights (m, out, in) as nn.Linear stores them, the linear second hidden layer
+    folded into the output layer, V = W3 W2."""
     g = torch.Generator().manual_seed(0)
-    nets = [[torch.randn(m, *s, generator=g) for s in ((obs, hidden), (hidden, hidden), (hidden, o))] for o in (act, 1)]
+    nets = [[torch.randn(m, *s, generator=g) for s in ((hidden, obs), (hidden, hidden), (o, hidden))] for o in (act, 1)]
     x = torch.randn(m, minibatch, obs, generator=g)
     steps = epochs * -(-T // minibatch)
 
     def one_step():
         for w1, w2, w3 in nets:
-            h1 = torch.bmm(x, w1)                            # forward: h1 = x W1, V = W2 W3, out = h1 V
-            v = torch.bmm(w2, w3)
-            out = torch.bmm(h1, v)
-            s = torch.bmm(h1.transpose(1, 2), out)           # backward: S = h1^T g, dW3 = W2^T S, dW2 = S W3^T,
-            torch.bmm(w2.transpose(1, 2), s)                 # dh1 = g V^T, dW1 = x^T dh1
-            torch.bmm(s, w3.transpose(1, 2))
-            torch.bmm(x.transpose(1, 2), torch.bmm(out, v.transpose(1, 2)))
+            h1 = torch.bmm(x, w1.transpose(1, 2))            # forward: h1 = x W1^T, V = W3 W2, out = h1 V^T
+            v = torch.bmm(w3, w2)
+            out = torch.bmm(h1, v.transpose(1, 2))
+            dv = torch.bmm(out.transpose(1, 2), h1)          # backward: dV = g^T h1, dW3 = dV W2^T, dW2 = W3^T dV,
+            torch.bmm(dv, w2.transpose(1, 2))                # dh1 = g V, dW1 = dh1^T x
+            torch.bmm(w3.transpose(1, 2), dv)
+            torch.bmm(torch.bmm(out, v).transpose(1, 2), x)
 
     for _ in range(20):
         one_step()
@@ -91,34 +108,42 @@ def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, o
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--task", default="grasp", choices=sorted(registry.TASKS))
+    ap.add_argument("--pinned", default=None, help="a worktree of the pinned commit (git worktree add ../pinned 8ba9314)")
+    ap.add_argument("--task", default="grasp", choices=["grasp", "door", "key", "point"])
     ap.add_argument("--iterations", type=int, default=4)
     ap.add_argument("--out", default="results/prcg_walltime.csv")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    res = [measure(args.task, "prcg", 4, args.iterations), measure(args.task, "rcg", 1, args.iterations),
-           measure(args.task, "prcg", 4, args.iterations, workers=2),
-           measure(args.task, "rcg", 1, args.iterations, threads=2),  # RCG given both cores: torch threads
-           measure(args.task, "prcg", 4, args.iterations, plain=True)]  # the plain path the modules describe
+    one = lambda *a, **kw: measure(ROOT, False, args.task, *a, args.iterations, **kw)  # noqa: E731
+    res = [one("prcg", 4), one("rcg", 1)]
+    if args.pinned:
+        pin = lambda *a: measure(Path(args.pinned).resolve(), True, args.task, *a, args.iterations)  # noqa: E731
+        res += [pin("prcg", 4), pin("rcg", 1)]
+    res += [one("prcg", 4, workers=2), one("rcg", 1, threads=2)]
     for r in res:
         r["update_matmul_floor_s"] = matmul_floor(r["m"] // r["workers"])  # each worker updates m / W models
-        r["floor_500_min"] = (r["iteration_s"] - r["update_s"] + r["update_matmul_floor_s"]) * 500 / 60
-    print(f"\n{'method':8s} {'m':>2s} {'W':>2s} {'thr':>3s} {'nearby':>8s} {'rollouts':>9s} {'filter':>7s} "
-          f"{'update':>7s} {'iter':>7s} {'500 its':>8s} {'matmul floor':>13s} {'floor 500 its':>14s}")
+        r["floor_iteration_s"] = r["iteration_s"] - r["update_s"] + r["update_matmul_floor_s"]
+    print(f"\n{'checkout':17s} {'method':6s} {'m':>2s} {'W':>2s} {'thr':>3s} {'nearby':>7s} {'rollouts':>8s} "
+          f"{'filter':>6s} {'update':>6s} {'iter':>6s} {'500 its':>8s} {'floor':>6s}")
     for r in res:
-        print(f"{r['method']:8s} {r['m']:2d} {r['workers']:2d} {r['threads']:3d} {r['sample_nearby_s']:8.2f} "
-              f"{r['rollouts_s']:9.2f} {r['start_filter_s']:7.2f} {r['update_s']:7.2f} {r['iteration_s']:7.2f} "
-              f"{r['projected_500_min']:6.1f}min {r['update_matmul_floor_s']:12.2f}s "
-              f"{r['floor_500_min']:11.1f}min")
-    print(f"\nratio m=4 / m=1 per-iteration time (target <= 2.5): one process "
-          f"{res[0]['iteration_s'] / res[1]['iteration_s']:.2f}; both on two cores (m=4 in two worker processes, "
-          f"m=1 with two torch threads) {res[2]['iteration_s'] / res[3]['iteration_s']:.2f}\n"
-          f"PRCG(4,20) 500 iterations projected: one process {res[0]['projected_500_min']:.1f} min, "
-          f"two worker processes {res[2]['projected_500_min']:.1f} min (target < 10)\n"
-          f"float32 floor with the update's matmuls alone: one process {res[0]['floor_500_min']:.1f} min, "
-          f"two {res[2]['floor_500_min']:.1f} min\n"
-          f"the fast path (lockstep walks and rollouts, batched update) against the plain path, PRCG(4,20) in one "
-          f"process: {res[4]['iteration_s'] / res[0]['iteration_s']:.2f}x faster per iteration")
+        print(f"{r['checkout']:17s} {r['method']:6s} {r['m']:2d} {r['workers']:2d} {r['threads']:3d} "
+              f"{r['sample_nearby_s']:7.2f} {r['rollouts_s']:8.2f} {r['start_filter_s']:6.2f} {r['update_s']:6.2f} "
+              f"{r['iteration_s']:6.2f} {r['projected_500_min']:5.1f}min {r['floor_iteration_s']:6.2f}")
+    by = {(r["checkout"], r["method"], r["workers"], r["threads"]): r for r in res}
+    for method in ("prcg", "rcg"):
+        o = by["one path", method, 1, 1]
+        line = f"{method.upper()} one path: iteration / floor {o['iteration_s'] / o['floor_iteration_s']:.2f}"
+        if args.pinned:
+            p = by["pinned fast path", method, 1, 1]
+            line += f"; iteration / the pinned fast path's {o['iteration_s'] / p['iteration_s']:.2f}"
+        print(line)
+    w2, t2 = by["one path", "prcg", 2, 1], by["one path", "rcg", 1, 2]
+    print(f"ratio m=4 / m=1 per-iteration time: one process "
+          f"{by['one path', 'prcg', 1, 1]['iteration_s'] / by['one path', 'rcg', 1, 1]['iteration_s']:.2f}; "
+          f"both on two cores (m=4 in two worker processes, m=1 with two torch threads) "
+          f"{w2['iteration_s'] / t2['iteration_s']:.2f}\n"
+          f"PRCG(4,20) 500 iterations projected: one process {by['one path', 'prcg', 1, 1]['projected_500_min']:.1f} "
+          f"min, two worker processes {w2['projected_500_min']:.1f} min")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w", newline="") as f:

@@ -23,7 +23,8 @@ One episode (T_max = 10 comes from the registration's TimeLimit, see envs/__init
                            pull along the door's arc (door) / let go of the key (key), all simulated
 
 batch_step(starts (N, d), actions (N, 7)) runs the kinematic step for N states at once as a pure function
-of the start vectors (the lockstep fast path, prcg_minimal/fast/lockstep.py); step() is the same code on one row.
+of the start vectors (what RCG's walks and rollouts step many lanes with, prcg_minimal/lanes.py); step() is the same
+code on one row.
 
 The ee frame is the last arm link (lbr_iiwa_link_7) turned by pi about its y axis, so that a gripper
 pointing straight down reads Euler (0, 0, 0) rather than sitting on the +-pi wrap of the roll angle. The ee
@@ -407,7 +408,7 @@ class KukaEnv(gym.Env):
         self._pose_world()  # the attempt moved the arm and the object: back to the state before it
         return ok
 
-    # ----- the lockstep interface (fast/lockstep.py): kinematic steps of many states at once ------------------------
+    # ----- the batched interface (prcg_minimal/lanes.py): kinematic steps of many states at once -------------------
     def batch_obs(self, starts: np.ndarray) -> np.ndarray:
         """(N, 19) observations of the start vectors (N, start_dim); the env's own state is untouched."""
         s = np.asarray(starts, dtype=np.float64)

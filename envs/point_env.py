@@ -27,7 +27,7 @@ Start-state API (shared by every env of the project; RCG assumptions of Florensa
     goal_starts()                -> (G, 2) starts inside the goal region
     eval_start(level, variable)  the near / mid / far test starts (PRCG Sec. 5.2, Table 2), fixed or perturbed
     is_feasible(s)               inside W and not in the wall
-    batch_step(S, A), batch_obs(S)  many states at once (the lockstep fast path, prcg_minimal/fast/lockstep.py)
+    batch_step(S, A), batch_obs(S)  many states at once (the batched stepping of prcg_minimal/lanes.py)
 """
 from __future__ import annotations
 
@@ -214,7 +214,7 @@ class PointEnv(gym.Env):
                 return None
         return t_in
 
-    # ----- the lockstep interface (fast/lockstep.py): many states at once, a pure function of the starts ----------
+    # ----- the batched interface (prcg_minimal/lanes.py): many states at once, a pure function of the starts ------
     batched = True
 
     def batch_obs(self, starts: np.ndarray) -> np.ndarray:

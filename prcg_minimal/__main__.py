@@ -13,7 +13,8 @@
     reproduce  train (or resume), evaluate and aggregate the runs of one paper figure into results/;
                --backend ray runs each run as a Ray task (cluster.py)
 
-train, demo and reproduce take the fast path (prcg_minimal/fast/); `train --plain` the plain one.
+Every command trains through the one path (swap.py, rcg.py, lanes.py, ppo.py); --workers places the learners in
+worker processes.
 
     python -m prcg_minimal train --task grasp --method prcg --m 4 --K 20 --iterations 500 --seed 0 --out runs/NAME
     python -m prcg_minimal evaluate --run runs/NAME --episodes 100 [--fidelity physics] [--model 0]
@@ -31,12 +32,12 @@ def _demo(args) -> None:
     import torch
 
     from prcg_minimal.experiments import demo
-    from prcg_minimal.fast.path import FastPath
 
     torch.set_num_threads(1)
     print(f"demo: PRCG(4,20) on the kinematic {args.task} task, {args.iterations} iterations, seed {args.seed} "
           f"-> {args.out}/")
-    demo.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task, fast=FastPath(workers=args.workers))
+    demo.demo(args.out, iterations=args.iterations, seed=args.seed, task=args.task,
+              n_workers=args.workers)
 
 
 def _demo_ppo(args) -> None:
@@ -60,14 +61,13 @@ def _train(args) -> None:
     import torch
 
     from prcg_minimal.experiments import runs
-    from prcg_minimal.fast.path import FastPath
 
     torch.set_num_threads(1)
     runs.train_run(args.task, args.method, args.out, seed=args.seed, m=args.m, K=args.K, iterations=args.iterations,
                    fidelity=args.fidelity, resume=args.resume, eval_every=args.eval_every,
                    eval_episodes=args.eval_episodes, checkpoint_every=args.checkpoint_every, tiny=args.tiny,
                    stop_after=args.stop_after, bootstrap_truncation=args.bootstrap_truncation,
-                   fast=None if args.plain else FastPath(workers=args.workers),
+                   n_workers=args.workers,
                    rcg_overrides={k: v for k, v in (("start_lam", args.start_lam), ("r_min", args.r_min),
                                                     ("r_max", args.r_max)) if v is not None})
 
@@ -206,9 +206,6 @@ def main(argv=None) -> None:
     t.add_argument("--tiny", action="store_true", help="tiny networks and curriculum (smoke tests)")
     t.add_argument("--workers", type=_positive, default=1,
                    help="processes for the m learners (a divisor of m; 2 on a 2-core machine; not -ci or arcg)")
-    t.add_argument("--plain", action="store_true",
-                   help="the plain path (one env step at a time, autograd updates): the code the modules describe; "
-                        "default: the fast path of prcg_minimal/fast/, proved equal by parity tests")
     t.add_argument("--start-lam", type=float, default=None,
                    help="lambda of the start estimate R(pi, s0) (RCGConfig.start_lam; default: PPO's lambda)")
     t.add_argument("--r-min", type=float, default=None, help="R_min of the start filter (default: the task's)")

@@ -1,6 +1,6 @@
 """The two baselines PRCG is compared with (PRCG Sec. 5.2): an ensemble of RCG models and ARCG.
 
-Project dependencies: prcg_minimal.swap (its training loop) and through it prcg_minimal.rcg and .ppo.
+Project dependencies: prcg_minimal.swap (its training loop) and through it prcg_minimal.rcg, .lanes and .ppo.
 
 Ensemble of 2 RCG models
     Two RCG learners trained side by side with no exchange at all (swap strategy "none", m = 2).
@@ -40,7 +40,7 @@ else:  # a copy beside its dependencies: their copies, even where the package is
 # ---------------------------------------------------------------------------------------------------
 def train_ensemble(iterations: int, env_fn, seed: int, rcg_cfg=None, ppo_cfg=None, **kw):
     """Two independent RCG learners (no exchange); average their mean actions afterwards. kw: swap.train's
-    hooks and fast. Returns what swap.train returns."""
+    hooks and make_team. Returns what swap.train returns."""
     return swap.train(swap.PRCGConfig(m=2, strategy="none", iterations=iterations), env_fn, seed, rcg_cfg, ppo_cfg,
                       **kw)
 
@@ -120,7 +120,7 @@ class AsyncExchange:
 
 
 def train_arcg(iterations: int, env_fn, seed: int, m: int = 2, K: int = 10, rcg_cfg=None, ppo_cfg=None, **kw):
-    """ARCG(m, K) through swap.train (kw: its hooks and fast). Returns (history, learners, the AsyncExchange
+    """ARCG(m, K) through swap.train (kw: its hooks and make_team). Returns (history, learners, the AsyncExchange
     holding the global model: exchange.global_agent(learners[0].agent) is the policy to evaluate)."""
     exchange = AsyncExchange(K)
     cfg = swap.PRCGConfig(m=m, K=K, strategy="none", iterations=iterations)

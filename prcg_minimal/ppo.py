@@ -282,30 +282,19 @@ class Cursor:
     """Where the env stands between two collect calls (plain PPO continues an episode across iterations)."""
 
     obs: np.ndarray   # the current observation
-    start: int        # index into `starts` of the running episode's start, or -1
     ret: float = 0.0  # undiscounted return of the running episode so far
 
 
-def _reset(env, rng: np.random.Generator, starts, seed):
-    """Reset `env`, at a start drawn uniformly from `starts` when given (RCG: rho = Unif(starts))."""
-    if starts is None:
-        return env.reset(seed=seed)[0], -1
-    k = int(rng.integers(len(starts)))
-    return env.reset(seed=seed, options={"start": np.asarray(starts[k])})[0], k
-
-
-def collect(agent: Agent, env, n_steps: int, rng: np.random.Generator, starts=None, cursor: Cursor | None = None,
+def collect(agent: Agent, env, n_steps: int, rng: np.random.Generator, cursor: Cursor | None = None,
             seed=None) -> tuple[Batch, Cursor]:
-    """Run the actor in `env` for exactly n_steps; the batch end cuts the last episode. -> (batch, cursor).
-
-    starts: optional (N, start_dim) start states; every episode then resets at one drawn uniformly.
-    cursor: where the previous call left the env (plain PPO continues episodes across iterations); None resets
-    first, with `seed`. rng draws the action noise and the starts.
+    """Plain PPO's rollout: the actor in `env` for exactly n_steps; the batch end cuts the last episode, which the
+    next call continues. -> (batch, cursor). cursor: where the previous call left the env; None resets first, with
+    `seed`. rng draws the action noise. (RCG's episodes from given starts: collect_from_starts.)
     """
     low, high = env.action_space.low, env.action_space.high
     policy, std = numpy_policy(agent.actor), agent.actor.log_std.detach().exp().numpy()
     if cursor is None:
-        cursor = Cursor(*_reset(env, rng, starts, seed))
+        cursor = Cursor(env.reset(seed=seed)[0])
     steps, ends, episodes, t0 = [], [], [], 0  # steps: (obs, action, reward, terminated, next obs) per row
     for t in range(1, n_steps + 1):
         o = np.asarray(cursor.obs, dtype=np.float32)
@@ -315,27 +304,32 @@ def collect(agent: Agent, env, n_steps: int, rng: np.random.Generator, starts=No
         steps.append((o, a, float(r), bool(term), np.asarray(obs2, dtype=np.float32)))
         cursor.ret += float(r)
         ends.append(bool(term or trunc or t == n_steps))
-        if ends[-1]:  # (t0, length, return, success, start, complete); the next episode starts at row t
-            episodes.append((t0, t - t0, cursor.ret, bool(info.get("is_success", False)), cursor.start,
-                             bool(term or trunc)))
+        if ends[-1]:  # (t0, length, return, success, complete); the next episode starts at row t
+            episodes.append((t0, t - t0, cursor.ret, bool(info.get("is_success", False)), bool(term or trunc)))
             t0 = t
         if term or trunc:
-            obs2, k = _reset(env, rng, starts, None)
-            cursor.start, cursor.ret = k, 0.0
+            obs2, cursor.ret = env.reset()[0], 0.0
         cursor.obs = obs2
     # A cut episode continues in the next call as a new, bootstrapped segment; cursor.ret carries its return so
     # far, so that the completed episode's ep_return is the whole episode's.
     obs_l, act_l, rew_l, term_l, next_l = zip(*steps)
-    ep_t0, ep_len, ep_return, ep_success, ep_start, ep_complete = (list(x) for x in zip(*episodes))
-    obs_t, act_t = torch.as_tensor(np.stack(obs_l)), torch.as_tensor(np.stack(act_l))
-    with torch.no_grad():  # log pi_old in one batched torch pass: the first epoch then sees ratio == 1
-        logp = agent.actor.log_prob(obs_t, act_t)
-    cut = torch.zeros(n_steps, dtype=torch.bool)
+    ep_t0, ep_len, ep_return, ep_success, ep_complete = (list(x) for x in zip(*episodes))
+    cut = np.zeros(n_steps, dtype=bool)
     cut[-1] = not ep_complete[-1]
-    batch = Batch(obs_t, act_t, logp, torch.tensor(rew_l, dtype=torch.float32), torch.tensor(term_l),
-                  torch.tensor(ends), torch.as_tensor(np.stack(next_l)), cut, ep_t0=ep_t0, ep_len=ep_len,
-                  ep_return=ep_return, ep_success=ep_success, ep_start=ep_start, ep_complete=ep_complete)
-    return batch, cursor
+    return batch_of(agent, np.stack(obs_l), np.stack(act_l), np.array(rew_l), np.array(term_l), np.array(ends),
+                  np.stack(next_l), cut, ep_t0=ep_t0, ep_len=ep_len, ep_return=ep_return, ep_success=ep_success,
+                  ep_start=[-1] * len(ep_t0), ep_complete=ep_complete), cursor
+
+
+def batch_of(agent: Agent, obs, act, rew, term, ends, next_obs, cut, **episodes) -> Batch:
+    """A Batch of these (T, ...) numpy arrays, with log pi_old in one batched torch pass (the first epoch then
+    sees ratio == 1)."""
+    obs_t, act_t = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(act, dtype=torch.float32)
+    with torch.no_grad():
+        logp = agent.actor.log_prob(obs_t, act_t)
+    return Batch(obs_t, act_t, logp, torch.as_tensor(rew, dtype=torch.float32), torch.as_tensor(term),
+                 torch.as_tensor(ends), torch.as_tensor(next_obs, dtype=torch.float32), torch.as_tensor(cut),
+                 **episodes)
 
 
 @torch.no_grad()

@@ -1,6 +1,7 @@
 """Reverse curriculum generation (RCG, Florensa et al. 2017) for one actor-critic learner.
 
-Project dependencies: prcg_minimal.ppo (copy ppo.py beside this file; the import falls back to `ppo`).
+Project dependencies: prcg_minimal.lanes and .ppo (copy lanes.py and ppo.py beside this file; the imports fall
+back to `lanes` / `ppo`).
 Environment contract (the start-state API of envs/): reset(options={"start": s}), get_start(),
 goal_starts(), is_feasible(s), and an action_space Box.
 
@@ -23,10 +24,10 @@ PRCG (Chiu et al. 2018), Algorithm 1, lines 2-3 and 6-12, for learner n; Procedu
         (walk_through_success: a termination that is a success does not stop the walk)
       return N_new states drawn uniformly from the visited ones
 
-This file is the plain path: one env, one step at a time, the code a reader studies and the default.
-prcg_minimal/fast/lockstep.py replaces the two methods RCGLearner.sample_nearby and RCGLearner.rollouts
-with batched versions for envs that step many states at once (the runs of the figures switch it on; tests
-prove it draws the same distributions).
+The walks and the rollouts run many side by side (lanes.py): in waves of lanes, each run to its end, taken in lane
+order, so that they draw what the one-at-a-time loop above draws (tests/test_lanes.py). An env with batch_step
+(the kinematic KUKA tasks, the point task) steps all lanes in one numpy call; any other env is one lane per copy.
+This is the one path: the figures' runs train through it.
 
 Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
 - Noise. Procedure 1 says a ~ N(0, Sigma); Florensa's code drew uniform random actions. We use a
@@ -73,8 +74,9 @@ import numpy as np
 import torch
 
 if __package__:  # imported from the package
-    from prcg_minimal import ppo
+    from prcg_minimal import lanes, ppo
 else:  # a copy beside its dependencies: their copies, even where the package is installed
+    import lanes
     import ppo
 
 
@@ -210,35 +212,45 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
                   stats: dict | None = None) -> np.ndarray:
     """(n_new, start_dim) feasible states reached by Gaussian random walks from `starts` (Procedure 1).
 
-    env: the unwrapped env (a walk of T_B = 50 steps outlives the registered T_max = 10). stats: if given, filled
-    with the walks' counts ({"walks", "first_step_ends", "steps", "infeasible"}) for the stall warning.
+    env: the unwrapped env, or a list of copies (a walk of T_B = 50 steps outlives the registered T_max = 10); the
+    walks run in waves of many lanes (lanes.py), which visit the states of the one-walk-at-a-time loop in law.
+    stats: if given, filled with the walks' counts ({"walks", "first_step_ends", "steps", "infeasible"}) for the
+    stall warning.
     """
-    space = env.action_space
-    low, high, scale = space.low, space.high, walk_scale(space, cfg.sigma)
-    visited, walks, first, steps, infeasible = [], 0, 0, 0, 0
-    while len(visited) < cfg.n_visited:
-        if steps > MAX_WALK_STEPS * cfg.n_visited:
-            raise RuntimeError(f"SampleNearby: {steps} walk steps found only {len(visited)} feasible states of the "
-                               f"{cfg.n_visited} it needs ({infeasible} infeasible): check env.is_feasible on the "
+    ln = lanes.Lanes(env)
+    space = ln.envs[0].action_space
+    scale, T, M = walk_scale(space, cfg.sigma), cfg.horizon, cfg.n_visited
+    visited, count, walks, first, steps, infeasible = [], 0, 0, 0, 0, 0
+    while count < M:
+        if steps > MAX_WALK_STEPS * M:
+            raise RuntimeError(f"SampleNearby: {steps} walk steps found only {count} feasible states of the "
+                               f"{M} it needs ({infeasible} infeasible): check env.is_feasible on the "
                                "states your env's step reaches")
-        env.reset(options={"start": starts[rng.integers(len(starts))]})
-        walks += 1
-        for t in range(cfg.horizon):
-            a = np.clip(rng.normal(0.0, scale, size=space.shape), low, high).astype(space.dtype)
-            _, _, terminated, _, info = env.step(a)
-            steps += 1
-            s = env.get_start()
-            if env.is_feasible(s):
-                visited.append(s)
-            else:
-                infeasible += 1
-            stop = terminated and not (cfg.walk_through_success and info.get("is_success", False))
-            if stop or len(visited) >= cfg.n_visited:  # Procedure 1: walk until terminated
-                first += int(stop and t == 0)
+        W = lanes.wave_size(M - count, walks, count / max(1, walks), T, ln.capacity)
+        ln.reset(starts[rng.integers(len(starts), size=W)], rng)          # s ~ Unif(starts); reset there
+        path, ok = np.zeros((W, T, starts.shape[1])), np.zeros((W, T), bool)  # (W, T_B, d): each walk's states
+        kept, walking = np.zeros(W, np.int64), np.ones(W, bool)           # feasible states so far, per lane
+        for t in range(T):
+            rows = np.flatnonzero(walking & lanes.budget_left(count, kept, M))
+            if len(rows) == 0:
                 break
+            a = np.clip(rng.normal(0.0, scale, size=(len(rows), *space.shape)), space.low, space.high)
+            _, _, term, _, success = ln.step(rows, a.astype(space.dtype), read_states=True)
+            s = ln.states[rows]
+            # batch_step reaches feasible states only; the one-env step is checked (our envs never fail it)
+            feasible = np.ones(len(rows), bool) if ln.batched else np.array([ln.base.is_feasible(x) for x in s])
+            path[rows, t], ok[rows, t] = s, feasible                     # terminating states too (see above)
+            kept[rows] += feasible
+            stop = term & ~(cfg.walk_through_success & success)          # Procedure 1: walk until terminated
+            walking[rows] &= ~stop
+            first += int(np.sum(stop)) if t == 0 else 0
+            steps, infeasible = steps + len(rows), infeasible + int(np.sum(~feasible))
+        walks += W
+        visited += [path[i][ok[i]] for i in range(W)]                   # in lane order: the walks' sequence
+        count += int(kept.sum())
     if stats is not None:
         stats.update(walks=walks, first_step_ends=first, steps=steps, infeasible=infeasible)
-    visited = np.stack(visited)
+    visited = np.concatenate(visited)[:M]
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
 
 
@@ -366,15 +378,15 @@ class RCGLearner:
                 "nearby_s": t1 - t0, "rollout_s": t2 - t1, "filter_s": time.perf_counter() - t2}
 
     def sample_nearby(self, starts: np.ndarray) -> np.ndarray:
-        """Alg. 1, l. 6: Procedure 1 from these starts (fast/lockstep.py replaces this method)."""
+        """Alg. 1, l. 6: Procedure 1 from these starts."""
         self.walk_stats = {}
         return sample_nearby(self.env.unwrapped, starts, self.cfg, self.rng, self.walk_stats)
 
     def rollouts(self, starts: np.ndarray) -> ppo.Batch:
         """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the batch end
-        cuts is bootstrapped. Equal batch lengths let update_learners update the m models in one pass; the
-        cursor is dropped: every RCG episode begins at a start (fast/lockstep.py replaces this method)."""
-        return ppo.collect(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts=starts)[0]
+        cuts is bootstrapped (lanes.collect_from_starts). Equal batch lengths let update_learners update the m
+        models in one pass."""
+        return lanes.collect_from_starts(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts)
 
     def update(self, lr_frac: float) -> dict:
         """Alg. 1, l. 13-14: the PPO update on this iteration's batch (update_learners of this learner alone)."""

@@ -1,7 +1,7 @@
 """PRCG: m RCG learners trained side by side, swapping critics every K iterations (Alg. 1, l. 4-17).
 
-Project dependencies: prcg_minimal.rcg and, through it, prcg_minimal.ppo; copy rcg.py and ppo.py beside this
-file and the imports fall back to `rcg` / `ppo`.
+Project dependencies: prcg_minimal.rcg and, through it, prcg_minimal.lanes and .ppo; copy rcg.py, lanes.py and
+ppo.py beside this file and the imports fall back to `rcg` / `ppo`.
 
     M = {(A_1, C_1), ..., (A_m, C_m)}, each with its own starts[n] and starts_old[n]   (l. 1-3)
     for iteration = 1 .. I:
@@ -26,10 +26,9 @@ Strategies (PRCG Sec. 4.3):
 With a common pool every learner adds to and replays from the same starts_old, and the next
 SampleNearby of every learner grows from the union of all learners' good starts of this iteration.
 
-This file is the plain path for the walks and rollouts: the learners collect one after the other; the
-m PPO updates run in one batched pass (rcg.update_learners). `train(..., fast=...)` takes a fast path from
-outside (prcg_minimal/fast/: lockstep walks and rollouts, the learners in worker processes), through two plug
-points: the learner class and the team that holds the learners. Resume, checkpoints, evaluation and progress are
+The learners collect one after the other (each runs its walks and rollouts many side by side, lanes.py); the m
+PPO updates run in one batched pass (rcg.update_learners). `train(..., make_team=workers.team(W))` places the
+learners in W worker processes instead, the same computation. Resume, checkpoints, evaluation and progress are
 the harness's: it hands train a Hooks object (experiments/checkpoints.RunFolder).
 """
 from __future__ import annotations
@@ -106,22 +105,19 @@ def swap_pools(a: rcg.RCGLearner, b: rcg.RCGLearner) -> None:
 # ---------------------------------------------------------------------------------------------------
 # Training: Alg. 1, l. 1-17
 # ---------------------------------------------------------------------------------------------------
-def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
-                 learner_cls=None):
+def make_learner(n: int, cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig):
     """Learner n of m, with its own env and generators: child n of the run's seed sequence. The child does not
     depend on m or on the method, so learner 0 of every method run with one seed starts from the same streams: such
     runs are paired, not independent (docs/design.md, "Provenance and the planned run counts")."""
-    cls = learner_cls or rcg.RCGLearner
-    learner = cls(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
+    learner = rcg.RCGLearner(env_fn, ppo_cfg, rcg_cfg, np.random.SeedSequence(seed).spawn(cfg.m + 1)[n])
     learner.name = f"learner {n}" if cfg.m > 1 else ""
     return learner
 
 
-def make_learners(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig,
-                  learner_cls=None):
+def make_learners(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig, ppo_cfg: ppo.PPOConfig):
     """Alg. 1, l. 1-3: the m learners (each with its own env and generators, all from one seed) and the team's
     generator (child m of the seed): it draws the random matchings (l. 16) and a common pool's fallback starts."""
-    learners = [make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learner_cls) for n in range(cfg.m)]
+    learners = [make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg) for n in range(cfg.m)]
     link_common_pool(cfg, learners)
     return learners, np.random.default_rng(np.random.SeedSequence(seed).spawn(cfg.m + 1)[cfg.m])
 
@@ -159,8 +155,8 @@ def swap_pair(a: rcg.RCGLearner, b: rcg.RCGLearner, strategy: str) -> None:
 
 
 class Team:
-    """The m learners, all in this process. It exists because fast/parallel.ProcessTeam holds them in worker
-    processes instead, behind the same four methods."""
+    """The m learners, all in this process. It exists because workers.ProcessTeam holds them in worker processes
+    instead, behind the same four methods."""
 
     def __init__(self, cfg: PRCGConfig, learners: list, rcg_cfg: rcg.RCGConfig, team_rng):
         self.cfg, self.learners, self.rcg_cfg, self.team_rng = cfg, learners, rcg_cfg, team_rng
@@ -216,25 +212,25 @@ def progress_line(row: dict, cfg: PRCGConfig, seconds: float, eta_s: float | Non
 
 
 def train(cfg: PRCGConfig, env_fn, seed: int, rcg_cfg: rcg.RCGConfig | None = None,
-          ppo_cfg: ppo.PPOConfig | None = None, hooks: Hooks | None = None, exchange=None, fast=None,
+          ppo_cfg: ppo.PPOConfig | None = None, hooks: Hooks | None = None, exchange=None, make_team=None,
           verbose: bool = False):
     """Alg. 1: train cfg.m RCG learners with cfg.strategy. Returns (history: one dict per iteration, learners).
 
     env_fn() -> an env with the start-state API (one per learner). hooks: see Hooks (None: none). exchange:
     replaces the swap (baselines.AsyncExchange, ARCG): exchange.start(learners) before a new run, then
-    exchange(it, learners) -> event text every iteration. fast: None (the plain path) or a
-    prcg_minimal.fast.path.FastPath, which supplies the learner class and the team (lockstep, workers).
+    exchange(it, learners) -> event text every iteration. make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners,
+    team_rng, exchange) -> the team that holds the learners (None: Team, all in this process; workers.team(W):
+    W worker processes, the same computation).
     verbose: print progress_line after every iteration. A learner whose pool stops growing warns why (rcg.py).
     ppo_cfg None: PPOConfig(bootstrap_truncation=False), the time limit as the task's horizon, as R(pi, s0) assumes.
     """
     rcg_cfg, hooks = rcg_cfg or rcg.RCGConfig(), hooks or Hooks()
     ppo_cfg = ppo_cfg or ppo.PPOConfig(bootstrap_truncation=False)
-    learners, team_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg,
-                                       fast.learner_cls if fast else None)                       # l. 1-3
+    learners, team_rng = make_learners(cfg, env_fn, seed, rcg_cfg, ppo_cfg)                      # l. 1-3
     history = hooks.begin(learners, team_rng, exchange)
     if not history and exchange is not None:
         exchange.start(learners)
-    team = (fast.make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange) if fast
+    team = (make_team(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange) if make_team
             else Team(cfg, learners, rcg_cfg, team_rng))
     try:
         for it in range(len(history) + 1, cfg.iterations + 1):                        # l. 4

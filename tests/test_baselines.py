@@ -39,7 +39,7 @@ def test_async_sync_sends_updates_and_takes_the_global_model_back():
 def test_arcg_logs_syncs_every_K_and_resumes_bit_identically(tmp_path):
     def run(out, **kw):
         cfg = swap.PRCGConfig(m=2, K=2, strategy="none", iterations=4)
-        hooks = checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, 0, None), checkpoint_every=2,
+        hooks = checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, 0), checkpoint_every=2,
                                       verbose=False, **kw)
         return baselines.train_arcg(4, point_env, 0, m=2, K=2, rcg_cfg=RCG_T, ppo_cfg=PPO_T, hooks=hooks)
     hist, learners, ex = run(tmp_path / "full")

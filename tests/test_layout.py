@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PLAIN = ["prcg_minimal/ppo.py", "prcg_minimal/rcg.py", "prcg_minimal/swap.py", "prcg_minimal/baselines.py",
+PLAIN = ["prcg_minimal/ppo.py", "prcg_minimal/lanes.py", "prcg_minimal/rcg.py", "prcg_minimal/swap.py",
+         "prcg_minimal/workers.py", "prcg_minimal/baselines.py",
          "prcg_minimal/evaluate.py", "prcg_minimal/ddpg_ai.py", "prcg_minimal/gap_toy.py", "envs/kuka_envs.py",
          "envs/point_env.py", "envs/start_state.py", "envs/pointmaze.py"]
 
@@ -40,7 +41,7 @@ def graph() -> dict:
     mods = modules()
     known = set(mods)
     g = {m: project_imports(p, known) - {m} for m, p in mods.items()}
-    # a package's __init__ runs before its submodules: importing prcg_minimal.fast.folded imports prcg_minimal.fast
+    # a package's __init__ runs before its submodules: importing prcg_minimal.experiments.runs imports the package
     for m in list(g):
         parent = m.rpartition(".")[0]
         if parent in g and parent != "prcg_minimal":
@@ -86,7 +87,7 @@ def test_the_circle_finder_finds_a_circle_hidden_in_a_function(tmp_path):
 @pytest.mark.parametrize("path", PLAIN)
 def test_algorithm_modules_import_no_harness_or_speed_code(path):
     deps = project_imports(ROOT / path, set(modules()))
-    bad = sorted(d for d in deps if d.startswith(("prcg_minimal.experiments", "prcg_minimal.fast")))
+    bad = sorted(d for d in deps if d.startswith("prcg_minimal.experiments"))
     assert not bad, f"{path} imports {bad}"
 
 

@@ -1,4 +1,4 @@
-"""PRCG over worker processes (fast/parallel.py): the same computation as one process, swaps across processes,
+"""PRCG over worker processes (workers.py): the same computation as one process, swaps across processes,
 determinism, bit-identical resume, and the configurations it refuses."""
 from __future__ import annotations
 
@@ -8,9 +8,8 @@ import pytest
 import torch
 
 from envs.point_env import PointEnv
-from prcg_minimal import baselines, ppo, rcg, swap
+from prcg_minimal import baselines, ppo, rcg, swap, workers
 from prcg_minimal.experiments import checkpoints
-from prcg_minimal.fast.path import FastPath
 
 PPO_T, RCG_T = ppo.PPOConfig.tiny(batch_steps=128), rcg.RCGConfig.tiny()
 
@@ -19,13 +18,12 @@ def point_env():
     return gym.wrappers.TimeLimit(PointEnv(), max_episode_steps=10)
 
 
-def run(workers, out=None, **kw):
+def run(n_workers, out=None, **kw):
     fields = {k: kw.pop(k) for k in list(kw) if k not in ("resume", "stop_after")}
     cfg = swap.PRCGConfig(**{"m": 4, "K": 1, "strategy": "critics", "iterations": 2, **fields})
-    fast = FastPath(workers=workers)
-    hooks = None if out is None else checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, 3, fast),
-                                                           checkpoint_every=1, verbose=False, **kw)
-    return swap.train(cfg, point_env, 3, RCG_T, PPO_T, hooks=hooks, fast=fast)
+    meta = checkpoints.run_meta(cfg, RCG_T, PPO_T, 3, workers=n_workers)
+    hooks = None if out is None else checkpoints.RunFolder(out, cfg, meta, checkpoint_every=1, verbose=False, **kw)
+    return swap.train(cfg, point_env, 3, RCG_T, PPO_T, hooks=hooks, make_team=workers.team(n_workers))
 
 
 def _nets(learners, part):
@@ -89,38 +87,34 @@ def test_two_worker_runs_are_deterministic_and_resume_bit_identically(tmp_path):
         run(1, tmp_path / "split", iterations=3, resume=True)
 
 
-@pytest.mark.parametrize("kw, workers, match", [
+@pytest.mark.parametrize("kw, n_workers, match", [
     ({"m": 4}, 3, r"workers must be a divisor of m = 4; got 3"),
     ({"m": 2}, 4, r"workers must be a divisor of m = 2; got 4"),
     ({"m": 4, "strategy": "common-critics"}, 2,
      r"workers must be 1 for the common-pool strategy 'common-critics'; got 2"),
 ])
-def test_bad_worker_configs_raise(kw, workers, match):
+def test_bad_worker_configs_raise(kw, n_workers, match):
     with pytest.raises(ValueError, match=match):
         swap.train(swap.PRCGConfig(**{"K": 1, "iterations": 1, **kw}), point_env, 0, RCG_T, PPO_T,
-                   fast=FastPath(workers=workers))
-    with pytest.raises(ValueError, match=r"FastPath.workers must be >= 1; got 0"):
-        FastPath(workers=0)
+                   make_team=workers.team(n_workers))
+    with pytest.raises(ValueError, match=r"workers must be >= 1; got 0"):
+        workers.team(0)
 
 
 def test_arcg_refuses_workers():
     with pytest.raises(ValueError, match="workers must be 1 with an exchange hook"):
         swap.train(swap.PRCGConfig(m=2, K=1, strategy="none", iterations=1), point_env, 0, RCG_T, PPO_T,
-                   exchange=baselines.AsyncExchange(1), fast=FastPath(workers=2))
+                   exchange=baselines.AsyncExchange(1), make_team=workers.team(2))
 
 
-def test_parallel_runs_alone_beside_swap_rcg_ppo(standalone):
-    out = standalone(["prcg_minimal/fast/parallel.py", "prcg_minimal/swap.py", "prcg_minimal/rcg.py",
+def test_workers_run_alone_beside_swap_rcg_lanes_ppo(standalone):
+    out = standalone(["prcg_minimal/workers.py", "prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/lanes.py",
                       "prcg_minimal/ppo.py", "envs/point_env.py"], (
-        "import torch, gymnasium as gym, ppo, rcg, swap, parallel\n"
+        "import torch, gymnasium as gym, ppo, rcg, swap, workers\n"
         "from point_env import PointEnv\n"
         "torch.set_num_threads(1)\n"
-        "class TwoWorkers:\n"
-        "    name, learner_cls = 'plain+2 workers', None\n"
-        "    def make_team(self, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange=None):\n"
-        "        return parallel.ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, 2)\n"
         "h, _ = swap.train(swap.PRCGConfig.tiny(m=4), lambda: gym.wrappers.TimeLimit(PointEnv(), 10),\n"
         "                  seed=0, rcg_cfg=rcg.RCGConfig.tiny(), ppo_cfg=ppo.PPOConfig.tiny(batch_steps=128),\n"
-        "                  fast=TwoWorkers())\n"
+        "                  make_team=workers.team(2))\n"
         "print('ok', len(h), h[1]['swaps'])\n"))
     assert out.strip().split("\n")[-1].startswith("ok 4 ") and "-" in out.strip().split("\n")[-1]

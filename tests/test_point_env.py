@@ -200,7 +200,7 @@ def test_render_shape():
 
 
 def test_batch_step_matches_step_loop():
-    """Parity: the vectorized batch_step (fast/lockstep.py) against step() state by state."""
+    """Parity: the vectorized batch_step (prcg_minimal/lanes.py) against step() state by state."""
     env, batch = PointEnv(), PointEnv()
     rng = np.random.default_rng(0)
     s = np.array([[-0.3, -0.5], [-0.1, 0.0], [0.6, -0.5], [0.0, 0.7], [-0.99, 0.99], [0.2, 0.45]] * 5)

@@ -14,7 +14,8 @@ from PIL import Image
 from prcg_minimal import __main__ as cli
 from prcg_minimal import evaluate, ppo
 from prcg_minimal.experiments import policy_file, registry, replay, reproduce, runs
-from prcg_minimal.fast.folded import fold, folded_mean
+from prcg_minimal.experiments.policy_file import fold
+from prcg_minimal.experiments.runs import folded_mean
 
 META = {"task": "point", "method": "prcg", "seed": 0, "iteration": 3, "fidelity": "kinematic", "reported": "1"}
 

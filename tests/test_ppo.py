@@ -101,17 +101,6 @@ def test_collect_cuts_and_bootstraps_and_continues():
     assert b2.ep_return == [5.0]  # the whole episode's return, carried across the cut
 
 
-def test_collect_from_starts_records_each_episodes_start():
-    cfg = ppo.PPOConfig.tiny()
-    agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
-    starts = np.array([[0.0], [3.0], [4.0]])
-    b, _ = ppo.collect(agent, CounterEnv(limit=5), 30, np.random.default_rng(0), starts=starts, seed=0)
-    assert b.obs.shape[0] == 30 and b.ends[-1]
-    for t0, n, k, done in zip(b.ep_t0, b.ep_len, b.ep_start, b.ep_complete):
-        assert b.obs[t0, 0].item() == starts[k, 0] and (n == 5 - starts[k, 0] if done else n <= 5 - starts[k, 0])
-    assert all(b.ep_complete[:-1]) and set(b.ep_start) == {0, 1, 2}
-
-
 def test_ppo_learns_a_trivial_continuous_task():
     cfg = ppo.PPOConfig.tiny(lr=3e-3, lr_schedule="constant", init_log_std=-0.5)
     hist, agent = ppo.train(cfg, lambda: TrackEnv(), seed=0, total_steps=256 * 30, eval_every=256 * 30,

@@ -92,7 +92,7 @@ def test_the_start_estimates_lambda_defaults_to_ppos():
 def test_start_lambda_zero_is_the_first_reward_plus_the_discounted_next_value():
     ppo_cfg = ppo.PPOConfig.tiny(batch_steps=200)
     cfg = rcg.RCGConfig.tiny(start_lam=0.0, r_min=0.05, r_max=0.95)
-    ln = rcg.RCGLearner(point_env, ppo_cfg, cfg, np.random.SeedSequence(3))
+    ln = rcg.RCGLearner(point_env, ppo_cfg, cfg, np.random.SeedSequence(6))  # a seed where the counts differ
     row = ln.collect(1)
     b = ln.batch
     kept = [rcg.returns_per_start(b, max(b.ep_start) + 1, ppo_cfg.gamma, lam) for lam in (0.0, ppo_cfg.lam)]

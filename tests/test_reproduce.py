@@ -12,7 +12,6 @@ import torch
 
 from prcg_minimal import __main__ as cli
 from prcg_minimal.experiments import registry, report, report_md, reproduce, runs
-from prcg_minimal.fast.path import FastPath
 
 
 def _rows(path):
@@ -90,14 +89,14 @@ def test_reproduce_trains_resumes_exports_and_aggregates(tmp_path, capsys):
     # interrupt one run half way: reproduce must resume it, not restart it
     first = reproduce.specs("initial_positions", 1, ["point"], 4, tiny=True)[2]  # PRCG(4,20), seed 0
     runs.train_run("point", "prcg", tmp_path / "runs" / first.name, seed=0, m=4, K=20, iterations=4, eval_every=4,
-                   eval_episodes=2, stop_after=2, tiny=True, verbose=False, fast=FastPath())  # reproduce's path
+                   eval_episodes=2, stop_after=2, tiny=True, verbose=False)  # reproduce's path
     out = reproduce.reproduce("initial_positions", **kw)
     assert out["runs"] == out["of"] == 8
     ck = torch.load(tmp_path / "runs" / first.name / "checkpoint.pt", weights_only=True)
     assert ck["iteration"] == 4 and [r["iteration"] for r in ck["history"]] == [1, 2, 3, 4]
     # the resumed run equals one that was never interrupted
     hist, _, _ = runs.train_run("point", "prcg", tmp_path / "straight", seed=0, m=4, K=20, iterations=4, eval_every=4,
-                                eval_episodes=2, tiny=True, verbose=False, fast=FastPath())
+                                eval_episodes=2, tiny=True, verbose=False)
     assert [r["pool_0"] for r in hist] == [r["pool_0"] for r in ck["history"]]
     assert hist[-1]["exp1_rep"] == ck["history"][-1]["exp1_rep"]
     res = tmp_path / "res"

@@ -6,7 +6,8 @@ POINT = "import torch, gymnasium as gym\nfrom point_env import PointEnv\ntorch.s
 
 
 def test_rcg_with_ppo_alone(standalone):
-    out = standalone(["prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
+    out = standalone(["prcg_minimal/rcg.py", "prcg_minimal/lanes.py", "prcg_minimal/ppo.py", "envs/point_env.py"],
+                     POINT + (
         "import numpy as np, ppo, rcg\n"
         "ln = rcg.RCGLearner(env_fn, ppo.PPOConfig.tiny(), rcg.RCGConfig.tiny(), np.random.SeedSequence(0))\n"
         "row = ln.collect(1); ln.update(1.0)\n"
@@ -25,19 +26,18 @@ def test_batched_update_with_ppo_alone(standalone):
     assert out.strip().endswith("ok 2")
 
 
-def test_lockstep_with_rcg_and_ppo_alone(standalone):
-    out = standalone(["prcg_minimal/fast/lockstep.py", "prcg_minimal/fast/folded.py", "prcg_minimal/rcg.py",
-                      "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
-        "import numpy as np, ppo, rcg, lockstep\n"
-        "ln = lockstep.LockstepLearner(env_fn, ppo.PPOConfig.tiny(), rcg.RCGConfig.tiny(), np.random.SeedSequence(0))\n"
-        "row = ln.collect(1); ln.update(1.0)\n"
-        "print('ok', row['steps'], lockstep.supports(ln.env.unwrapped))\n"))
+def test_lanes_with_ppo_alone(standalone):
+    out = standalone(["prcg_minimal/lanes.py", "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
+        "import numpy as np, ppo, lanes\n"
+        "agent = ppo.make_agent(4, 2, ppo.PPOConfig.tiny(), torch.Generator().manual_seed(0))\n"
+        "b = lanes.collect_from_starts(agent, env_fn(), 256, np.random.default_rng(0), np.array([[0.5, 0.5]]))\n"
+        "print('ok', b.obs.shape[0], lanes.Lanes(env_fn()).batched)\n"))
     assert out.strip().endswith("ok 256 True")
 
 
 def test_baselines_with_their_dependencies_alone(standalone):
     out = standalone(["prcg_minimal/baselines.py", "prcg_minimal/swap.py", "prcg_minimal/rcg.py",
-                      "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
+                      "prcg_minimal/lanes.py", "prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
         "import baselines, ppo, rcg\n"
         "h, learners, ex = baselines.train_arcg(2, env_fn, 0, K=2, rcg_cfg=rcg.RCGConfig.tiny(),\n"
         "                                       ppo_cfg=ppo.PPOConfig.tiny())\n"
@@ -63,10 +63,11 @@ def test_a_copy_uses_its_sibling_copies_where_the_package_is_installed_too(tmp_p
 
     from conftest import ROOT
 
-    for rel in ("prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py"):
+    for rel in ("prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/lanes.py", "prcg_minimal/ppo.py"):
         shutil.copy(ROOT / rel, tmp_path)
     code = ("import prcg_minimal, swap\n"  # the package imports here: it is installed
-            "print(swap.rcg.__file__); print(swap.ppo.__file__); print(swap.rcg.ppo is swap.ppo)\n")
+            "print(swap.rcg.__file__); print(swap.rcg.lanes.__file__); print(swap.ppo.__file__)\n"
+            "print(swap.rcg.ppo is swap.ppo is swap.rcg.lanes.ppo)\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120,
                          check=True).stdout.split()
-    assert out == [str(tmp_path / "rcg.py"), str(tmp_path / "ppo.py"), "True"]
+    assert out == [str(tmp_path / "rcg.py"), str(tmp_path / "lanes.py"), str(tmp_path / "ppo.py"), "True"]

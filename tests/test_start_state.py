@@ -163,8 +163,8 @@ def test_the_readme_use_grows_its_curriculum_and_acts_with_the_copied_files_alon
              "goal = {tuple(g) for g in env.unwrapped.goal_starts()}\n"
              "outside = [s for s in pool if abs(s[1]) >= 0.05 and tuple(s) not in goal]\n"
              "print('CHECK', len(outside), far)\n")
-    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "prcg_minimal/evaluate.py",
-                      "envs/start_state.py"], code + check)
+    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/lanes.py", "prcg_minimal/ppo.py",
+                      "prcg_minimal/evaluate.py", "envs/start_state.py"], code + check)
     assert "it 6/6 pool " in out  # the progress lines
     n_outside, far = out.split("CHECK ")[1].split()
     assert int(n_outside) >= 50, out  # the pool left the success region

@@ -29,7 +29,7 @@ def tiny_run(tmp_path=None, **kw):
     seed = kw.get("seed", 0)
     hooks = None
     if tmp_path is not None:
-        hooks = checkpoints.RunFolder(tmp_path, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, seed, None),
+        hooks = checkpoints.RunFolder(tmp_path, cfg, checkpoints.run_meta(cfg, RCG_T, PPO_T, seed),
                                       resume=kw.get("resume", False), checkpoint_every=kw.get("checkpoint_every", 2),
                                       stop_after=kw.get("stop_after"), verbose=False)
     return swap.train(cfg, point_env, seed=seed, rcg_cfg=RCG_T, ppo_cfg=PPO_T, hooks=hooks)
@@ -159,15 +159,14 @@ def test_bad_prcg_config_raises(kw, match):
         swap.PRCGConfig(**kw)
 
 
-def test_the_fast_path_without_lockstep_is_the_plain_path(tmp_path):
-    """With lockstep off the fast path's team runs the same code (the one batched update, the one-env loops): the
-    learners end bit for bit equal."""
-    from prcg_minimal.fast.path import FastPath
+def test_the_team_of_one_process_is_the_default_team(tmp_path):
+    """workers.team(1) is swap.Team: the learners end bit for bit equal to a run without make_team."""
+    from prcg_minimal import workers
 
     runs = {}
-    for name, fast in (("fast", FastPath(lockstep_walks=False)), ("plain", None)):
-        runs[name] = swap.train(swap.PRCGConfig.tiny(), point_env, 0, RCG_T, PPO_T, fast=fast)[1]
-    for a, b in zip(_weights(runs["fast"]), _weights(runs["plain"])):
+    for name, make_team in (("team(1)", workers.team(1)), ("default", None)):
+        runs[name] = swap.train(swap.PRCGConfig.tiny(), point_env, 0, RCG_T, PPO_T, make_team=make_team)[1]
+    for a, b in zip(_weights(runs["team(1)"]), _weights(runs["default"])):
         assert torch.equal(a, b)
 
 
@@ -176,7 +175,8 @@ def test_rcg_m1_is_allowed_without_swapping():
 
 
 def test_swap_rcg_ppo_run_alone_in_an_empty_folder(standalone):
-    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "envs/point_env.py"], (
+    out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/lanes.py", "prcg_minimal/ppo.py",
+                      "envs/point_env.py"], (
         "import torch, gymnasium as gym, ppo, rcg, swap\n"
         "from point_env import PointEnv\n"
         "torch.set_num_threads(1)\n"

@@ -46,11 +46,14 @@ def load_checkpoint(path) -> dict:
                          "the run") from None
 
 
-def run_meta(cfg, rcg_cfg, ppo_cfg, seed: int, fast) -> dict:
+def run_meta(cfg, rcg_cfg, ppo_cfg, seed: int, workers: int = 1) -> dict:
     """config.json and the checkpoint's meta, in plain JSON types (so that a loaded checkpoint's copy compares
-    equal): the three configs, the seed and the code path (fast.name, or "plain")."""
+    equal): the three configs, the seed and the code path: "lanes" (the one path: walks and rollouts side by side,
+    the batched update), with the worker processes where there are several (a checkpoint resumes only with the
+    worker count that wrote it: the batched update over fewer models rounds differently)."""
+    path = "lanes" + (f"+{workers} workers" if workers > 1 else "")
     return json.loads(json.dumps({"prcg": asdict(cfg), "rcg": asdict(rcg_cfg), "ppo": asdict(ppo_cfg), "seed": seed,
-                                  "path": fast.name if fast else "plain"}))
+                                  "path": path}))
 
 
 class RunFolder(swap.Hooks):

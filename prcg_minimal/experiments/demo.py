@@ -12,8 +12,8 @@ from prcg_minimal import evaluate
 from prcg_minimal.experiments import plots, registry, runs
 
 
-def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, task: str = "door", fast=None,
-         eval_episodes: int = 20) -> dict:
+def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, task: str = "door",
+         n_workers: int = 1, eval_episodes: int = 20) -> dict:
     """The project's main job in a few minutes: PRCG(4, 20) on the kinematic door task (it learns within tens of
     iterations), evaluated on Experiments 1-6 every 5 iterations (eval_episodes test episodes per variable
     experiment; the fixed door experiments are one deterministic trial); writes the learned initial positions and
@@ -27,7 +27,8 @@ def demo(out: str | Path = "runs/demo", iterations: int = 40, seed: int = 0, tas
 
     out = Path(out)
     hist, learners, _ = runs.train_run(task, "prcg", out, seed=seed, m=4, iterations=iterations, eval_every=5,
-                                       eval_episodes=eval_episodes, checkpoint_every=0, fast=fast)
+                                       eval_episodes=eval_episodes, checkpoint_every=0,
+                                       n_workers=n_workers)
     starts = np.concatenate([ln.pool.starts for ln in learners])
     found = np.concatenate([ln.pool.found for ln in learners])
     fig = plt.figure(figsize=(6, 5))

@@ -1,7 +1,7 @@
 """Policy files: a run's final deterministic policies in one small .npz that numpy alone can run.
 
 Project dependencies: none at load time (numpy only; copy this file alone into another project). `save`
-reads ppo.Actor modules and imports torch and prcg_minimal.fast.folded (its fold) lazily, inside the function.
+reads ppo.Actor modules and imports torch lazily, inside the function.
 
 What a checkpoint holds and a policy file drops: critics, optimizer states, start pools, generators. What it
 keeps, per actor name (e.g. "0", "1", "global"):
@@ -56,6 +56,27 @@ FORMAT_VERSION = 1
 KIND = "prcg-minimal policy file"
 _ACTIVATIONS = {"tanh": np.tanh, "relu": lambda h: np.maximum(h, 0), "identity": lambda h: h}
 _TORCH_NAMES = {"Tanh": "tanh", "ReLU": "relu", "Identity": "identity"}  # ppo.py's hidden activation modules
+
+
+def fold(weights: list, biases: list, activations: list, dtype=np.float64) -> tuple[list, list, list]:
+    """Merge every Linear - identity - Linear into one Linear, (h W1 + b1) W2 + b2 = h (W1 W2) + (b1 W2 + b2): the
+    paper's (tanh, identity) actor becomes two layers. weights[i] (in, out), biases[i] (out,), activations[i] the
+    one after layer i (one fewer than layers); returns the three lists folded, the products taken in `dtype`."""
+    if not len(weights) == len(biases) == len(activations) + 1:
+        raise ValueError(f"fold: need len(weights) == len(biases) == len(activations) + 1; got "
+                         f"{len(weights)}, {len(biases)}, {len(activations)}")
+    bad = [a for a in activations if a not in _ACTIVATIONS]
+    if bad:
+        raise ValueError(f"fold: activations must be in {sorted(_ACTIVATIONS)}; got {bad[0]!r}")
+    ws, bs, acts = [np.asarray(w, dtype) for w in weights], [np.asarray(b, dtype) for b in biases], list(activations)
+    i = 0
+    while i < len(acts):
+        if acts[i] == "identity":  # layer i absorbs layer i + 1; a run of identities keeps folding at i
+            ws[i:i + 2], bs[i:i + 2] = [ws[i] @ ws[i + 1]], [bs[i] @ ws[i + 1] + bs[i + 1]]
+            del acts[i]
+        else:
+            i += 1
+    return ws, bs, acts
 
 
 def combine(policies: list):
@@ -125,8 +146,6 @@ def _actor_arrays(name: str, actor, torch) -> dict:
                                  f"{sorted(_TORCH_NAMES)}")
             acts.append(_TORCH_NAMES[type(m).__name__])
     # nn.Linear keeps weight as (out, in); the file's row-vector form wants (in, out)
-    from prcg_minimal.fast.folded import fold  # in float64 here (the file stores the result in float32)
-
     ws, bs, acts = fold([m.weight.detach().cpu().numpy().T for m in lins],
                             [m.bias.detach().cpu().numpy() for m in lins], acts)
     k = f"actor/{name}/"

@@ -16,10 +16,11 @@ Project dependencies: none (git is asked through subprocess; a task is read thro
                           above but the seed, the commits, the versions and the code path); check_poolable refuses
                           a group whose keys differ, with one line naming the runs
 
-The code path (plain or fast) is left out of the key on purpose: the fast paths are proved equal to the plain one by
-parity tests. Commits are left out too: a code change that alters what a run computes changes its numbers, which a
-commit hash cannot tell from a change that does not; the queues of one table train from one pinned commit instead
-(docs/design.md, "Provenance").
+The code path is left out of the key on purpose: runs trained by earlier commits recorded the fast path they
+took ("lockstep+stacked"; the pinned commit reproduces them), new runs record "lanes", and the two draw the same
+distributions (docs/design.md, "One path"). Commits are left out too: a code change that alters what a run computes
+changes its numbers, which a commit hash cannot tell from a change that does not; the queues of one table train from
+one pinned commit instead (docs/design.md, "Provenance").
 """
 from __future__ import annotations
 

@@ -3,8 +3,7 @@ write the figure's small tables and PNGs to results/.
 
 Project dependencies: prcg_minimal.evaluate; prcg_minimal.experiments.registry (figures, run names), .runs,
 .report (the tables and figures), .agreement (the fidelities on the same episodes), .checkpoints, .csvio,
-.policy_file (the exported policies), .provenance (provenance.json of every export); prcg_minimal.fast (the
-figure runs take the fast path).
+.policy_file (the exported policies), .provenance (provenance.json of every export).
 
     FIGURE               runs, per task and seed                                           notebook
     rcg_bias             RCG (grasp only)                                                  03
@@ -55,7 +54,6 @@ import numpy as np
 from prcg_minimal import evaluate
 from prcg_minimal.experiments import agreement, checkpoints, csvio, policy_file, provenance, registry, report, runs
 from prcg_minimal.experiments.registry import FIGURES, RunSpec
-from prcg_minimal.fast.path import FastPath
 
 COVER_RADIUS = 0.05  # metres (grasp/door/key) or units of the point task
 POOL_ROWS = 2000     # good starts kept in results/runs/NAME/pool.csv (a uniform subsample, split over the pools)
@@ -139,11 +137,9 @@ def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool
         if verbose:
             print(f"== {spec.name}: {'resume' if resume else 'start'} ({spec.label}, {spec.iterations} iterations)",
                   flush=True)
-        # the figure runs take the fast path (prcg_minimal/fast/), proved equal to the plain one by parity tests
         runs.train_run(spec.task, spec.method, run_dir, seed=spec.seed, m=spec.m, K=spec.K,
                        iterations=spec.iterations, resume=resume, eval_every=min(10, spec.iterations),
-                       eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, tiny=spec.tiny, verbose=verbose,
-                       fast=FastPath())
+                       eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, tiny=spec.tiny, verbose=verbose)
     finally:
         (run_dir / ".lock").unlink(missing_ok=True)
     return True

@@ -1,8 +1,8 @@
 """One run: train it into a run folder, load it back, and judge its policies on the six experiments.
 
-Project dependencies: prcg_minimal.swap, .baselines, .evaluate, .rcg, .ppo; prcg_minimal.fast.folded (the
-numpy policies every evaluation uses); prcg_minimal.experiments.registry, .checkpoints, .provenance, .csvio,
-.policy_file (its combine: the ensemble's mean, written once for live runs and policy files).
+Project dependencies: prcg_minimal.swap, .workers, .baselines, .evaluate, .rcg, .ppo;
+prcg_minimal.experiments.registry, .checkpoints, .provenance, .csvio, .policy_file (its fold, for the numpy policies
+every evaluation uses, and its combine: the ensemble's mean, written once for live runs and policy files).
 
     train_run(task, method, out, seed, ...)      the CLI's `train`; reproduce.train for the figures' runs
     load_run(run) -> Loaded                      a run folder's run.json, checkpoint and agents
@@ -10,8 +10,7 @@ numpy policies every evaluation uses); prcg_minimal.experiments.registry, .check
     reported_policy(method, names, selection)    the one policy a method is judged by (registry.Method.reported)
     evaluate_run(run, n_episodes, fidelity)      every final policy on Experiments 1-6, outcome by outcome
 
-train_run is the plain path unless fast is given: the CLI's train and reproduce pass prcg_minimal.fast.path.FastPath()
-(lockstep walks and rollouts, the batched update; --workers) so that the figure runs are quick.
+train_run trains through swap.train, the one path; workers > 1 places the learners in worker processes.
 """
 from __future__ import annotations
 
@@ -22,13 +21,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from prcg_minimal import baselines, evaluate, ppo, swap
+from prcg_minimal import baselines, evaluate, ppo, swap, workers
 from prcg_minimal.experiments import checkpoints, csvio, policy_file, provenance, registry
-from prcg_minimal.fast.folded import folded_mean
+
+
+def folded_mean(actor: ppo.Actor):
+    """ppo.numpy_policy with its layers folded as the policy file folds them (policy_file.fold, float32 products):
+    a (tanh, identity) actor acts through two layers instead of three, the same function up to float rounding."""
+    return ppo.numpy_policy(actor, policy_file.fold(*ppo.actor_layers(actor), np.float32))
 
 
 def policies(method: str, agents: list, exchange=None) -> dict:
-    """The policies a method is judged by, as numpy callables (fast.folded): each model "0".."m-1", plus the
+    """The policies a method is judged by, as numpy callables (folded_mean): each model "0".."m-1", plus the
     ensemble's combined "ens" or ARCG's global model "global" (registry.Method.reported)."""
     out = {str(n): folded_mean(a.actor) for n, a in enumerate(agents)}
     kind = registry.method(method).reported
@@ -95,13 +99,13 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
               iterations: int | None = None, fidelity: str = "kinematic", resume: bool = False,
               eval_every: int = 10, eval_episodes: int = 10, checkpoint_every: int = 25, tiny: bool = False,
               stop_after: int | None = None, verbose: bool = True, bootstrap_truncation: bool = False,
-              fast=None, rcg_overrides: dict | None = None):
+              n_workers: int = 1, rcg_overrides: dict | None = None):
     """Train `method` on `task` into the run folder `out`. Returns (history, learners, exchange).
 
     bootstrap_truncation=False (default) makes T_max the task's horizon, as PRCG defines R (Sec. 5.1) and as
     Baselines ppo1 treated time limits; with True the critic bootstraps V(s_T) at the time limit, and on the
     kinematic grasp its lambda-returns then stood far above the actual success (docs/design.md, section 3).
-    fast: None (the plain path: ppo.py, rcg.py, swap.py as they read) or a prcg_minimal.fast.path.FastPath.
+    n_workers: processes holding the m learners (workers.team; a divisor of m, 1 for -ci and ARCG).
     rcg_overrides: RCGConfig fields set over the task's (e.g. {"start_lam": 0.0, "r_min": 0.1, "r_max": 0.9});
     config.json and the checkpoint record the result.
     The folder gets run.json (task, method, fidelity and provenance.py's record), config.json, progress.csv and
@@ -119,11 +123,12 @@ def train_run(task: str, method: str, out: str | Path, seed: int = 0, m: int | N
     info = {"task": task, "method": method, "fidelity": fidelity, "tiny": tiny, "eval_episodes": eval_episodes,
             "env": provenance.env_record(probe)}
     probe.close()
-    hooks = checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, rcg_cfg, ppo_cfg, seed, fast), resume=resume,
+    hooks = checkpoints.RunFolder(out, cfg, checkpoints.run_meta(cfg, rcg_cfg, ppo_cfg, seed, n_workers), resume=resume,
                                   evaluate_fn=make_evaluate_fn(method, env_fn, eval_episodes, exchange),
                                   eval_every=eval_every, checkpoint_every=checkpoint_every, stop_after=stop_after,
                                   verbose=verbose, run_info=info)
-    hist, learners = swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, hooks=hooks, exchange=exchange, fast=fast)
+    hist, learners = swap.train(cfg, env_fn, seed, rcg_cfg, ppo_cfg, hooks=hooks, exchange=exchange,
+                                  make_team=workers.team(n_workers))
     return hist, learners, exchange
 
 

@@ -1,6 +1,6 @@
 """PRCG's m learners spread over W worker processes: the "parallelized" of the paper, on a W-core machine.
 
-Project dependencies: prcg_minimal.swap (and through it .rcg, .ppo); copy it beside them.
+Project dependencies: prcg_minimal.swap (and through it .rcg, .lanes, .ppo); copy it beside them.
 
 One torch thread per process is the fast layout for these small networks, so on a 2-core machine PRCG(4, 20)
 runs its four learners as two processes of two. Worker w holds the learners n with n * W // m == w (contiguous
@@ -74,10 +74,10 @@ def _set_part(ln, part: str, sd) -> None:
         ln.load_state_dict(sd)
 
 
-def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_cls) -> None:
+def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg) -> None:
     """A worker: builds its learners (the same ones swap.make_learners builds) and answers the parent."""
     torch.set_num_threads(1)
-    learners = {n: swap.make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg, learner_cls) for n in owned}
+    learners = {n: swap.make_learner(n, cfg, env_fn, seed, rcg_cfg, ppo_cfg) for n in owned}
     while True:
         cmd, *args = _recv(conn)
         try:
@@ -106,10 +106,30 @@ def _serve(conn, owned: list, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learner_
             _send(conn, ("error", traceback.format_exc()))
 
 
+def team(workers: int):
+    """swap.train's make_team for `workers` processes (1: swap.Team in this process). Refuses what the processes
+    cannot hold: a worker count that does not divide m, the common-pool strategies and an exchange hook (ARCG)."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1; got {workers}")
+
+    def make(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, team_rng, exchange=None):
+        if workers == 1:
+            return swap.Team(cfg, learners, rcg_cfg, team_rng)
+        if cfg.m % workers or workers > cfg.m:
+            raise ValueError(f"workers must be a divisor of m = {cfg.m}; got {workers}")
+        if cfg.strategy.startswith("common"):
+            raise ValueError(f"workers must be 1 for the common-pool strategy {cfg.strategy!r}; got {workers}")
+        if exchange is not None:
+            raise ValueError(f"workers must be 1 with an exchange hook (ARCG); got {workers}")
+        return ProcessTeam(cfg, env_fn, seed, rcg_cfg, ppo_cfg, learners, workers)
+    make.workers = workers
+    return make
+
+
 class ProcessTeam:
     """swap.Team's four methods (step, swap, local, close) over `workers` processes."""
 
-    def __init__(self, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learners: list, workers: int, learner_cls=None):
+    def __init__(self, cfg, env_fn, seed: int, rcg_cfg, ppo_cfg, learners: list, workers: int):
         self.cfg, self.learners = cfg, learners
         W, m = workers, cfg.m
         self.owner = [n * W // m for n in range(m)]
@@ -118,8 +138,8 @@ class ProcessTeam:
         self.conns, self.procs = [], []
         for w in range(W):
             here, there = ctx.Pipe()
-            p = ctx.Process(target=_serve, args=(there, self.owned[w], cfg, env_fn, seed, rcg_cfg, ppo_cfg,
-                                                 learner_cls), daemon=True)
+            p = ctx.Process(target=_serve, args=(there, self.owned[w], cfg, env_fn, seed, rcg_cfg, ppo_cfg),
+                            daemon=True)
             p.start()
             self.conns.append(here), self.procs.append(p)
         for n, ln in enumerate(learners):  # the parent's learners may come from a checkpoint: they lead
