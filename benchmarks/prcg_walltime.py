@@ -10,9 +10,10 @@ filter (critic pass + Alg. 1 l. 10-12) and the PPO update (Alg. 1 l. 13-14). For
 PRCG(4, 20) with its learners in two worker processes (workers.py) and RCG with two torch threads (both cores for
 one model: the fair baseline of the two-worker m=4 / m=1 ratio); with workers the parts are summed over both
 processes, so they add up to more than the wall time. The first iteration is a warm-up and is left out of the
-means when there are at least three.
+means when there are at least three. The configurations run round-robin, `--repeats` times, and each reports the
+median of its repeats (a busy or throttled host moves single runs by a third).
 
-    python benchmarks/prcg_walltime.py --pinned ../pinned [--task grasp] [--iterations 4]
+    python benchmarks/prcg_walltime.py --pinned ../pinned [--task grasp] [--iterations 6] [--repeats 3]
                                        [--out results/prcg_walltime.csv]
 
 The floor: the update's unavoidable arithmetic alone, the forward and backward matrix products of the m actors and
@@ -51,7 +52,7 @@ keys = [k for k in hist[0] if k.split("_")[0] in ("nearby", "rollout", "filter")
 print("ROWS" + json.dumps([{{k: r[k] for k in keys}} for r in hist]))
 """
 _ONE_PATH = dict(imports="from prcg_minimal.experiments import runs", path="n_workers={workers}")
-_PINNED = dict(imports="from prcg_minimal import runs\nfrom prcg_minimal.fast.path import FastPath",
+_PINNED = dict(imports="from prcg_minimal import runs\nfrom prcg_minimal.fast import FastPath",
                path="fast=FastPath(workers={workers})")
 
 
@@ -62,7 +63,9 @@ def measure(checkout: Path, pinned: bool, task: str, method: str, m: int, iterat
     code = _TRAIN.format(threads=threads, imports=spec["imports"], task=task, method=method, m=m,
                          iterations=iterations, path=spec["path"].format(workers=workers))
     t0 = time.time()
-    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, capture_output=True, text=True)
+    if out.returncode:
+        raise RuntimeError(f"the timed run in {checkout} failed:\n{out.stderr[-3000:]}")
     total = time.time() - t0
     hist = json.loads(out.stdout.split("ROWS", 1)[1])
     rows = hist[1:] if len(hist) >= 3 else hist
@@ -108,18 +111,30 @@ def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, o
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--pinned", default=None, help="a worktree of the pinned commit (git worktree add ../pinned 8ba9314)")
+    ap.add_argument("--pinned", default=None,
+                    help="a worktree of the pinned commit (git worktree add ../pinned 8ba9314)")
     ap.add_argument("--task", default="grasp", choices=["grasp", "door", "key", "point"])
-    ap.add_argument("--iterations", type=int, default=4)
+    ap.add_argument("--iterations", type=int, default=6)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="results/prcg_walltime.csv")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    one = lambda *a, **kw: measure(ROOT, False, args.task, *a, args.iterations, **kw)  # noqa: E731
-    res = [one("prcg", 4), one("rcg", 1)]
+    configs = [(ROOT, False, "prcg", 4, 1, 1), (ROOT, False, "rcg", 1, 1, 1)]
     if args.pinned:
-        pin = lambda *a: measure(Path(args.pinned).resolve(), True, args.task, *a, args.iterations)  # noqa: E731
-        res += [pin("prcg", 4), pin("rcg", 1)]
-    res += [one("prcg", 4, workers=2), one("rcg", 1, threads=2)]
+        pinned = Path(args.pinned).resolve()
+        configs += [(pinned, True, "prcg", 4, 1, 1), (pinned, True, "rcg", 1, 1, 1)]
+    configs += [(ROOT, False, "prcg", 4, 2, 1), (ROOT, False, "rcg", 1, 1, 2)]
+    runs_of = {c: [] for c in configs}
+    for rep in range(args.repeats):
+        for c in configs:
+            checkout, pin, method, m, workers, threads = c
+            runs_of[c].append(measure(checkout, pin, args.task, method, m, args.iterations, workers, threads))
+        print(f"repeat {rep + 1}/{args.repeats}: " + ", ".join(f"{r[-1]['checkout']} {r[-1]['method']} W{c[4]} "
+                                                               f"t{c[5]} {r[-1]['iteration_s']:.2f} s"
+                                                               for c, r in runs_of.items()), flush=True)
+    res = []
+    for reps in runs_of.values():  # the median repeat of each configuration, by its iteration time
+        res.append({**sorted(reps, key=lambda r: r["iteration_s"])[len(reps) // 2], "repeats": len(reps)})
     for r in res:
         r["update_matmul_floor_s"] = matmul_floor(r["m"] // r["workers"])  # each worker updates m / W models
         r["floor_iteration_s"] = r["iteration_s"] - r["update_s"] + r["update_matmul_floor_s"]
