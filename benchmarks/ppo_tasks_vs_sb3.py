@@ -12,9 +12,9 @@ cannot tell a good PPO from a subtly broken one. Here three tasks, one of them w
 
 and three arms, each one torch thread, the same env-step budget:
 
-    ours      ppo.train at PPOConfig() (the paper's settings: 256-256 tanh/identity, linear step size decay,
+    ours      plain_ppo.train at PPOConfig() (the paper's settings: 256-256 tanh/identity, linear step size decay,
               observation normalization, no gradient clipping, batch 2,056)
-    ours-sb3  ppo.train at SB3's PPO defaults as far as PPOConfig expresses them (SB3_SETTINGS: 64-64 tanh/tanh,
+    ours-sb3  plain_ppo.train at SB3's PPO defaults as far as PPOConfig expresses them (SB3_SETTINGS: 64-64 tanh/tanh,
               constant step size, gradient clipping 0.5, no observation normalization, batch 2,048)
     sb3       SB3's PPO at its defaults
 

@@ -1,7 +1,7 @@
 """Our PPO against Stable-Baselines3 PPO on InvertedPendulum-v5, side by side in one invocation.
 
 Three arms, 3 seeds each, the same step budget (50k), one torch thread each:
-  ours         prcg_minimal.ppo.train with PPOConfig() (the paper's settings: 256-256 tanh/linear,
+  ours         prcg_minimal.plain_ppo.train with PPOConfig() (the paper's settings: 256-256 tanh/linear,
                batch 2056, linear lr decay, observation normalization)
   sb3          SB3 PPO at its defaults (64-64 tanh, n_steps 2048, constant lr, grad clip 0.5)
   sb3-ours     SB3 PPO with our hyperparameters as far as SB3 can express them (256-256, tanh on both
@@ -27,15 +27,15 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prcg_minimal import ppo
+from prcg_minimal import plain_ppo, ppo
 
 ENV, EVAL_EVERY, EVAL_EPISODES = "InvertedPendulum-v5", 5000, 10
 
 
 def run_ours(seed: int, steps: int, env: str = ENV, cfg: ppo.PPOConfig | None = None,
              eval_every: int = EVAL_EVERY) -> dict:
-    """ppo.train as it is (cfg: PPOConfig() unless given) on gym.make(env); evaluations every eval_every steps."""
-    hist, _ = ppo.train(cfg or ppo.PPOConfig(), lambda: gym.make(env), seed=seed, total_steps=steps,
+    """plain_ppo.train as it is (cfg: PPOConfig() unless given) on gym.make(env); evaluations every eval_every steps."""
+    hist, _ = plain_ppo.train(cfg or ppo.PPOConfig(), lambda: gym.make(env), seed=seed, total_steps=steps,
                         eval_every=eval_every, eval_episodes=EVAL_EPISODES, verbose=False)
     evals = [(r["steps"], r["eval_return"], r["eval_min"]) for r in hist if "eval_return" in r]
     last = hist[-1]

@@ -44,14 +44,14 @@ def _demo_ppo(args) -> None:
     import gymnasium as gym
     import torch
 
-    from prcg_minimal import ppo
+    from prcg_minimal import plain_ppo, ppo
     from prcg_minimal.experiments import plots
 
     torch.set_num_threads(1)
     out = Path(args.out)
     print(f"demo: PPO (paper settings) on InvertedPendulum-v5, {args.steps} env steps, seed {args.seed} -> {out}/")
-    ppo.train(ppo.PPOConfig(), lambda: gym.make("InvertedPendulum-v5"), seed=args.seed, total_steps=args.steps,
-              eval_every=5000, out_dir=out)
+    plain_ppo.train(ppo.PPOConfig(), lambda: gym.make("InvertedPendulum-v5"), seed=args.seed, total_steps=args.steps,
+                    eval_every=5000, out_dir=out)
     png = plots.learning_curve_png(out / "progress.csv", out / "learning_curve.png",
                                    title=f"PPO on InvertedPendulum-v5 (seed {args.seed})")
     print(f"wrote {out / 'config.json'}, {out / 'progress.csv'}, {png}")

@@ -1,9 +1,10 @@
 """Lanes: many walks or episodes side by side, the batched stepping RCG's walks and rollouts run on.
 
-Project dependencies: prcg_minimal.ppo (copy ppo.py beside this file; the import falls back to `ppo`).
+Project dependencies: prcg_minimal.ppo (copy ppo.py beside this file; the import falls back to
+`ppo`).
 
-SampleNearby's walks (rcg.sample_nearby, Procedure 1) and RCG's rollouts (collect_from_starts, Alg. 1 l. 8-9)
-each need many short runs from given starts. Both run them in waves:
+SampleNearby's walks (rcg.sample_nearby, Procedure 1) and RCG's rollouts (collect_from_starts, Alg.
+1 l. 8-9) each need many short runs from given starts. Both run them in waves:
 
     while the budget (M visited states, or n_steps env steps) is not reached:
       W <- enough runs for what is left, at the mean length so far           (wave_size)
@@ -13,13 +14,14 @@ each need many short runs from given starts. Both run them in waves:
       append the W runs in lane order
     cut the sequence at the budget
 
-The runs are independent draws, so the sequence cut at the budget has the law of the one-lane loop's (which runs
-them one after the other and stops at the budget), whatever the wave sizes; with one lane it is that loop. Taking
-runs in the order they END would not: short runs end first, and the long ones still running at the budget would
-be dropped (a bias toward states near the goal, and toward short episodes).
+The runs are independent draws, so the sequence cut at the budget has the law of the one-lane loop's
+(which runs them one after the other and stops at the budget), whatever the wave sizes; with one
+lane it is that loop. Taking runs in the order they END would not: short runs end first, and the
+long ones still running at the budget would be dropped (a bias toward states near the goal, and
+toward short episodes).
 
-An env with batch_step (the kinematic KUKA tasks, the point task) steps any number of lanes in one numpy call; any
-other env steps one lane per copy of it (Lanes).
+An env with batch_step (the kinematic KUKA tasks, the point task) steps any number of lanes in one
+numpy call; any other env steps one lane per copy of it (Lanes).
 """
 from __future__ import annotations
 
@@ -43,47 +45,57 @@ def time_limit(env) -> int | None:
 
 
 class Lanes:
-    """Copies of one task side by side, each lane at a state of its own: what RCG's walks and rollouts step.
+    """Copies of one task side by side, each lane at a state of its own: what RCG's walks and
+    rollouts step.
 
-    An env that offers batch_step(states (k, d), actions (k, a)) -> (states, obs, reward, terminated, success) and
-    batch_obs(states) -> obs, pure functions of the states (the kinematic KUKA tasks, the point task), moves any
-    number of lanes in one numpy call. Any other env gives one lane per copy (`env` a list of copies; one env, one
-    lane), each stepped through its own step(). A lane is reset at a start as reset(options={"start": s}) does;
-    step() reports the states the lanes reach (get_start()) where asked.
+    An env that offers batch_step(states (k, d), actions (k, a)) -> (states, obs, reward,
+    terminated, success) and batch_obs(states) -> obs, pure functions of the states (the kinematic
+    KUKA tasks, the point task), moves any number of lanes in one numpy call. Any other env gives
+    one lane per copy (`env` a list of copies; one env, one lane), each stepped through its own
+    step(). A lane is reset at a start as reset(options={"start": s}) does; step() reports the
+    states the lanes reach (get_start()) where asked.
 
-    Trap: batch_step never resets, so where the task draws its object anew at every reset (the grasp cube,
-    env.random_object), reset() draws it here with env.draw_objects, from the caller's generator.
+    Trap: batch_step never resets, so where the task draws its object anew at every reset (the grasp
+    cube, env.random_object), reset() draws it here with env.draw_objects, from the caller's
+    generator.
     """
 
     def __init__(self, env):
         self.envs = list(env) if isinstance(env, (list, tuple)) else [env]
         self.base = self.envs[0].unwrapped
-        self.batched = callable(getattr(self.base, "batch_step", None)) and bool(getattr(self.base, "batched", True))
+        self.batched = (callable(getattr(self.base, "batch_step", None))
+                        and bool(getattr(self.base, "batched", True)))
         self.capacity = math.inf if self.batched else len(self.envs)  # lanes that can run at once
-        self.t_max = time_limit(self.envs[0])  # a wrapped env's time limit (the walks step the unwrapped env)
+        # a wrapped env's time limit (the walks step the unwrapped env: none)
+        self.t_max = time_limit(self.envs[0])
 
     def reset(self, starts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Lane i at starts[i] (k <= capacity lanes); -> their observations (k, obs_dim)."""
         self.age = np.zeros(len(starts), dtype=np.int64)
         if self.batched:
-            draw = getattr(self.base, "random_object", False) and getattr(self.base, "draw_objects", None)
+            draw = (getattr(self.base, "random_object", False)
+                    and getattr(self.base, "draw_objects", None))
             self.states = draw(starts, rng) if draw else np.array(starts, dtype=np.float64)
             return np.asarray(self.base.batch_obs(self.states), dtype=np.float32)
         self.states = np.array(starts, dtype=np.float64)
-        return np.stack([np.asarray(e.reset(options={"start": s})[0], np.float32) for e, s in zip(self.envs, starts)])
+        obs = [e.reset(options={"start": s})[0] for e, s in zip(self.envs, starts)]
+        return np.stack(obs).astype(np.float32)
 
     def step(self, rows: np.ndarray, actions: np.ndarray, read_states: bool = False):
-        """Lanes `rows` take `actions` (len(rows), act_dim): -> (obs, reward, terminated, truncated, success), each
-        with len(rows) rows; read_states also stores the states they reach in self.states[rows]."""
+        """Lanes `rows` take `actions` (len(rows), act_dim): -> (obs, reward, terminated, truncated,
+        success), each with len(rows) rows; read_states also stores the states they reach in
+        self.states[rows]."""
         self.age[rows] += 1
         if self.batched:
             self.states[rows], obs, r, term, succ = self.base.batch_step(self.states[rows], actions)
             trunc = self.age[rows] >= self.t_max if self.t_max else np.zeros(len(rows), bool)
-            return np.asarray(obs, np.float32), r, np.asarray(term, bool), trunc, np.asarray(succ, bool)
+            return (np.asarray(obs, np.float32), r, np.asarray(term, bool), trunc,
+                    np.asarray(succ, bool))
         out = []
         for i, a in zip(rows, actions):
             o, r, te, tr, info = self.envs[i].step(a)
-            out.append((np.asarray(o, np.float32), float(r), bool(te), bool(tr), bool(info.get("is_success", False))))
+            out.append((np.asarray(o, np.float32), float(r), bool(te), bool(tr),
+                        bool(info.get("is_success", False))))
             if read_states:
                 self.states[i] = self.envs[i].unwrapped.get_start()
         obs, r, term, trunc, succ = zip(*out)
@@ -91,47 +103,54 @@ class Lanes:
 
 
 def wave_size(remaining: int, done: int, per_item: float, longest: int, capacity: float) -> int:
-    """How many walks or episodes the next wave runs side by side: enough for the `remaining` budget at the mean
-    length so far (`done` items of `per_item` on average; none yet: all as long as `longest`), 10% over, so that
-    a last short wave is rare; at least 1, at most `capacity`."""
+    """How many walks or episodes the next wave runs side by side: enough for the `remaining` budget
+    at the mean length so far (`done` items of `per_item` on average; none yet: all as long as
+    `longest`), 10% over, so that a last short wave is rare; at least 1, at most `capacity`."""
     n = math.ceil(remaining / max(per_item if done else longest, 1e-9))
     return int(max(1, min(capacity, n + n // 10)))
 
 
 def budget_left(filled: int, length: np.ndarray, budget: int) -> np.ndarray:
-    """(k,) which lanes of a wave may still take a step: lane i's next step would land at row filled +
-    sum_{j < i} length_j + length_i of the result, where the lanes before it only grow, so once that reaches the
-    budget every further step of lane i lies past it (a lane of the one-lane loop stops at the budget the same way)."""
+    """(k,) which lanes of a wave may still take a step: lane i's next step would land at row filled
+    + sum_{j < i} length_j + length_i of the result, where the lanes before it only grow, so once
+    that reaches the budget every further step of lane i lies past it (a lane of the one-lane loop
+    stops at the budget the same way)."""
     return filled + np.cumsum(length) < budget
 
 
-def collect_from_starts(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generator, starts: np.ndarray) -> ppo.Batch:
-    """RCG's rollout (Alg. 1, l. 8-9): exactly n_steps env steps of episodes that each begin at a start drawn
-    uniformly from `starts` (N, start_dim), truncated at the env's time limit; the episode the budget cuts is
-    bootstrapped. env: the env or a list of copies (see Lanes). -> the batch, ep_start the index of each start.
+def collect_from_starts(agent: ppo.Agent, env, n_steps: int, rng: np.random.Generator,
+                        starts: np.ndarray) -> ppo.Batch:
+    """RCG's rollout (Alg. 1, l. 8-9): exactly n_steps env steps of episodes that each begin at a
+    start drawn uniformly from `starts` (N, start_dim), truncated at the env's time limit; the
+    episode the budget cuts is bootstrapped. env: the env or a list of copies (see Lanes). -> the
+    batch, ep_start the index of each start.
 
-    Episodes run in waves, side by side, each to its end; a wave's episodes join the batch in lane order, so the
-    batch is the one-lane loop's sequence of independent episodes cut at n_steps, whatever the wave sizes (one lane:
-    that loop itself). Drawing the episodes in the order they END instead would favour short ones.
+    Episodes run in waves, side by side, each to its end; a wave's episodes join the batch in lane
+    order, so the batch is the one-lane loop's sequence of independent episodes cut at n_steps,
+    whatever the wave sizes (one lane: that loop itself). Drawing the episodes in the order they END
+    instead would favour short ones.
     """
     lanes = Lanes(env)
     space = lanes.envs[0].action_space
     t_max = lanes.t_max or n_steps
     policy, std = ppo.numpy_policy(agent.actor), agent.actor.log_std.detach().exp().numpy()
-    eps, filled = [], 0  # eps: (obs, act, rew, next obs, terminated, ended, success, start) per episode, in order
+    # eps: (obs, act, rew, next obs, terminated, ended, success, start) per episode, in order
+    eps, filled = [], 0
     while filled < n_steps:
-        k = rng.integers(len(starts), size=wave_size(n_steps - filled, len(eps), filled / max(1, len(eps)), t_max,
-                                                     lanes.capacity))
-        obs = lanes.reset(starts[k], rng)                                  # (W, obs_dim)
-        W, L = len(k), min(t_max, n_steps)
-        buf_o, buf_n = np.zeros((W, L, obs.shape[1]), np.float32), np.zeros((W, L, obs.shape[1]), np.float32)
+        W = wave_size(n_steps - filled, len(eps), filled / max(1, len(eps)), t_max, lanes.capacity)
+        k = rng.integers(len(starts), size=W)                          # each lane's start
+        obs = lanes.reset(starts[k], rng)                              # (W, obs_dim)
+        L = min(t_max, n_steps)
+        buf_o, buf_n = (np.zeros((W, L, obs.shape[1]), np.float32) for _ in range(2))  # (W, L, obs)
         buf_a, buf_r = np.zeros((W, L, *space.shape), np.float32), np.zeros((W, L))
-        length, term, ended, succ = np.zeros(W, np.int64), np.zeros(W, bool), np.zeros(W, bool), np.zeros(W, bool)
+        length = np.zeros(W, np.int64)
+        term, ended, succ = (np.zeros(W, bool) for _ in range(3))
         for t in range(L):
             rows = np.flatnonzero(~ended & budget_left(filled, length, n_steps))
             if len(rows) == 0:
                 break
-            a = (policy(obs[rows]) + std * rng.standard_normal((len(rows), *space.shape))).astype(np.float32)
+            noise = rng.standard_normal((len(rows), *space.shape))
+            a = (policy(obs[rows]) + std * noise).astype(np.float32)
             # Trap: the log-prob is of the unclipped sample a; only the env sees the clipped action.
             o2, r, te, tr, su = lanes.step(rows, np.clip(a, space.low, space.high))
             buf_o[rows, t], buf_a[rows, t], buf_r[rows, t], buf_n[rows, t] = obs[rows], a, r, o2
@@ -140,13 +159,15 @@ def collect_from_starts(agent: ppo.Agent, env, n_steps: int, rng: np.random.Gene
             obs[rows] = o2
         for i in np.flatnonzero(length):
             n = length[i]
-            eps.append((buf_o[i, :n], buf_a[i, :n], buf_r[i, :n], buf_n[i, :n], term[i], ended[i], succ[i], k[i]))
+            eps.append((buf_o[i, :n], buf_a[i, :n], buf_r[i, :n], buf_n[i, :n], term[i], ended[i],
+                        succ[i], k[i]))
             filled += n
     return _cut_batch(agent, eps, n_steps)
 
 
 def _cut_batch(agent: ppo.Agent, eps: list, n_steps: int) -> ppo.Batch:
-    """The episodes in order, cut at n_steps: an episode the budget stops before its end is cut (bootstrapped)."""
+    """The episodes in order, cut at n_steps: an episode the budget stops before its end is cut
+    (bootstrapped)."""
     parts, info, t0 = [], {k: [] for k in ("ep_t0", "ep_len", "ep_return", "ep_success", "ep_start",
                                            "ep_complete")}, 0
     for o, a, r, nx, term, ended, succ, k in eps:
@@ -155,7 +176,8 @@ def _cut_batch(agent: ppo.Agent, eps: list, n_steps: int) -> ppo.Batch:
         end = np.zeros(n, bool)
         end[-1] = True
         parts.append((o[:n], a[:n], r[:n], end & term & complete, end, nx[:n], end & ~complete))
-        for key, v in zip(info, (t0, n, float(r[:n].sum()), bool(succ and complete), int(k), bool(complete))):
+        values = (t0, n, float(r[:n].sum()), bool(succ and complete), int(k), bool(complete))
+        for key, v in zip(info, values):
             info[key].append(v)
         t0 += n
         if t0 == n_steps:

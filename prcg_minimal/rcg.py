@@ -1,21 +1,21 @@
 """Reverse curriculum generation (RCG, Florensa et al. 2017) for one actor-critic learner.
 
-Project dependencies: prcg_minimal.lanes and .ppo (copy lanes.py and ppo.py beside this file; the imports fall
-back to `lanes` / `ppo`).
-Environment contract (the start-state API of envs/): reset(options={"start": s}), get_start(),
-goal_starts(), is_feasible(s), and an action_space Box.
+Project dependencies: prcg_minimal.lanes and .ppo (copy lanes.py and ppo.py beside this file; the
+imports fall back to `lanes` / `ppo`). Environment contract (the start-state API of envs/):
+reset(options={"start": s}), get_start(), goal_starts(), is_feasible(s), and an action_space Box.
 
-PRCG (Chiu et al. 2018), Algorithm 1, lines 2-3 and 6-12, for learner n; Procedure 1 is SampleNearby:
+PRCG (Chiu et al. 2018), Algorithm 1, lines 2-3 and 6-12, for learner n; Procedure 1 is
+SampleNearby:
 
     starts_old <- s^g ; starts <- s^g                                    (l. 2-3: goal starts)
     each iteration:
       starts   <- SampleNearby(starts, N_new)                           (l. 6)
       starts   += sample(starts_old, N_old)                             (l. 7)
-      run the actor with starts ~ Unif(starts)                          (l. 8-9: ppo.collect)
+      run the actor with starts ~ Unif(starts)                          (l. 8-9: lanes.py)
       rews     <- R(pi, s0) per start                                   (l. 10)
       starts   <- {s0 : R_min < R(pi, s0) < R_max}                      (l. 11: the filter)
       starts_old.append(starts)                                         (l. 12: the pool)
-      PPO update of actor and critic                                    (l. 13-14, after all learners)
+      PPO update of actor and critic                                    (l. 13-14, all learners)
 
     SampleNearby(starts, N_new):                                        (Procedure 1)
       while fewer than M states are visited:
@@ -24,44 +24,41 @@ PRCG (Chiu et al. 2018), Algorithm 1, lines 2-3 and 6-12, for learner n; Procedu
         (walk_through_success: a termination that is a success does not stop the walk)
       return N_new states drawn uniformly from the visited ones
 
-The walks and the rollouts run many side by side (lanes.py): in waves of lanes, each run to its end, taken in lane
-order, so that they draw what the one-at-a-time loop above draws (tests/test_lanes.py). An env with batch_step
-(the kinematic KUKA tasks, the point task) steps all lanes in one numpy call; any other env is one lane per copy.
-This is the one path: the figures' runs train through it.
+The walks and the rollouts run many side by side (lanes.py): in waves of lanes, each run to its end,
+taken in lane order, so that they draw what the one-at-a-time loop above draws
+(tests/test_lanes.py). An env with batch_step (the kinematic KUKA tasks, the point task) steps all
+lanes in one numpy call; any other env is one lane per copy. This is the one path: the figures' runs
+train through it.
 
 Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
-- Noise. Procedure 1 says a ~ N(0, Sigma); Florensa's code drew uniform random actions. We use a
-  Gaussian with std `sigma` times each action dimension's half-range, clipped to the action box, and say so
-  in the config.
-- R(pi, s0) "is calculated based on the rewards and the values outputted by the critic" (PRCG Sec. 4.1):
-  the mean, over the episodes that started at s0, of the lambda-return at t = 0 under the learner's
-  current critic (before this iteration's update). This is what makes a swapped critic change the
-  curriculum. `return_estimate="mc"` uses the discounted Monte Carlo return instead.
-- T_max is the task's horizon: R(pi, s0) = E[sum_{t<=T} gamma^t r_t] (PRCG Sec. 5.1), so the paper's
-  runs (runs.train_run) use ppo.PPOConfig(bootstrap_truncation=False): no V(s_T) beyond the time limit.
-  With the bootstrap, the critic's estimates drifted far above the true success rate on the grasp task.
-- A state where the walk terminates (an attempt, or the goal) is recorded too, then the walk stops. It is
-  a valid start: its episode begins with an action, and near the grasp goal nearly every state is an
-  attempt state (skipping them left SampleNearby only the far states that escaped the attempt region).
-  The kinematic tasks report the state that triggered the attempt; in physics mode get_start() after an
-  attempt describes the state after it, so train SampleNearby in kinematic mode. The one-env loop checks
-  visited states with env.is_feasible (our envs never leave a feasible state; the check guards other
-  envs); batch_step guarantees feasibility itself.
-- Goal regions wider than a step. Where success alone ends an episode and the success region is wider than
-  the walks' steps (the U-maze's disc of radius 0.45), a walk that stopped at a success would stop at its
-  first step from every goal start and the pool would never leave the goal. So a walk goes on through a
-  termination that is a success (info["is_success"]; `walk_through_success`, on by default), as Florensa's
-  Brownian walks pass through the goal; the episodes themselves still end and pay at the first success, so
-  R(pi, s0) stays in [0, 1]. PAPER_FILTER turns it off on the KUKA tasks: a success there comes with an
-  attempt, after which the state is no start to walk from.
-- A stalled curriculum says why. After `stall_iterations` iterations without a new pool start, one warning
-  names the likeliest cause from the last iteration: every walk ended at its first step, the walks' states
-  were infeasible, every candidate start scored R >= R_max (too easy) or R <= R_min (too hard).
-- If the filter keeps no start, the next SampleNearby grows from starts drawn from the pool instead (an empty
-  set of starts would end the curriculum).
-- Starts that no episode used in this batch get no estimate and are not kept. The batch is exactly
-  batch_steps long; the episode the batch end cuts is estimated like the others (its lambda-return
-  bootstraps from the critic), or dropped with the Monte Carlo estimate.
+- Noise. Procedure 1 says a ~ N(0, Sigma); Florensa's code drew uniform random actions. Ours: a
+  Gaussian with std `sigma` times each action dimension's half-range, clipped to the action box.
+- R(pi, s0) "is calculated based on the rewards and the values outputted by the critic" (PRCG Sec.
+  4.1): the mean, over the episodes that started at s0, of the lambda-return at t = 0 under the
+  learner's current critic (before this iteration's update). This is what makes a swapped critic
+  change the curriculum. `return_estimate="mc"` uses the discounted Monte Carlo return instead.
+- T_max is the task's horizon: R(pi, s0) = E[sum_{t<=T} gamma^t r_t] (PRCG Sec. 5.1), so RCG runs
+  use ppo.PPOConfig(bootstrap_truncation=False): no V(s_T) beyond the time limit.
+- A state where the walk terminates (an attempt, or the goal) is recorded too, then the walk stops.
+  It is a valid start: its episode begins with an action, and near the grasp goal nearly every state
+  is an attempt state (skipping them left SampleNearby only the far states that escaped the attempt
+  region). The kinematic tasks report the state that triggered the attempt; in physics mode
+  get_start() after an attempt describes the state after it, so train SampleNearby in kinematic
+  mode. A lane stepped through step() checks visited states with env.is_feasible (our envs never
+  leave a feasible state; the check guards other envs); batch_step guarantees feasibility itself.
+- Goal regions wider than a step. Where success alone ends an episode and the success region is
+  wider than the walks' steps (the U-maze's disc of radius 0.45), a walk that stopped at a success
+  would stop at its first step from every goal start and the pool would never leave the goal. So a
+  walk goes on through a termination that is a success (info["is_success"]; `walk_through_success`,
+  on by default), as Florensa's Brownian walks pass through the goal; the episodes themselves still
+  end and pay at the first success, so R(pi, s0) stays in [0, 1]. PAPER_FILTER turns it off on the
+  KUKA tasks: a success there comes with an attempt, after which the state is no start to walk from.
+- A stalled curriculum says why: after `stall_iterations` iterations without a new pool start, one
+  warning names the likeliest cause (stall_reason).
+- If the filter keeps no start, the next SampleNearby grows from starts drawn from the pool instead
+  (an empty set of starts would end the curriculum).
+- Starts that no episode used get no estimate and are not kept. The episode the batch end cuts is
+  estimated like the others (its lambda-return bootstraps), or dropped with the Monte Carlo one.
 """
 from __future__ import annotations
 
@@ -80,30 +77,31 @@ else:  # a copy beside its dependencies: their copies, even where the package is
     import ppo
 
 
-# PRCG's filter for the KUKA tasks (PRCG Sec. 5.1): a 10-step horizon, where R ~ gamma^(t-1) of a success at
-# step t, so (0.93, 0.96) keeps the starts solved in about 4-7 steps; their walks stop at a success (an attempt).
-# experiments/registry.py gives the KUKA tasks and the point task these settings.
+# PRCG's filter for the KUKA tasks (PRCG Sec. 5.1; experiments/registry.py, for the point task too):
+# a 10-step horizon, where R ~ gamma^(t-1) of a success at step t, so (0.93, 0.96) keeps the starts
+# solved for sure in 6-8 steps (gamma^5 to gamma^7); their walks stop at a success (an attempt).
 PAPER_FILTER = {"r_min": 0.93, "r_max": 0.96, "walk_through_success": False}
 
 
 @dataclass(frozen=True)
 class RCGConfig:
-    """Reverse-curriculum settings; defaults are Florensa et al. (2017), which suit a task of your own (README,
-    "Your own task"); PAPER_FILTER holds PRCG's departures for the KUKA tasks.
+    """Reverse-curriculum settings; defaults are Florensa et al. (2017), which suit a task of your
+    own (README, "Your own task"); PAPER_FILTER holds PRCG's departures for the KUKA tasks.
 
-    The unit of R (r_min, r_max): a discounted success probability. With the sparse 0/1 reward of a success,
-    R(pi, s0) ~ P(success from s0) * gamma^(t - 1) for a success at step t; while t stays well under
-    1 / (1 - gamma) (100 steps at gamma 0.99) R reads as the share of episodes from s0 that succeed, so the
-    default band keeps the starts solved between 10% and 90% of the time. A start solved for sure in t steps has
-    R = gamma^(t - 1): the band keeps it from t = 1 + ln(r_max) / ln(gamma) (11.5 steps at 0.9 and 0.99) to
-    t = 1 + ln(r_min) / ln(gamma) (230 steps)."""
+    The unit of R (r_min, r_max): a discounted success probability. With the sparse 0/1 reward of a
+    success, R(pi, s0) ~ P(success from s0) * gamma^(t - 1) for a success at step t; while t stays
+    well under 1 / (1 - gamma) (100 steps at gamma 0.99) R reads as the share of episodes from s0
+    that succeed, so the default band keeps the starts solved between 10% and 90% of the time. A
+    start solved for sure in t steps has R = gamma^(t - 1): the band keeps it from t = 1 + ln(r_max)
+    / ln(gamma) (11.5 steps at 0.9 and 0.99) to t = 1 + ln(r_min) / ln(gamma) (230 steps)."""
 
     n_new: int = 200
     """N_new: starts drawn from SampleNearby per iteration (Florensa et al. 2017)."""
     n_old: int = 100
     """N_old: starts replayed from the pool per iteration (Florensa et al. 2017)."""
     r_min: float = 0.1
-    """R_min of the filter R_min < R < R_max (Florensa et al. 2017; PRCG Sec. 5.1 used 0.93, PAPER_FILTER)."""
+    """R_min of the filter R_min < R < R_max (Florensa et al. 2017; PRCG Sec. 5.1 used 0.93,
+    PAPER_FILTER)."""
     r_max: float = 0.9
     """R_max of the filter (Florensa et al. 2017; PRCG Sec. 5.1 used 0.96, PAPER_FILTER)."""
     n_visited: int = 10_000
@@ -111,23 +109,27 @@ class RCGConfig:
     horizon: int = 50
     """T_B: the longest Brownian walk from one seed (Florensa et al. 2017)."""
     sigma: float = 0.3
-    """Std of the Gaussian walk actions as a fraction of each action dimension's half-range (high - low) / 2, so
-    the same number suits an action box of any scale (ours, chosen on the grasp task, docs/design.md; the paper
-    gives no value; Florensa drew uniform actions)."""
+    """Std of the Gaussian walk actions as a fraction of each action dimension's half-range (high -
+    low) / 2, so the same number suits an action box of any scale (ours, chosen on the grasp task,
+    docs/design.md; the paper gives no value; Florensa drew uniform actions)."""
     return_estimate: str = "critic"
-    """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc' (Monte Carlo)."""
+    """How R(pi, s0) is estimated: 'critic' (lambda-return at t=0, see the module docstring) or 'mc'
+    (Monte Carlo)."""
     start_lam: float | None = None
-    """Lambda of the critic's estimate of R(pi, s0), the lambda-return at t = 0: None takes PPOConfig.lam (the
-    paper's "rewards and the values outputted by the critic"); 0 leaves the most to the critic, r_0 + gamma V(s_1),
-    1 the least (the episode's discounted return, bootstrapped only where the batch end cuts it)."""
+    """Lambda of the critic's estimate of R(pi, s0), the lambda-return at t = 0: None takes
+    PPOConfig.lam (the paper's "rewards and the values outputted by the critic"); 0 leaves the most
+    to the critic, r_0 + gamma V(s_1), 1 the least (the episode's discounted return, bootstrapped
+    only where the batch end cuts it)."""
     walk_through_success: bool = True
-    """Whether a SampleNearby walk goes on through a termination that is a success, as Florensa's Brownian walks
-    pass through the goal (see the module docstring; PAPER_FILTER: False on the KUKA tasks, where a success comes
-    with an attempt)."""
+    """Whether a SampleNearby walk goes on through a termination that is a success, as Florensa's
+    Brownian walks pass through the goal (see the module docstring; PAPER_FILTER: False on the KUKA
+    tasks, where a success comes with an attempt)."""
     dedup_decimals: int = 6
-    """Starts equal after rounding to this many decimals count as one in the pool (near-duplicates)."""
+    """Starts equal after rounding to this many decimals count as one in the pool
+    (near-duplicates)."""
     stall_iterations: int = 5
-    """After this many iterations in a row without a new start in the pool, a warning says why (0: never)."""
+    """After this many iterations in a row without a new start in the pool, a warning says why (0:
+    never)."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -136,10 +138,12 @@ class RCGConfig:
 
         need(self.n_new >= 1, "n_new", ">= 1")
         need(self.n_old >= 0, "n_old", ">= 0")
-        need(math.isfinite(self.r_min) and math.isfinite(self.r_max), "r_min", "finite (and r_max too)")
+        need(math.isfinite(self.r_min) and math.isfinite(self.r_max), "r_min",
+             "finite (and r_max too)")
         need(self.r_min < self.r_max, "r_min", f"< r_max = {self.r_max}")
         need(0 <= self.r_min and self.r_max <= 1, "r_min",
-             f"in [0, r_max) and r_max <= 1 (R is a discounted success probability; r_max = {self.r_max})")
+             "in [0, r_max) and r_max <= 1 (R is a discounted success probability; "
+             f"r_max = {self.r_max})")
         need(self.n_visited >= self.n_new, "n_visited", f">= n_new = {self.n_new}")
         need(self.horizon >= 1, "horizon", ">= 1")
         need(self.sigma > 0, "sigma", "> 0")
@@ -154,16 +158,16 @@ class RCGConfig:
         return cls(**{"n_new": 20, "n_old": 10, "n_visited": 200, "horizon": 10, **kw})
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # The pool of good starts (starts_old), with the iteration each was found
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 class StartPool:
     """Good starts found so far. Near-duplicates (equal after rounding) are stored once."""
 
     def __init__(self, start_dim: int, decimals: int = 6):
         self.decimals = decimals
         self.starts = np.zeros((0, start_dim))          # (N, start_dim)
-        self.found = np.zeros(0, dtype=np.int64)        # (N,) iteration of discovery (0: goal starts)
+        self.found = np.zeros(0, dtype=np.int64)        # (N,) iteration found (0: goal starts)
         self._keys: set = set()
 
     def __len__(self) -> int:
@@ -179,7 +183,8 @@ class StartPool:
                 fresh.append(s)
         if fresh:
             self.starts = np.concatenate([self.starts, np.stack(fresh)])
-            self.found = np.concatenate([self.found, np.full(len(fresh), iteration, dtype=np.int64)])
+            found = np.full(len(fresh), iteration, dtype=np.int64)
+            self.found = np.concatenate([self.found, found])
         return len(fresh)
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -196,12 +201,12 @@ class StartPool:
         self._keys = {tuple(np.round(s, self.decimals).tolist()) for s in self.starts}
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Procedure 1: SampleNearby
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 def walk_scale(space, sigma: float) -> np.ndarray:
-    """(act_dim,) std of the walk actions: sigma times each dimension's half-range (float64, so that a [-1, 1] box
-    gives sigma itself)."""
+    """(act_dim,) std of the walk actions: sigma times each dimension's half-range (float64, so that
+    a [-1, 1] box gives sigma itself)."""
     return sigma * (space.high.astype(np.float64) - space.low.astype(np.float64)) / 2.0
 
 
@@ -210,12 +215,13 @@ MAX_WALK_STEPS = 20  # SampleNearby gives up after this many walk steps per stat
 
 def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Generator,
                   stats: dict | None = None) -> np.ndarray:
-    """(n_new, start_dim) feasible states reached by Gaussian random walks from `starts` (Procedure 1).
+    """(n_new, start_dim) feasible states reached by Gaussian random walks from `starts` (Procedure
+    1).
 
-    env: the unwrapped env, or a list of copies (a walk of T_B = 50 steps outlives the registered T_max = 10); the
-    walks run in waves of many lanes (lanes.py), which visit the states of the one-walk-at-a-time loop in law.
-    stats: if given, filled with the walks' counts ({"walks", "first_step_ends", "steps", "infeasible"}) for the
-    stall warning.
+    env: the unwrapped env, or a list of copies (a walk of T_B = 50 steps outlives the registered
+    T_max = 10); the walks run in waves of many lanes (lanes.py), which visit the states of the
+    one-walk-at-a-time loop in law. stats: if given, filled with the walks' counts ({"walks",
+    "first_step_ends", "steps", "infeasible"}) for the stall warning.
     """
     ln = lanes.Lanes(env)
     space = ln.envs[0].action_space
@@ -223,30 +229,34 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
     visited, count, walks, first, steps, infeasible = [], 0, 0, 0, 0, 0
     while count < M:
         if steps > MAX_WALK_STEPS * M:
-            raise RuntimeError(f"SampleNearby: {steps} walk steps found only {count} feasible states of the "
-                               f"{M} it needs ({infeasible} infeasible): check env.is_feasible on the "
-                               "states your env's step reaches")
+            raise RuntimeError(f"SampleNearby: {steps} walk steps found only {count} feasible "
+                               f"states of the {M} it needs ({infeasible} infeasible): check "
+                               "env.is_feasible on the states your env's step reaches")
         W = lanes.wave_size(M - count, walks, count / max(1, walks), T, ln.capacity)
-        ln.reset(starts[rng.integers(len(starts), size=W)], rng)          # s ~ Unif(starts); reset there
-        path, ok = np.zeros((W, T, starts.shape[1])), np.zeros((W, T), bool)  # (W, T_B, d): each walk's states
-        kept, walking = np.zeros(W, np.int64), np.ones(W, bool)           # feasible states so far, per lane
+        ln.reset(starts[rng.integers(len(starts), size=W)], rng)  # s ~ Unif(starts); reset there
+        path = np.zeros((W, T, starts.shape[1]))                  # (W, T_B, d): each walk's states
+        ok = np.zeros((W, T), bool)                               # which of them are feasible
+        kept, walking = np.zeros(W, np.int64), np.ones(W, bool)   # feasible states so far, per lane
         for t in range(T):
             rows = np.flatnonzero(walking & lanes.budget_left(count, kept, M))
             if len(rows) == 0:
                 break
-            a = np.clip(rng.normal(0.0, scale, size=(len(rows), *space.shape)), space.low, space.high)
+            a = np.clip(rng.normal(0.0, scale, size=(len(rows), *space.shape)), space.low,
+                        space.high)
             _, _, term, _, success = ln.step(rows, a.astype(space.dtype), read_states=True)
             s = ln.states[rows]
-            # batch_step reaches feasible states only; the one-env step is checked (our envs never fail it)
-            feasible = np.ones(len(rows), bool) if ln.batched else np.array([ln.base.is_feasible(x) for x in s])
-            path[rows, t], ok[rows, t] = s, feasible                     # terminating states too (see above)
+            # batch_step reaches feasible states only; a stepped lane is checked (our envs never
+            # fail it)
+            feasible = (np.ones(len(rows), bool) if ln.batched
+                        else np.array([ln.base.is_feasible(x) for x in s]))
+            path[rows, t], ok[rows, t] = s, feasible             # terminating states too (above)
             kept[rows] += feasible
-            stop = term & ~(cfg.walk_through_success & success)          # Procedure 1: walk until terminated
+            stop = term & ~(cfg.walk_through_success & success)  # Proc. 1: walk until terminated
             walking[rows] &= ~stop
             first += int(np.sum(stop)) if t == 0 else 0
             steps, infeasible = steps + len(rows), infeasible + int(np.sum(~feasible))
         walks += W
-        visited += [path[i][ok[i]] for i in range(W)]                   # in lane order: the walks' sequence
+        visited += [path[i][ok[i]] for i in range(W)]           # in lane order: the walks' sequence
         count += int(kept.sum())
     if stats is not None:
         stats.update(walks=walks, first_step_ends=first, steps=steps, infeasible=infeasible)
@@ -254,49 +264,60 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
 
 
-def stall_reason(returns: np.ndarray, cfg: RCGConfig, walk: dict | None, episodes: dict | None = None) -> str:
-    """Why a filter keeps nothing new, in the user's terms, from the last iteration's walks, estimates and episodes
-    (episodes: {"n", "successes", "instant"}: how many, how many succeeded, how many succeeded at their first step).
-    Where the success predicate itself is the likely cause, it says so before blaming the band."""
+def stall_reason(returns: np.ndarray, cfg: RCGConfig, walk: dict | None,
+                 episodes: dict | None = None) -> str:
+    """Why a filter keeps nothing new, in the user's terms, from the last iteration's walks,
+    estimates and episodes (episodes: {"n", "successes", "instant"}: how many, how many succeeded,
+    how many succeeded at their first step). Where the success predicate itself is the likely cause,
+    it says so before blaming the band."""
     if walk and walk["walks"] and walk["first_step_ends"] >= 0.9 * walk["walks"]:
-        return (f"{walk['first_step_ends']} of {walk['walks']} walks ended at their first step: the goal states lie "
-                "in a region where the episode terminates (a success region wider than one step?); "
-                "RCGConfig(walk_through_success=True) lets walks pass through a success")
+        return (f"{walk['first_step_ends']} of {walk['walks']} walks ended at their first step: "
+                "the goal states lie in a region where the episode terminates (a success region "
+                "wider than one step?); RCGConfig(walk_through_success=True) lets walks pass "
+                "through a success")
     if walk and walk["steps"] and walk["infeasible"] >= 0.5 * walk["steps"]:
-        return (f"{walk['infeasible']} of {walk['steps']} walk states were infeasible (env.is_feasible): the walks "
-                "leave the feasible set; check is_feasible, or shorten the walks (horizon, sigma)")
+        return (f"{walk['infeasible']} of {walk['steps']} walk states were infeasible "
+                "(env.is_feasible): the walks leave the feasible set; check is_feasible, or "
+                "shorten the walks (horizon, sigma)")
     r = returns[np.isfinite(returns)]
     if len(r) == 0:
-        return "no candidate start was evaluated (no episode began at one): raise PPOConfig.batch_steps"
+        return ("no candidate start was evaluated (no episode began at one): raise "
+                "PPOConfig.batch_steps")
     hi, lo = float(np.mean(r >= cfg.r_max)), float(np.mean(r <= cfg.r_min))
     if episodes and episodes["n"] and episodes["instant"] >= 0.9 * episodes["n"] and hi >= 0.9:
-        return (f"{episodes['instant']} of {episodes['n']} episodes succeeded at their first step: the candidate "
-                "starts lie in the success region already, so either the walks do not leave it (walk further: "
-                "horizon, sigma) or the success predicate (is_success) holds almost everywhere; check both first")
+        return (f"{episodes['instant']} of {episodes['n']} episodes succeeded at their first step: "
+                "the candidate starts lie in the success region already, so either the walks do "
+                "not leave it (walk further: horizon, sigma) or the success predicate (is_success) "
+                "holds almost everywhere; check both first")
     if episodes and episodes["n"] and episodes["successes"] == 0 and lo >= 0.9:
-        return (f"none of {episodes['n']} episodes from the goal's neighbourhood succeeded: check that the success "
-                "predicate (is_success) holds at and near the goal states before lowering r_min")
+        return (f"none of {episodes['n']} episodes from the goal's neighbourhood succeeded: check "
+                "that the success predicate (is_success) holds at and near the goal states before "
+                "lowering r_min")
     if hi >= 0.9:
-        return (f"{hi:.0%} of the candidate starts scored R >= R_max = {cfg.r_max} (too easy: solved at once); "
-                "raise r_max, or walk further (horizon, sigma) so that the candidates get harder")
+        return (f"{hi:.0%} of the candidate starts scored R >= R_max = {cfg.r_max} (too easy: "
+                "solved at once); raise r_max, or walk further (horizon, sigma) so that the "
+                "candidates get harder")
     if lo >= 0.9:
-        return (f"{lo:.0%} of the candidate starts scored R <= R_min = {cfg.r_min} (too hard: hardly ever solved); "
-                "lower r_min, or walk less far (horizon, sigma); R ~ P(success) * gamma^(t-1) for a success at "
-                "step t, so a task of long episodes needs a lower band")
-    return (f"no new start in R_min = {cfg.r_min} < R < R_max = {cfg.r_max}: {hi:.0%} of the candidates above, "
-            f"{lo:.0%} below, the rest already in the pool")
+        return (f"{lo:.0%} of the candidate starts scored R <= R_min = {cfg.r_min} (too hard: "
+                "hardly ever solved); lower r_min, or walk less far (horizon, sigma); R ~ "
+                "P(success) * gamma^(t-1) for a success at step t, so a task of long episodes "
+                "needs a lower band")
+    return (f"no new start in R_min = {cfg.r_min} < R < R_max = {cfg.r_max}: {hi:.0%} of the "
+            f"candidates above, {lo:.0%} below, the rest already in the pool")
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Alg. 1, l. 10-11: per-start return estimate and the filter
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 def returns_per_start(batch: ppo.Batch, n_starts: int, gamma: float, lam: float,
                       monte_carlo: bool = False) -> np.ndarray:
-    """(n_starts,) mean estimated return of the episodes that began at each start; NaN where none did."""
+    """(n_starts,) mean estimated return of the episodes that began at each start; NaN where none
+    did."""
     if not monte_carlo and batch.values is None:
-        # Trap: without the critic's values every lambda-return would be NaN and the filter would keep nothing
-        raise ValueError("returns_per_start: the batch has no critic values; call ppo.evaluate_values(critic, "
-                         "batch) first (or pass monte_carlo=True)")
+        # Trap: without the critic's values every lambda-return would be NaN and the filter would
+        # keep nothing
+        raise ValueError("returns_per_start: the batch has no critic values; call "
+                         "ppo.evaluate_values(critic, batch) first (or pass monte_carlo=True)")
     r_ep = ppo.episode_returns_at_t0(batch, gamma, lam, monte_carlo)
     idx = np.asarray(batch.ep_start, dtype=np.int64)
     ok = (idx >= 0) & np.isfinite(r_ep)
@@ -306,38 +327,43 @@ def returns_per_start(batch: ppo.Batch, n_starts: int, gamma: float, lam: float,
         return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
-def select_starts(starts: np.ndarray, returns: np.ndarray, r_min: float, r_max: float) -> np.ndarray:
-    """Alg. 1, l. 11: the starts with R_min < R < R_max (strict; NaN, i.e. not evaluated, is dropped)."""
+def select_starts(starts: np.ndarray, returns: np.ndarray, r_min: float,
+                  r_max: float) -> np.ndarray:
+    """Alg. 1, l. 11: the starts with R_min < R < R_max (strict; NaN, i.e. not evaluated, is
+    dropped)."""
     with np.errstate(invalid="ignore"):
         keep = (returns > r_min) & (returns < r_max)
     return starts[keep]
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # One learner: actor-critic + its curriculum state
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 class RCGLearner:
-    """One actor-critic pair with its curriculum: `starts` (Alg. 1's starts[n], what the next SampleNearby grows
-    from) and `pool` (starts_old[n]); `good` is the last filter's result, `batch` the last rollouts."""
+    """One actor-critic pair with its curriculum: `starts` (Alg. 1's starts[n], what the next
+    SampleNearby grows from) and `pool` (starts_old[n]); `good` is the last filter's result, `batch`
+    the last rollouts."""
 
-    def __init__(self, env_fn, ppo_cfg: ppo.PPOConfig, rcg_cfg: RCGConfig, seed_seq: np.random.SeedSequence):
+    def __init__(self, env_fn, ppo_cfg: ppo.PPOConfig, rcg_cfg: RCGConfig,
+                 seed_seq: np.random.SeedSequence):
         self.env = env_fn()
         self.ppo_cfg, self.cfg = ppo_cfg, rcg_cfg
         ss_torch, ss_np, ss_env = seed_seq.spawn(3)
-        self.gen = torch.Generator().manual_seed(int(ss_torch.generate_state(1, np.uint64)[0] >> np.uint64(1)))
+        torch_seed = int(ss_torch.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        self.gen = torch.Generator().manual_seed(torch_seed)
         self.rng = np.random.default_rng(ss_np)
         self.env.reset(seed=int(ss_env.generate_state(1)[0]))
         base = self.env.unwrapped
-        self.agent = ppo.make_agent(self.env.observation_space.shape[0], self.env.action_space.shape[0],
-                                    ppo_cfg, self.gen)
+        obs_dim, act_dim = self.env.observation_space.shape[0], self.env.action_space.shape[0]
+        self.agent = ppo.make_agent(obs_dim, act_dim, ppo_cfg, self.gen)
         goal = np.asarray(base.goal_starts(), dtype=np.float64)      # Alg. 1, l. 2-3
         self.pool = StartPool(goal.shape[1], rcg_cfg.dedup_decimals)
         self.pool.add(goal, 0)
         self.starts = goal.copy()
         self.good, self.batch = goal[:0], None  # this iteration's good starts; its rollouts
-        self.walk_stats: dict | None = None        # the last SampleNearby's counts (the plain path fills them)
+        self.walk_stats: dict | None = None        # the last SampleNearby's counts
         self.stalled = 0                           # iterations in a row without a new pool start
-        self.name = ""                             # how a warning names this learner ("learner 2" among m > 1)
+        self.name = ""                             # how a warning names it ("learner 2" of m > 1)
 
     def collect(self, iteration: int) -> dict:
         """Alg. 1, l. 6-12 for this learner; the PPO update is left to `update` (l. 13-14)."""
@@ -351,30 +377,34 @@ class RCGLearner:
         # the critic *before* this iteration's update
         ppo.evaluate_values(self.agent.critic, batch, self.ppo_cfg.bootstrap_truncation)
         lam = self.ppo_cfg.lam if cfg.start_lam is None else cfg.start_lam
-        rews = returns_per_start(batch, len(starts), self.ppo_cfg.gamma, lam, cfg.return_estimate == "mc")  # l. 10
+        mc = cfg.return_estimate == "mc"
+        rews = returns_per_start(batch, len(starts), self.ppo_cfg.gamma, lam, mc)   # l. 10
         good = select_starts(starts, rews, cfg.r_min, cfg.r_max)                 # l. 11
         n_added = self.pool.add(good, iteration)                                 # l. 12
         self.stalled = 0 if n_added else self.stalled + 1
         if cfg.stall_iterations and self.stalled == cfg.stall_iterations:
+            instant = sum(n == 1 and s for n, s in zip(batch.ep_len, batch.ep_success))
             eps = {"n": len(batch.ep_t0), "successes": int(np.sum(batch.ep_success)),
-                   "instant": int(sum(n == 1 and s for n, s in zip(batch.ep_len, batch.ep_success)))}
+                   "instant": int(instant)}
             who = f"RCG {self.name}" if self.name else "RCG"
-            warnings.warn(f"{who}: no new start in {self.stalled} iterations (pool {len(self.pool)}; a pool can "
-                          f"stall and grow again): {stall_reason(rews, cfg, self.walk_stats, eps)}", RuntimeWarning,
-                          stacklevel=2)
-        # An empty filter result would leave SampleNearby nothing to grow from: draw from the pool then.
+            why = stall_reason(rews, cfg, self.walk_stats, eps)
+            warnings.warn(f"{who}: no new start in {self.stalled} iterations (pool "
+                          f"{len(self.pool)}; a pool can stall and grow again): {why}",
+                          RuntimeWarning, stacklevel=2)
+        # An empty filter result would leave SampleNearby nothing to grow from: draw from the pool.
         self.starts = good if len(good) else self.pool.sample(max(1, cfg.n_old), self.rng)
         self.good, self.batch = good, batch
         evaluated = np.isfinite(rews)
         extra = {}
-        if cfg.start_lam is not None and cfg.return_estimate == "critic":  # good_frac under PPO's lambda as well
+        if cfg.start_lam is not None and cfg.return_estimate == "critic":  # and at PPO's lambda
             r_ppo = returns_per_start(batch, len(starts), self.ppo_cfg.gamma, self.ppo_cfg.lam)
             kept = select_starts(starts, r_ppo, cfg.r_min, cfg.r_max)
             extra["good_frac_ppo_lam"] = float(len(kept) / max(1, np.isfinite(r_ppo).sum()))
         return {"pool": len(self.pool), "good": len(good), "added": n_added, **extra,
                 "good_frac": float(len(good) / max(1, evaluated.sum())),
                 "train_success": float(np.mean(batch.ep_success)), "episodes": len(batch.ep_t0),
-                "steps": int(batch.obs.shape[0]), "mean_R": float(np.nanmean(rews)) if evaluated.any() else 0.0,
+                "steps": int(batch.obs.shape[0]),
+                "mean_R": float(np.nanmean(rews)) if evaluated.any() else 0.0,
                 "nearby_s": t1 - t0, "rollout_s": t2 - t1, "filter_s": time.perf_counter() - t2}
 
     def sample_nearby(self, starts: np.ndarray) -> np.ndarray:
@@ -383,20 +413,23 @@ class RCGLearner:
         return sample_nearby(self.env.unwrapped, starts, self.cfg, self.rng, self.walk_stats)
 
     def rollouts(self, starts: np.ndarray) -> ppo.Batch:
-        """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the batch end
-        cuts is bootstrapped (lanes.collect_from_starts). Equal batch lengths let update_learners update the m
-        models in one pass."""
-        return lanes.collect_from_starts(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng, starts)
+        """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the
+        batch end cuts is bootstrapped (lanes.collect_from_starts). Equal batch lengths let
+        update_learners update the m models in one pass."""
+        return lanes.collect_from_starts(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng,
+                                         starts)
 
     def update(self, lr_frac: float) -> dict:
-        """Alg. 1, l. 13-14: the PPO update on this iteration's batch (update_learners of this learner alone)."""
+        """Alg. 1, l. 13-14: the PPO update on this iteration's batch (update_learners of this
+        learner alone)."""
         return update_learners([self], lr_frac)[0]
 
-    # --- checkpointing: tensors and plain Python values only (torch.load(..., weights_only=True)) ---
+    # --- checkpointing: tensors and plain Python values (torch.load(..., weights_only=True)) ---
     def state_dict(self) -> dict:
         return {"agent": self.agent.state_dict(), "pool": self.pool.state_dict(),
                 "starts": torch.as_tensor(self.starts), "gen": self.gen.get_state(),
-                "rng": self.rng.bit_generator.state, "env_rng": self.env.unwrapped.np_random.bit_generator.state}
+                "rng": self.rng.bit_generator.state,
+                "env_rng": self.env.unwrapped.np_random.bit_generator.state}
 
     def load_state_dict(self, sd: dict) -> None:
         self.agent.load_state_dict(sd["agent"])
@@ -408,10 +441,10 @@ class RCGLearner:
 
 
 def update_learners(learners: list, lr_frac: float) -> list:
-    """Alg. 1, l. 13-14 for these learners at once (m = 1 included): ppo.ppo_update on their batches and minibatch
-    generators, all m models in one batched pass. -> their m statistics dicts."""
-    ups = ppo.ppo_update([ln.agent for ln in learners], [ln.batch for ln in learners], learners[0].ppo_cfg,
-                         [ln.gen for ln in learners], lr_frac)
+    """Alg. 1, l. 13-14 for these learners at once (m = 1 included): ppo.ppo_update on their batches
+    and minibatch generators, all m models in one batched pass. -> their m statistics dicts."""
+    ups = ppo.ppo_update([ln.agent for ln in learners], [ln.batch for ln in learners],
+                         learners[0].ppo_cfg, [ln.gen for ln in learners], lr_frac)
     for ln in learners:
         ln.batch = None
     return ups

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PLAIN = ["prcg_minimal/ppo.py", "prcg_minimal/lanes.py", "prcg_minimal/rcg.py", "prcg_minimal/swap.py",
-         "prcg_minimal/workers.py", "prcg_minimal/baselines.py",
+PLAIN = ["prcg_minimal/ppo.py", "prcg_minimal/plain_ppo.py", "prcg_minimal/lanes.py", "prcg_minimal/rcg.py",
+         "prcg_minimal/swap.py", "prcg_minimal/workers.py", "prcg_minimal/baselines.py",
          "prcg_minimal/evaluate.py", "prcg_minimal/ddpg_ai.py", "prcg_minimal/gap_toy.py", "envs/kuka_envs.py",
          "envs/point_env.py", "envs/start_state.py", "envs/pointmaze.py"]
 
@@ -91,10 +91,18 @@ def test_algorithm_modules_import_no_harness_or_speed_code(path):
     assert not bad, f"{path} imports {bad}"
 
 
-# Every module stays within 450 lines but two files a user copies alone: ppo.py (PPO and its rollout, the update of
-# m models in one batched pass, plain PPO's loop, checkpoint and config, and the numpy copy of the actor) and
-# kuka_envs.py (the arm and its three tasks).
-STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 580, "envs/kuka_envs.py": 850}
+# Every module stays within 450 lines but two files a user copies alone: ppo.py (the networks, the rollout storage,
+# GAE and the update of m models in one batched pass, under 500 lines) and kuka_envs.py (the arm and its three tasks).
+STANDALONE_LIMITS = {"prcg_minimal/ppo.py": 499, "envs/kuka_envs.py": 850}
+# The core a reader studies first reads like its anchors: lines of at most 100 characters.
+CORE = ["prcg_minimal/ppo.py", "prcg_minimal/plain_ppo.py", "prcg_minimal/lanes.py", "prcg_minimal/rcg.py",
+        "prcg_minimal/swap.py"]
+
+
+@pytest.mark.parametrize("path", CORE)
+def test_core_lines_are_at_most_100_characters(path):
+    long = [n for n, line in enumerate((ROOT / path).read_text().splitlines(), 1) if len(line) > 100]
+    assert not long, f"{path}: lines {long[:10]} are longer than 100 characters ({len(long)} in all)"
 
 
 def test_module_sizes():

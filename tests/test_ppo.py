@@ -10,7 +10,7 @@ import pytest
 import torch
 from toy_envs import CounterEnv, TrackEnv
 
-from prcg_minimal import ppo
+from prcg_minimal import plain_ppo, ppo
 
 
 class FirstFeature(torch.nn.Module):
@@ -91,19 +91,19 @@ def test_collect_cuts_and_bootstraps_and_continues():
     cfg = ppo.PPOConfig.tiny()
     agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
     env, rng = CounterEnv(limit=5), np.random.default_rng(0)
-    b, cursor = ppo.collect(agent, env, 7, rng, seed=0)
+    b, cursor = plain_ppo.collect(agent, env, 7, rng, seed=0)
     assert b.obs[:, 0].tolist() == [0, 1, 2, 3, 4, 0, 1]
     assert b.ends.tolist() == [False] * 4 + [True, False, True]  # truncation at 5, cut at 7
     assert not b.terminated.any()
     assert b.ep_complete == [True, False] and b.ep_return == [5.0, 2.0]
-    b2, _ = ppo.collect(agent, env, 3, rng, cursor=cursor)
+    b2, _ = plain_ppo.collect(agent, env, 3, rng, cursor=cursor)
     assert b2.obs[:, 0].tolist() == [2, 3, 4]  # the cut episode continues
     assert b2.ep_return == [5.0]  # the whole episode's return, carried across the cut
 
 
 def test_ppo_learns_a_trivial_continuous_task():
     cfg = ppo.PPOConfig.tiny(lr=3e-3, lr_schedule="constant", init_log_std=-0.5)
-    hist, agent = ppo.train(cfg, lambda: TrackEnv(), seed=0, total_steps=256 * 30, eval_every=256 * 30,
+    hist, agent = plain_ppo.train(cfg, lambda: TrackEnv(), seed=0, total_steps=256 * 30, eval_every=256 * 30,
                             eval_episodes=50, verbose=False)
     assert hist[0]["train_return"] < -0.5
     assert hist[-1]["eval_return"] > -0.05, hist[-1]
@@ -116,17 +116,17 @@ def _strip_times(hist):
 
 def test_two_runs_with_the_same_seed_are_identical(tmp_path):
     cfg = ppo.PPOConfig.tiny()
-    runs = [ppo.train(cfg, lambda: TrackEnv(horizon=3), seed=3, total_steps=600, eval_every=300,
+    runs = [plain_ppo.train(cfg, lambda: TrackEnv(horizon=3), seed=3, total_steps=600, eval_every=300,
                       verbose=False) for _ in range(2)]
     assert _strip_times(runs[0][0]) == _strip_times(runs[1][0])
     for a, b in zip(runs[0][1].state_dict()["actor"].values(), runs[1][1].state_dict()["actor"].values()):
         assert torch.equal(a, b)
-    other, _ = ppo.train(cfg, lambda: TrackEnv(horizon=3), seed=4, total_steps=600, verbose=False)
+    other, _ = plain_ppo.train(cfg, lambda: TrackEnv(horizon=3), seed=4, total_steps=600, verbose=False)
     assert _strip_times(other) != _strip_times(runs[0][0])
 
 
 def test_run_folder_and_weights_only_checkpoint(tmp_path):
-    ppo.train(ppo.PPOConfig.tiny(), lambda: TrackEnv(), seed=0, total_steps=512, out_dir=tmp_path,
+    plain_ppo.train(ppo.PPOConfig.tiny(), lambda: TrackEnv(), seed=0, total_steps=512, out_dir=tmp_path,
               verbose=False)
     assert (tmp_path / "config.json").exists()
     lines = (tmp_path / "progress.csv").read_text().splitlines()
@@ -140,7 +140,7 @@ def test_run_folder_and_weights_only_checkpoint(tmp_path):
 def test_update_logs_the_usual_statistics():
     cfg = ppo.PPOConfig.tiny()
     agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
-    b, _ = ppo.collect(agent, TrackEnv(horizon=4), 256, np.random.default_rng(0), seed=0)
+    b, _ = plain_ppo.collect(agent, TrackEnv(horizon=4), 256, np.random.default_rng(0), seed=0)
     (stats,) = ppo.ppo_update([agent], [b], cfg, [torch.Generator().manual_seed(0)])
     assert set(stats) == {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "explained_var"}
     assert stats["approx_kl"] >= 0 and 0 <= stats["clip_frac"] <= 1
@@ -176,7 +176,7 @@ def _definition_update(agent, batch, cfg, gen, lr_frac=1.0):
 
 def _models(m, cfg, seed=0):
     agents = [ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(seed + n)) for n in range(m)]
-    batches = [ppo.collect(a, TrackEnv(horizon=4 + n), cfg.batch_steps, np.random.default_rng(n), seed=n)[0]
+    batches = [plain_ppo.collect(a, TrackEnv(horizon=4 + n), cfg.batch_steps, np.random.default_rng(n), seed=n)[0]
                for n, a in enumerate(agents)]
     return agents, batches
 
@@ -269,11 +269,11 @@ def test_bad_config_raises(kw, match):
         ppo.PPOConfig(**kw)
 
 
-def test_ppo_runs_alone_in_an_empty_folder(standalone):
-    out = standalone(["prcg_minimal/ppo.py"], (
-        "import gymnasium as gym, torch, ppo\n"
+def test_plain_ppo_runs_with_ppo_alone_in_an_empty_folder(standalone):
+    out = standalone(["prcg_minimal/plain_ppo.py", "prcg_minimal/ppo.py"], (
+        "import gymnasium as gym, torch, plain_ppo, ppo\n"
         "torch.set_num_threads(1)\n"
-        "h, _ = ppo.train(ppo.PPOConfig.tiny(), lambda: gym.make('Pendulum-v1'), seed=0, total_steps=512,\n"
+        "h, _ = plain_ppo.train(ppo.PPOConfig.tiny(), lambda: gym.make('Pendulum-v1'), seed=0, total_steps=512,\n"
         "                 eval_every=512, eval_episodes=1, verbose=False)\n"
         "print('ok', len(h), round(h[-1]['eval_return'], 1))\n"))
     assert out.startswith("ok 2 ")

@@ -16,11 +16,12 @@ def test_rcg_with_ppo_alone(standalone):
 
 
 def test_batched_update_with_ppo_alone(standalone):
-    out = standalone(["prcg_minimal/ppo.py", "envs/point_env.py"], POINT + (
-        "import numpy as np, ppo\n"
-        "cfg = ppo.PPOConfig.tiny()\n"
+    out = standalone(["prcg_minimal/ppo.py"], (
+        "import numpy as np, torch, ppo\n"
+        "cfg, rng, ends = ppo.PPOConfig.tiny(), np.random.default_rng(0), np.arange(256) % 8 == 7\n"
         "agents = [ppo.make_agent(4, 2, cfg, torch.Generator().manual_seed(n)) for n in range(2)]\n"
-        "bs = [ppo.collect(a, env_fn(), 256, np.random.default_rng(n), seed=n)[0] for n, a in enumerate(agents)]\n"
+        "obs, act, rew = rng.normal(size=(256, 4)), rng.normal(size=(256, 2)), rng.normal(size=256)\n"
+        "bs = [ppo.batch_of(a, obs, act, rew, ends, ends, obs, np.zeros(256, bool)) for a in agents]\n"
         "st = ppo.ppo_update(agents, bs, cfg, [torch.Generator().manual_seed(n) for n in range(2)])\n"
         "print('ok', len(st))\n"))
     assert out.strip().endswith("ok 2")

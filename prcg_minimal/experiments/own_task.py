@@ -2,7 +2,7 @@
 registry.MAZES): plain PPO from the far start, plain PPO from uniform starts, RCG and PRCG(4,20) at one budget of
 env steps, judged from the far start and from uniform starts.
 
-Project dependencies: prcg_minimal.ppo, prcg_minimal.evaluate; prcg_minimal.experiments.registry, .runs, .stats,
+Project dependencies: prcg_minimal.plain_ppo, prcg_minimal.evaluate; prcg_minimal.experiments.registry, .runs, .stats,
 .csvio, .provenance; envs (the prcg/PointMaze tasks and their start distributions, envs/pointmaze.py).
 
     rows = own_task.train_arm("rcg", seed=0, budget=own_task.BUDGET, out="runs/pointmaze")   # one run
@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prcg_minimal import evaluate, ppo
+from prcg_minimal import evaluate, plain_ppo
 from prcg_minimal.experiments import csvio, provenance, registry, runs, stats
 
 TASK = "pointmaze"  # the default maze task; registry.MAZES lists them
@@ -86,8 +86,8 @@ def train_arm(arm: str, seed: int, budget: int, out: str | Path, verbose: bool =
     if arm.startswith("ppo"):
         start = arm.split("-")[1]
         cfg = registry.ppo_config(task, tiny)
-        hist, agent = ppo.train(cfg, lambda: gym.make(registry.TASKS[task], start=start), seed, budget,
-                                verbose=verbose)
+        hist, agent = plain_ppo.train(cfg, lambda: gym.make(registry.TASKS[task], start=start), seed, budget,
+                                      verbose=verbose)
         train_s = time.perf_counter() - t0
         folder.mkdir(parents=True, exist_ok=True)
         torch.save({"actor": agent.actor.state_dict()}, folder / "actor.pt")
