@@ -184,6 +184,7 @@ def main(argv=None) -> None:
     d.add_argument("--out", default="runs/demo-ppo")
     d.set_defaults(fn=_demo_ppo)
 
+    from prcg_minimal.evaluate import SELECT_EPISODES
     from prcg_minimal.experiments.registry import METHODS, TASKS  # cheap: names only
 
     t = sub.add_parser("train", help="train a method on a task into a run folder")
@@ -219,9 +220,9 @@ def main(argv=None) -> None:
     e.add_argument("--fidelity", choices=["kinematic", "physics"], default=None, help="default: the run's")
     e.add_argument("--model", default=None, help="only this policy ('0', '1', 'ens', 'global', ...); default: all")
     e.add_argument("--out", default=None, help="CSV for a policies.npz evaluation (default: print only)")
-    e.add_argument("--select-episodes", type=_positive, default=100,
-                   help="selection episodes per level for a best-of-m choice from a checkpoint (default 100, as the "
-                        "export and `render` choose); never test episodes")
+    e.add_argument("--select-episodes", type=_positive, default=SELECT_EPISODES,
+                   help=f"selection episodes per level for a best-of-m choice from a checkpoint (default "
+                        f"{SELECT_EPISODES}, as the export and `render` choose); never test episodes")
     e.set_defaults(fn=_evaluate)
     e = sub.add_parser("render", help="one test episode of a run folder's policy as a GIF")
     e.add_argument("--run", required=True, help="run folder with checkpoint.pt or policies.npz")
@@ -229,9 +230,9 @@ def main(argv=None) -> None:
     e.add_argument("--experiment", type=int, default=1, help="1..6: the episode starts at its first test start")
     e.add_argument("--fidelity", choices=["kinematic", "physics"], default=None, help="default: the run's")
     e.add_argument("--out", default=None, help="GIF path (default: RUNNAME_MODEL_expE.gif here)")
-    e.add_argument("--select-episodes", type=_positive, default=100,
-                   help="selection episodes per level for a best-of-m choice from a checkpoint (default 100, as the "
-                        "export and `evaluate` choose)")
+    e.add_argument("--select-episodes", type=_positive, default=SELECT_EPISODES,
+                   help=f"selection episodes per level for a best-of-m choice from a checkpoint (default "
+                        f"{SELECT_EPISODES}, as the export and `evaluate` choose)")
     e.set_defaults(fn=_render)
     r = sub.add_parser("reproduce", help="train/resume, evaluate and plot the runs of one figure (notebooks 03-07)")
     r.add_argument("figure", choices=["rcg_bias", "initial_positions", "learning_curves", "parameter_search",

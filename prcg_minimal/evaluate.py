@@ -29,6 +29,7 @@ import numpy as np
 EXPERIMENTS = {1: ("near", False), 2: ("mid", False), 3: ("far", False),
                4: ("near", True), 5: ("mid", True), 6: ("far", True)}
 LEVELS = ("near", "mid", "far")
+SELECT_EPISODES = 100  # selection episodes per level of a best-of-m choice: the export's, evaluate's, render's
 TEST_SEED, SELECT_SEED = 10**6, 2 * 10**6
 
 

@@ -172,3 +172,21 @@ def test_reproduce_cli_bad_input(tmp_path, monkeypatch, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(["reproduce", "fig9"])
     assert exc.value.code == 2 and "invalid choice: 'fig9'" in capsys.readouterr().err
+
+
+def test_export_evaluate_and_render_choose_on_as_many_selection_episodes(tmp_path, monkeypatch):
+    """One rule for a best-of-m choice: the export (whatever its --episodes), `evaluate` and `render` score the
+    models on evaluate.SELECT_EPISODES selection episodes per level."""
+    from prcg_minimal import evaluate
+    from prcg_minimal.experiments import replay
+
+    seen = []
+    real = runs.selection_scores
+    monkeypatch.setattr(runs, "selection_scores", lambda *a: seen.append(a[-1]) or real(*a))
+    spec = reproduce.specs("initial_positions", 1, ["point"], 2, tiny=True)[2]  # PRCG(4,20): best of 4
+    runs.train_run("point", "prcg", tmp_path / "run", seed=0, m=4, K=20, iterations=2, eval_every=0, tiny=True,
+                   verbose=False)
+    reproduce.export(spec, tmp_path / "run", tmp_path / "res", episodes=3, physics_episodes=0, verbose=False)
+    assert seen == [evaluate.SELECT_EPISODES]
+    assert replay._policies_of.__defaults__[-1] == evaluate.SELECT_EPISODES  # render's and evaluate's choice
+    assert runs.evaluate_run.__kwdefaults__ is None and runs.evaluate_run.__defaults__[-1] == evaluate.SELECT_EPISODES

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from prcg_minimal import evaluate
 from prcg_minimal.experiments import policy_file
 
 POLICY_FILE = "policies.npz"
@@ -40,7 +41,7 @@ def _pick(policies: dict, model: str | None) -> dict:
     return {model: policies[model]}
 
 
-SELECT_EPISODES = 100  # selection episodes per level of a best-of-m choice: the export's, and the CLI's default
+SELECT_EPISODES = evaluate.SELECT_EPISODES  # per level, for a best-of-m choice: the one rule (evaluate.py)
 
 
 def _policies_of(run: Path, command: str, fidelity: str | None, n_select: int = SELECT_EPISODES) -> tuple[dict, dict]:

@@ -181,14 +181,15 @@ def selection_scores(method: str, task: str, fidelity: str, pols: dict, n_episod
 
 def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = None, verbose: bool = True,
                  only: str | None = None, reported: str | None = None, selection: dict | None = None,
-                 write: bool = True, select_episodes: int | None = None) -> list:
+                 write: bool = True, select_episodes: int = evaluate.SELECT_EPISODES) -> list:
     """Evaluate every final policy of a run folder on Experiments 1-6 (test episodes) in one fidelity. Returns one
     row per policy: success rate exp{e}, episodes n{e} and outcomes out{e} ('0'/'1' per test episode, in order:
     episode i is the same start and object pose in both fidelities), its selection score, and whether it is the
     reported policy (`reported_policy`: best of m on the selection episodes, which share none with the test set,
     scored in the run's training fidelity; or the ensemble / ARCG global policy). reported and selection given
-    (e.g. from the kinematic evaluation) skip the selection; select_episodes: selection episodes per level (None:
-    n_episodes). only: evaluate just this policy.
+    (e.g. from the kinematic evaluation) skip the selection; select_episodes: selection episodes per level
+    (evaluate.SELECT_EPISODES, whatever n_episodes is: the export, `evaluate` and `render` choose alike).
+    only: evaluate just this policy.
     Writes evaluation_{fidelity}.csv in the run folder when write is True."""
     run = Path(run)
     ld = load_run(run)
@@ -200,7 +201,7 @@ def evaluate_run(run: str | Path, n_episodes: int = 100, fidelity: str | None = 
     if selection is None:
         selection = {} if only is not None else selection_scores(ld.info["method"], ld.info["task"],
                                                                  ld.info["fidelity"], pols,
-                                                                 select_episodes or n_episodes)
+                                                                 select_episodes)
     if reported is None:
         reported = only or reported_policy(ld.info["method"], list(pols),
                                            [selection[n] for n in pols] if selection else None)
