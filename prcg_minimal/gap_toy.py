@@ -33,16 +33,14 @@ Pseudocode (GAP, Im et al. 2016, "Generative Adversarial Parallelization"; m = 1
 Metrics (Srivastava et al. 2017, VEEGAN, Sec. 5.1, on the Metz et al. 2016 ring): a sample is
 "high quality" when it lies within 3 std of its nearest mode; quality = share of such samples; a mode
 is covered when at least `min_mode_share` of all samples are high-quality samples nearest to it. We add
-"modes reached" (a mode is the nearest mode of at least that share of samples, however far): with
-std = 0.02 a hopping GAN is often too blurred to be high quality anywhere, and this still shows collapse.
+"modes reached" (a mode is the nearest mode of at least that share of samples, however far), which still
+counts the modes of a generator too blurred for any sample to be high quality.
 
 Settings: the ring, the generator and the optimizer as we read Metz et al. 2016, App. A (G: 2 ReLU layers
 of 128 on a 256-d Gaussian latent; Adam, beta1 0.5). Ours, not theirs: a 2-layer discriminator that learns
-faster than the generator (lr_d 1e-3, lr_g 3e-4), batch 256, 5000 steps, the non-saturating G loss. Why: with
-Metz's discriminator a plain GAN stayed blurred, no sample near a mode, so "modes covered" read 0 for every
-method and said nothing; with ours a plain GAN collapses sharply onto one or two modes, the picture GAP is
-meant to fix (docs/design.md has the probes that chose it). The experiment's runner, files and CLI are
-experiments/gap_eval.py.
+faster than the generator (lr_d 1e-3, lr_g 3e-4), batch 256, 5000 steps, the non-saturating G loss, chosen so
+that a plain GAN collapses sharply onto a few modes, the picture GAP is meant to fix (docs/design.md says why and
+how they were chosen). The experiment's runner, files and CLI are experiments/gap_eval.py.
 
 Randomness: one seed -> four torch.Generators (init, data+latents, pairing, evaluation latents), so a
 GAN run (K = 0) and a GAP run of the same seed start from the same weights and see the same data until

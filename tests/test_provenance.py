@@ -3,6 +3,7 @@ import json
 
 import pytest
 
+from prcg_minimal import ppo, rcg
 from prcg_minimal.experiments import provenance, registry, reproduce
 
 
@@ -84,19 +85,52 @@ def test_recorded_runs_and_runs_known_only_from_their_export_commit_are_not_mixe
     provenance.check_poolable("key RCG", [b, _export(tmp_path, "c", 8, source="export-commit")])
 
 
-@pytest.mark.parametrize("task, run", [("key", "key_prcg-m4-K20_it200_s0"), ("grasp", "grasp_rcg-m1_it500_s0")])
-def test_the_registry_still_gives_the_kuka_tasks_the_settings_their_runs_recorded(task, run):
-    """The figures' settings stay what the pinned runs trained with, whatever the defaults for a task of one's own
-    became: every RCG and PPO field a recorded run holds has the same value in the registry's config today, and the
-    walks stop at a success (the pinned code knew no other walk)."""
-    from dataclasses import asdict
+RECORDED = [("key", "prcg", "key_prcg-m4-K20_it200_s0"), ("grasp", "rcg", "grasp_rcg-m1_it500_s0"),
+            ("grasp", "prcg", "grasp_prcg-m4-K20_it500_s0"), ("door", "prcg", "door_prcg-m4-K20_it200_s0"),
+            ("door", "rcg", "door_rcg-m1_it200_s0")]
 
+
+def _recorded(run: str) -> dict:
+    """A committed run's provenance: recorded at training, or (the door's, exported before recording began) the
+    settings its export commit's code defined."""
     from conftest import ROOT
     prov = json.loads((ROOT / "results" / "runs" / run / "provenance.json").read_text())
-    assert prov["source"] == "recorded"
-    for name, cfg in (("rcg", registry.rcg_config(task)), ("ppo", registry.ppo_config(task))):
+    assert prov["source"] == ("export-commit" if run.startswith("door") else "recorded")
+    return prov
+
+
+@pytest.mark.parametrize("task, method, run", RECORDED)
+def test_the_registry_still_gives_the_kuka_tasks_the_settings_their_runs_recorded(task, method, run):
+    """The figures' settings stay what the pinned runs trained with, whatever the defaults for a task of one's own
+    became: every PRCG, RCG and PPO field a recorded run holds has the same value in the registry's config today
+    (PRCGConfig's m and K through the method's defaults), the env the registry makes records what the run's env
+    recorded, and the walks stop at a success (the pinned code knew no other walk)."""
+    from dataclasses import asdict
+
+    prov = _recorded(run)
+    rec = prov["configs"]
+    prcg = registry.method_config(method, None, None, rec["prcg"]["iterations"])
+    for name, cfg in (("prcg", prcg), ("rcg", registry.rcg_config(task)), ("ppo", registry.ppo_config(task))):
         now = json.loads(json.dumps(asdict(cfg)))
-        common = set(now) & set(prov["configs"][name])
-        assert len(common) >= 8
-        assert {k: now[k] for k in common} == {k: prov["configs"][name][k] for k in common}, name
+        common = set(now) & set(rec[name])
+        assert len(common) >= (4 if name == "prcg" else 8)
+        assert {k: now[k] for k in common} == {k: rec[name][k] for k in common}, name
+    env = registry.env_fn_for(task)()
+    assert json.loads(json.dumps(provenance.env_record(env))) == prov["env"]
+    env.close()
     assert registry.rcg_config(task).walk_through_success is False
+
+
+def test_the_bare_configs_differ_from_the_recorded_runs_in_the_documented_fields_only():
+    """PPOConfig() and RCGConfig() (a task of one's own) depart from what the KUKA runs recorded only where the
+    docs say: PPO's time-limit bootstrap (the figures' runs make the time limit the horizon), RCG's band and walk
+    rule (Florensa's defaults against PAPER_FILTER). A changed bare default shows here."""
+    from dataclasses import asdict
+
+    rec = _recorded("key_prcg-m4-K20_it200_s0")["configs"]
+    for cfg, name, allowed in ((ppo.PPOConfig(), "ppo", {"bootstrap_truncation"}),
+                               (rcg.RCGConfig(), "rcg", {"r_min", "r_max"})):
+        now = json.loads(json.dumps(asdict(cfg)))
+        differ = {k for k in set(now) & set(rec[name]) if now[k] != rec[name][k]}
+        assert differ == allowed, (name, differ)
+    assert rcg.RCGConfig().walk_through_success is True  # a field the pinned runs did not have (PAPER_FILTER: off)

@@ -142,31 +142,38 @@ def method_config(name: str, m: int | None, K: int | None, iterations: int) -> s
 # ---------------------------------------------------------------------------------------------------
 # Figures: their runs and the paper's claims as differences a - b over the experiments each names
 # ---------------------------------------------------------------------------------------------------
-MAIN = [("rcg", 1, None), ("prcg", 2, 20), ("prcg", 4, 20)]
+K_PAPER = swap.PRCGConfig.K    # the paper's exchange period, 20 (PRCG Sec. 5.2)
+K_ARCG = METHODS["arcg"].K     # ARCG's synchronisation period, 10
+MAIN = [("rcg", 1, None), ("prcg", 2, K_PAPER), ("prcg", 4, K_PAPER)]
 FIGURES = {
     "rcg_bias": {"tasks": ("grasp",), "methods": [("rcg", 1, None)]},
     # the control RCG best-of-4 (4 RCG pools, no swaps) tells how much of the spread is having 4 pools at all
     "initial_positions": {"tasks": ("grasp", "door", "key"), "methods": MAIN + [("rcg-best", 4, None)]},
     "learning_curves": {"tasks": ("grasp", "door", "key"),
-                        "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, 10), ("rcg-best", 4, None)]},
+                        "methods": MAIN + [("ensemble", 2, None), ("arcg", 2, K_ARCG), ("rcg-best", 4, None)]},
     "parameter_search": {"tasks": ("grasp", "door", "key"), "iterations": 100,
-                         "methods": [("rcg", 1, None)] + [("prcg", 4, K) for K in (5, 10, 20, 50)]},
+                         "methods": [("rcg", 1, None)] + [("prcg", 4, k) for k in (5, 10, 20, 50)]},
     "training_strategies": {"tasks": ("grasp", "door", "key"),
-                            "methods": [("prcg", 4, 20), ("prcg-i", 4, 20), ("prcg-ci", 4, 20), ("rcg-ci", 4, None)]},
+                            "methods": [("prcg", 4, K_PAPER), ("prcg-i", 4, K_PAPER), ("prcg-ci", 4, K_PAPER),
+                                        ("rcg-ci", 4, None)]},
 }
+# the compared arms by the names their configs give them (label), so that a changed K renames them everywhere
+_RCG, _BEST4 = label("rcg"), label("rcg-best", 4)
+_PRCG2, _PRCG4 = label("prcg", 2, K_PAPER), label("prcg", 4, K_PAPER)
 COMPARE = {
-    "initial_positions": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
-                          ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6))],  # the control: 4 pools without swaps
-    "learning_curves": [("PRCG(4,20)", "RCG", (2, 3, 5, 6)), ("PRCG(2,20)", "RCG", (2, 3, 5, 6)),
-                        ("PRCG(4,20)", "Ensemble(2)", (1, 2, 3, 4, 5, 6)),
-                        ("PRCG(4,20)", "ARCG(2,10)", (1, 2, 3, 4, 5, 6)),
+    "initial_positions": [(_PRCG4, _RCG, (2, 3, 5, 6)), (_PRCG2, _RCG, (2, 3, 5, 6)),
+                          (_PRCG4, _BEST4, (2, 3, 5, 6))],  # the control: 4 pools without swaps
+    "learning_curves": [(_PRCG4, _RCG, (2, 3, 5, 6)), (_PRCG2, _RCG, (2, 3, 5, 6)),
+                        (_PRCG4, label("ensemble"), (1, 2, 3, 4, 5, 6)),
+                        (_PRCG4, label("arcg", 2, K_ARCG), (1, 2, 3, 4, 5, 6)),
                         # the control: does swapping add anything to training 4 models and keeping the best?
-                        ("PRCG(4,20)", "RCG best-of-4", (2, 3, 5, 6)),
+                        (_PRCG4, _BEST4, (2, 3, 5, 6)),
                         # having four models without any swap, against one
-                        ("RCG best-of-4", "RCG", (2, 3, 5, 6))],
-    "parameter_search": [(f"PRCG(4,{K})", "RCG", (4, 5)) for K in (5, 10, 20, 50)],
-    "training_strategies": [("PRCG(4,20)", "PRCG(4,20)-i", (3, 6)), ("PRCG(4,20)", "PRCG(4,20)-ci", (3, 6)),
-                            ("PRCG(4,20)", "RCG(4)-ci", (3, 6))],
+                        (_BEST4, _RCG, (2, 3, 5, 6))],
+    "parameter_search": [(label("prcg", 4, k), _RCG, (4, 5)) for k in (5, 10, 20, 50)],
+    "training_strategies": [(_PRCG4, label("prcg-i", 4, K_PAPER), (3, 6)),
+                            (_PRCG4, label("prcg-ci", 4, K_PAPER), (3, 6)),
+                            (_PRCG4, label("rcg-ci", 4), (3, 6))],
 }
 
 
