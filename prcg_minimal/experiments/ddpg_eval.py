@@ -1,7 +1,8 @@
 """Sample efficiency of DDPG, DDPG-AI, P-DDPG-AI(4, 20) and the 4-model no-swap control (PRCG Sec. 5.2, Q4).
 
 Project dependencies: prcg_minimal.ddpg_ai (training; sweep and load_curves here write and read its curves),
-prcg_minimal.experiments.stats (iqm, bootstrap_ci, diff_ci: run-level IQM and 95% percentile bootstrap over runs).
+prcg_minimal.experiments.stats (iqm, bootstrap_ci, diff_ci: run-level IQM and 95% percentile bootstrap over runs),
+.csvio (the CSVs it writes).
 
 At a budget of 50k env steps per model every method ends at the task's ceiling, so final returns cannot
 separate them. What differs is how soon they get there. Two numbers per run (one training seed), computed
@@ -43,6 +44,7 @@ import numpy as np
 
 from prcg_minimal import ddpg_ai
 from prcg_minimal.ddpg_ai import METHODS, NO_SWAP, DDPGConfig
+from prcg_minimal.experiments import csvio
 from prcg_minimal.experiments.stats import bootstrap_ci, diff_ci
 
 ENVS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5")
@@ -174,14 +176,6 @@ def format_tables(rows: list[dict], diffs: list[dict]) -> str:
     return "\n".join(out)
 
 
-def write_csv(path: Path, rows: list[dict]):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-
 # ---- full-scale runs: seed-major so that whatever finishes covers every method ----
 def finished(run: str, cfg: DDPGConfig) -> bool:
     """run holds a run of cfg (epochs aside) with at least cfg.epochs epochs in its progress.csv."""
@@ -217,7 +211,7 @@ def sweep(out_dir: str, results_csv: str, env_ids, methods, seeds, epochs: int, 
                         rows += [{"env_id": c["env_id"], "method": label, "seed": c["seed"], **h}
                                  for h in hist[:epochs]]
                 os.makedirs(os.path.dirname(results_csv) or ".", exist_ok=True)
-                write_csv(Path(results_csv), rows)
+                csvio.write_rows(results_csv, rows)
 
 
 def run_extra(env_id: str, seeds, out_dir: str = "runs/ddpg_se", root: Path = ROOT):
@@ -257,8 +251,8 @@ def main():
         ap.exit(2, f"ddpg_eval: no curves found: {', '.join(COMMITTED)} under {ROOT}\n")
     rows, diffs = tables(curves)
     print(format_tables(rows, diffs))
-    write_csv(Path(a.out), rows)
-    write_csv(Path(a.out).with_name(Path(a.out).stem + "_diffs.csv"), diffs)
+    csvio.write_rows(a.out, rows)
+    csvio.write_rows(Path(a.out).with_name(Path(a.out).stem + "_diffs.csv"), diffs)
 
 
 if __name__ == "__main__":

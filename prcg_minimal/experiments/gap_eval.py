@@ -1,6 +1,6 @@
 """The GAN vs GAP experiment of notebook 00: runs of gap_toy.py over seeds and K, their files, and the readers.
 
-Project dependencies: prcg_minimal.gap_toy.
+Project dependencies: prcg_minimal.gap_toy; prcg_minimal.experiments.csvio.
 
     run_experiment(cfg, seeds, out_dir, ks)   GAN (K = 0) and GAP at each K, every seed: config.json, curves.csv,
                                               snapshots.csv in out_dir (results/gap_toy/), run folders in runs_dir
@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from prcg_minimal import gap_toy as gt
+from prcg_minimal.experiments import csvio
 from prcg_minimal.gap_toy import GapToyConfig
 
 
@@ -28,12 +29,11 @@ def write_run(run_dir: Path, cfg: GapToyConfig, seed: int, h: dict, pop: gt.Popu
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps({**asdict(cfg), "seed": seed}, indent=1))
-    with open(run_dir / "progress.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["step", "best", *[f"{k}_{i}" for k in (*gt.METRICS, "d_id") for i in range(cfg.m)]])
-        for t in range(len(h["step"])):
-            w.writerow([h["step"][t], h["best"][t], *h["modes_covered"][t], *h["modes_reached"][t],
-                        *[f"{q:.4f}" for q in h["hq_share"][t]], *h["d_id"][t]])
+    keys = ["step", "best", *[f"{k}_{i}" for k in (*gt.METRICS, "d_id") for i in range(cfg.m)]]
+    rows = [dict(zip(keys, [h["step"][t], h["best"][t], *h["modes_covered"][t], *h["modes_reached"][t],
+                            *[f"{q:.4f}" for q in h["hq_share"][t]], *h["d_id"][t]]))
+            for t in range(len(h["step"]))]
+    csvio.write_rows(run_dir / "progress.csv", rows)
     torch.save({"seed": seed, "step": h["step"][-1], "d_id": list(pop.d_id),
                 "generators": [g.state_dict() for g in pop.G],
                 "discriminators": [d.state_dict() for d in pop.D],
@@ -64,29 +64,30 @@ def run_experiment(cfg: GapToyConfig, seeds, out_dir, ks=None, runs_dir=None, sn
     (out / "config.json").write_text(json.dumps(meta, indent=1))
     methods = {method_name(k): replace(cfg, swap_every=k) for k in [0, *ks]}
     wall, cpu0 = time.time(), time.process_time()
-    with open(out / "curves.csv", "w", newline="") as fc, open(out / "snapshots.csv", "w", newline="") as fs:
-        wc, ws = csv.writer(fc), csv.writer(fs)
-        wc.writerow(["method", "seed", "step", "generator", *gt.METRICS, "selected"])
-        ws.writerow(["method", "step", "generator", "x", "y"])
-        for seed in seeds:
-            for name, c in methods.items():
-                run = None if runs_dir is None else Path(runs_dir) / f"{name.replace(' ', '_')}_seed{seed}"
-                cpu = time.process_time()
-                h, pop = gt.train(c, seed, snapshot_steps if seed == seeds[0] else (), n_snapshot)
-                if run is not None:
-                    write_run(run, c, seed, h, pop)
-                for t, step in enumerate(h["step"]):
-                    for i in range(c.m):
-                        wc.writerow([name, seed, step, i, h["modes_covered"][t][i], h["modes_reached"][t][i],
-                                     f"{h['hq_share'][t][i]:.4f}", int(h["best"][t] == i)])
-                for step, per_gen in h["snapshots"].items():
-                    for i, pts in enumerate(per_gen):
-                        ws.writerows([name, step, i, f"{x:.3f}", f"{y:.3f}"] for x, y in pts)
-                b, cov = h["best"][-1], h["modes_covered"][-1]
-                log(f"{name} seed {seed}: final modes covered per generator {cov}, best {cov[b]} "
-                    f"(hq {h['hq_share'][-1][b]:.3f}); hq per generator {[round(q, 3) for q in h['hq_share'][-1]]}; "
-                    f"{time.process_time() - cpu:.0f} s CPU")
-                fc.flush()
+    curves, snapshots = [], []
+    for seed in seeds:
+        for name, c in methods.items():
+            run = None if runs_dir is None else Path(runs_dir) / f"{name.replace(' ', '_')}_seed{seed}"
+            cpu = time.process_time()
+            h, pop = gt.train(c, seed, snapshot_steps if seed == seeds[0] else (), n_snapshot)
+            if run is not None:
+                write_run(run, c, seed, h, pop)
+            for t, step in enumerate(h["step"]):
+                for i in range(c.m):
+                    curves.append({"method": name, "seed": seed, "step": step, "generator": i,
+                                   "modes_covered": h["modes_covered"][t][i], "modes_reached": h["modes_reached"][t][i],
+                                   "hq_share": f"{h['hq_share'][t][i]:.4f}", "selected": int(h["best"][t] == i)})
+            for step, per_gen in h["snapshots"].items():
+                for i, pts in enumerate(per_gen):
+                    snapshots += [{"method": name, "step": step, "generator": i, "x": f"{x:.3f}", "y": f"{y:.3f}"}
+                                  for x, y in pts]
+            b, cov = h["best"][-1], h["modes_covered"][-1]
+            log(f"{name} seed {seed}: final modes covered per generator {cov}, best {cov[b]} "
+                f"(hq {h['hq_share'][-1][b]:.3f}); hq per generator {[round(q, 3) for q in h['hq_share'][-1]]}; "
+                f"{time.process_time() - cpu:.0f} s CPU")
+            # written after every run, so that an interrupted experiment leaves the runs it finished
+            csvio.write_rows(out / "curves.csv", curves)
+            csvio.write_rows(out / "snapshots.csv", snapshots)
     meta.update(wall_s=round(time.time() - wall), cpu_s=round(time.process_time() - cpu0))
     (out / "config.json").write_text(json.dumps(meta, indent=1))
     return load_curves(out)
