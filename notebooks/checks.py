@@ -154,23 +154,22 @@ def actor_input_width(answer, method: str = "ddpg-ai", env_id: str = "InvertedPe
                                       f"{cfg.z_width} = {truth}")
 
 
-def _always_successful(env, base, goal, rng, tries: int = 40) -> bool:
-    """Whether is_success held at every one of `tries` feasible starts drawn ever further from the goal, and after
-    random steps from them."""
+def _success_share(env, base, goal, rng, tries: int = 200) -> tuple[int, int]:
+    """(successes, feasible states tried): is_success at feasible starts drawn ever further from the goal (a
+    Gaussian of std 0.05 to 2 in every coordinate, cycling) and after a few random steps from each."""
+    hits = seen = 0
     for k in range(tries):
-        c = goal[k % len(goal)] + rng.normal(0.0, 0.05 * (k + 1), goal.shape[1])
+        c = goal[k % len(goal)] + rng.normal(0.0, 0.05 * (k % 40 + 1), goal.shape[1])
         if not base.is_feasible(c):
             continue
         _, info = env.reset(options={"start": c})
-        if not info.get("is_success", False):
-            return False
+        hits, seen = hits + bool(info.get("is_success", False)), seen + 1
         for _ in range(5):
             _, _, term, trunc, info = env.step(env.action_space.sample())
-            if not info.get("is_success", False):
-                return False
+            hits, seen = hits + bool(info.get("is_success", False)), seen + 1
             if term or trunc:
                 break
-    return True
+    return hits, seen
 
 
 def start_state_api(answer, seed: int = 0) -> bool:
@@ -207,9 +206,9 @@ def start_state_api(answer, seed: int = 0) -> bool:
         if info.get("is_success", False):
             return _say(False, "is_success holds at your far test start already: a predicate true that far from the "
                                "goal leaves RCG nothing to learn (check the predicate, or eval_starts['far'])")
-    elif _always_successful(answer, base, goal, rng):
-        return _say(False, "is_success held at every start tried, far from the goal too: a predicate that is always "
-                           "true (or true almost everywhere) leaves RCG nothing to learn")
+    elif (share := _success_share(answer, base, goal, rng))[1] and share[0] >= 0.8 * share[1]:
+        return _say(False, f"is_success held at {share[0]} of {share[1]} states tried around the goal, far ones too: "
+                           "a predicate that is always true (or true almost everywhere) leaves RCG nothing to learn")
     answer.reset(seed=seed, options={"start": s})
     _, reward, _, _, info = answer.step(answer.action_space.sample() * 0)
     if "is_success" not in info or float(reward) != float(bool(info["is_success"])):

@@ -278,6 +278,20 @@ def test_the_start_state_check_fails_a_constant_predicate(capsys):
     assert out.startswith("wrong: ") and "a predicate that is always true" in out, out
 
 
+def test_the_start_state_check_fails_a_near_trivial_predicate(capsys):
+    """A torso above 0.3 m holds at nearly every state around the goal (a fallen hopper's is lower): refused; the
+    torso up (above 1.2 m, 1.25 at rest) passes (test above)."""
+    import gymnasium as gym
+
+    from envs.start_state import StartStateEnv
+    base = gym.make("Hopper-v5").unwrapped
+    env = StartStateEnv(base, goal_states=[np.concatenate([base.init_qpos, base.init_qvel])],
+                        is_success=lambda env: env.state()[1] > 0.3)
+    assert checks.start_state_api(env) is False
+    out = capsys.readouterr().out
+    assert out.startswith("wrong: is_success held at ") and "true almost everywhere" in out, out
+
+
 @pytest.mark.parametrize("predicate", [lambda env: False, lambda env: env.state()[1] > 5.0])  # goal height 1.25
 def test_goal_states_that_fail_the_predicate_are_refused_by_the_wrapper_itself(predicate):
     import re
