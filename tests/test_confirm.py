@@ -75,16 +75,20 @@ def test_a_complete_family_is_tested_and_holm_adjusted(tmp_path):
     assert [h1["p_holm"], h2["p_holm"]] == pytest.approx(stats.holm([h1["p"], h2["p"]]))
     assert h1["called"] == h2["called"] == "confirmed: ahead"
     assert h2["ci_low"] < h2["diff"] < h2["ci_high"]
-    assert confirm.analyse(tmp_path, tmp_path)["pooled"] is None  # no seeds 0-19 there: no estimate is made up
-    # pooled over seeds 0-59: the fresh 40 with 20 earlier runs that solve Experiment 3 on every seed in both arms
+    assert confirm.analyse(tmp_path, tmp_path)["blocks"] is None  # no seeds 0-19 there: nothing is made up
+    # the blocks apart, never pooled: 20 earlier runs that solve Experiment 3 on every seed in both arms
     for s in confirm.EARLIER_SEEDS:
         for prefix in (a, b):
             _fake_run(tmp_path / "earlier", f"{prefix}_s{s}", s, 1.0, 0.5)
-    pool = confirm.analyse(tmp_path, tmp_path / "earlier")["pooled"]
-    assert pool["n"] == 60 and pool["H1"][:3] == ("48/60", "32/60", pytest.approx(16 / 60))
-    assert pool["H1"][3] < 16 / 60 < pool["H1"][4]
+    bl = confirm.analyse(tmp_path, tmp_path / "earlier")["blocks"]
+    assert bl["n"] == (20, 40) and "pooled" not in confirm.analyse(tmp_path, tmp_path / "earlier")
+    arm_a, arm_b = confirm.ARMS
+    assert bl[arm_a]["H1"] == ("20/20", "28/40", pytest.approx(confirm.fisher_exact(20, 20, 28, 40)))
+    assert bl[arm_b]["H1"][:2] == ("20/20", "12/40") and bl[arm_b]["H2"][0] == "0.500"
     md = confirm.markdown(tmp_path, tmp_path / "earlier")
-    assert "| H1 | exp 3 seeds solved | 28/40 | 12/40 |" in md and "- H1: PRCG(4,20) 48/60, RCG best-of-4 32/60" in md
+    assert "| H1 | exp 3 seeds solved | 28/40 | 12/40 |" in md
+    assert "- PRCG(4,20): exp 3 seeds solved 20/20 (seeds 0-19) against 28/40 (seeds 20-59), Fisher p" in md
+    assert "60" not in md.split("never pooled")[1]  # no count over all 60 seeds
     assert ("Power of H1 at alpha 0.025 (Holm's first step), 40 seeds a side: 0.91 at 0.70 vs 0.30; 0.29 at 0.60 "
             "vs 0.40.") in md
 

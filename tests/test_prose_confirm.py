@@ -42,14 +42,14 @@ def texts(root=ROOT) -> dict:
 
 
 def allowed(res: dict) -> dict:
-    rows, pool = res["rows"], res.get("pooled")
+    rows, bl = res["rows"], res.get("blocks")
     triples = [(r["diff"], r["ci_low"], r["ci_high"]) for r in rows]
     pairs = [(rows[0]["a_value"], rows[0]["b_value"])] + list(res.get("table_pairs", ()))
     values = {rows[1]["a_value"], rows[1]["b_value"]}
-    if pool:
-        triples += [pool[h][2:] for h in confirm.FAMILY]
-        pairs += [pool["H1"][:2], pool["earlier"]]
-        values |= set(pool["H2"][:2])
+    if bl:  # each arm's two blocks, and seeds 0-19's arms against each other
+        pairs += [bl[arm]["H1"][:2] for arm in confirm.ARMS] + [tuple(bl[arm]["H1"][0] for arm in confirm.ARMS)]
+        values |= {v for arm in confirm.ARMS for v in bl[arm]["H2"][:2]}
+        values |= {f"{bl[arm][h][2]:.3f}" for arm in confirm.ARMS for h in confirm.FAMILY}  # blocks' agreement ps
     intervals = {f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}]" for d, lo, hi in triples}
     fresh = res.get("power_fresh", {"sds": (), "H2": []})
     power_at = {(f"{p:.2f}", e.replace(" vs ", " against ")) for at in res["power"].values() for e, p in at}
@@ -125,12 +125,12 @@ FAKE = {"complete": True, "level": 0.975, "power": {"H1": [("0.70 vs 0.30", 0.91
                   "ci_high": 0.389, "p": 0.1195, "p_holm": 0.2390, "called": "not confirmed at this power"},
                  {"hypothesis": "H2", "a_value": "0.351", "b_value": "0.330", "diff": 0.021, "ci_low": -0.018,
                   "ci_high": 0.060, "p": 0.2912, "p_holm": 0.2912, "called": "not confirmed at this power"}],
-        "pooled": {"n": 60, "H1": ("39/60", "24/60", 0.25, 0.061, 0.417), "earlier": ("14/20", "6/20"),
-                   "H2": ("0.352", "0.329", 0.023, -0.004, 0.050)}}
+        "blocks": {"n": (20, 40), "PRCG(4,20)": {"H1": ("14/20", "25/40", 0.05), "H2": ("0.353", "0.351", 0.9)},
+                   "RCG best-of-4": {"H1": ("6/20", "18/40", 0.4), "H2": ("0.327", "0.330", 0.8)}}}
 PROSE = ("- **H1, Experiment 3 seeds solved: not confirmed at this power** (power 0.91 at 0.70 vs 0.30). PRCG(4,20)\n"
          "  25/40 against 18/40, +0.175 [-0.062, +0.389], p 0.1195, Holm 0.2390.\n"
          "- **H2, Experiments 5 and 6: not confirmed at this power**: 0.351 against 0.330, +0.021 [-0.018, +0.060].\n"
-         "- Estimates over seeds 0-59: 39/60 against 24/60, +0.250 [+0.061, +0.417]; H2 +0.023 [-0.004, +0.050].\n"
+         "- The blocks apart: PRCG(4,20) 14/20 against 25/40 (seeds 0-19 against 20-59); H2 0.353 against 0.351.\n"
          "- **H1 and H2 not confirmed at this power.** Seeds 0-19 had 14/20 against 6/20.\n"
          "- H2's interval passes -0.05, so the two are not called level either.\n"
          "- An effect as large as seeds 0-19's (0.70 against 0.30) would most likely have shown.\n\n"

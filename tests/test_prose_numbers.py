@@ -162,14 +162,17 @@ WORD_AFTER = re.compile(QUOTE.pattern + r"(?: (?:kinematic|physics))?,? \((" + "
 
 @functools.cache
 def confirm_pairs() -> frozenset:
-    """The "k/n against k/n" counts of the confirmatory analysis (its fresh seeds and the pooled estimate), which a
+    """The "k/n against k/n" counts of the confirmatory analysis (its fresh seeds; each arm's two blocks of seeds,
+    and seeds 0-19's arms against each other), which a
     verdict may quote beside the tables' (tests/test_prose_confirm.py binds them to their hypotheses)."""
     from prcg_minimal.experiments import confirm
     res = confirm.analyse(ROOT / confirm.ROOT, ROOT / "results")
     if not res["complete"]:
         return frozenset()
-    pool = res["pooled"]
-    return frozenset({(res["rows"][0]["a_value"], res["rows"][0]["b_value"])} | ({pool["H1"][:2]} if pool else set()))
+    bl = res["blocks"]
+    blocks = ({bl[arm]["H1"][:2] for arm in confirm.ARMS} | {tuple(bl[arm]["H1"][0] for arm in confirm.ARMS)}
+              if bl else set())
+    return frozenset({(res["rows"][0]["a_value"], res["rows"][0]["b_value"])} | blocks)
 
 
 def wrong_numbers(text: str, rows: list) -> list:

@@ -15,7 +15,8 @@ every planned run is in (no interim look):
     family    Holm over {H1, H2} at alpha 0.05 (stats.holm); intervals at the Bonferroni level 1 - alpha / 2
     power     beside each verdict, at the plan's effects (POWER_AT): H1 exact, by enumerating both binomials;
               H2 from the normal model of the plan (the per-run sds of seeds 0-19), in closed form
-    pooled    seeds 0-59 together (0-19 from results/runs/): estimates beside the verdict; they decide nothing
+    blocks    seeds 0-19 (results/runs/) and 20-59 apart, with how well they agree: never pooled, since 0-19 is
+              the block in which the difference under test was picked out
 
     python -m prcg_minimal.experiments.confirm import PINNED_RESULTS PINNED_RUNS   # copy and stamp exports
     python -m prcg_minimal.experiments.confirm report                              # the table, or "waiting"
@@ -46,7 +47,7 @@ EARLIER_ROOT = "results"  # where seeds 0-19 live (EARLIER_ROOT/runs/NAME/), the
 N_PERM, N_BOOT = 100_000, 10_000
 H1_EXP, H2_EXPS = 3, (5, 6)
 LEVEL_BAND = stats.LEVEL_BAND
-EARLIER_SEEDS = tuple(range(20))  # the seeds whose result the plan tests; pooled with SEEDS as estimates only
+EARLIER_SEEDS = tuple(range(20))  # the seeds whose result the plan tests; shown beside SEEDS, never pooled
 # The power analysis's inputs, fixed by the plan (design.md 5b) before its runs, like SEEDS and ALPHA; they come from
 # seeds 0-19, and tests/test_confirm.py recomputes them from those runs.
 POWER_AT = {"H1": ((0.70, 0.30), (0.60, 0.40)),  # (rate a, rate b): seeds 0-19's, and the smaller effect named
@@ -188,7 +189,7 @@ def scores(root: str | Path = ROOT, seeds=SEEDS, runs_dir: str = "runs") -> dict
 
 def analyse(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -> dict:
     """The plan's table once all of SEEDS are in for both arms, else {"complete": False, "in": {arm: n}}; with it
-    the power at the plan's effects and the pooled estimates (seeds 0-19 from earlier_root/runs/)."""
+    the power at the plan's effects and the two blocks of seeds apart (seeds 0-19 from earlier_root/runs/)."""
     sc = scores(root)
     have = {arm: len(v) for arm, v in sc.items()}
     if any(n < len(SEEDS) for n in have.values()):
@@ -211,24 +212,25 @@ def analyse(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) ->
              "p": p[1], "p_holm": adj[1], "called": called(adj[1], lo2, hi2, LEVEL_BAND)}]
     fresh = {"sds": sds, "H2": [(f"{d:+.3f}", h2_power(d, *sds, n, ALPHA / len(FAMILY))) for d in POWER_AT["H2"]]}
     return {"complete": True, "level": level, "rows": rows, "power": powers(n), "power_fresh": fresh,
-            "pooled": pooled(sc, earlier_root)}
+            "blocks": blocks(sc, earlier_root)}
 
 
-def pooled(fresh: dict, earlier_root: str | Path = EARLIER_ROOT) -> dict | None:
-    """Estimates over seeds 0-59: the fresh scores with seeds 0-19's from earlier_root/runs/, 95% intervals
-    (Newcombe for H1, the percentile bootstrap for H2), and seeds 0-19's Experiment 3 counts ("earlier"). None
-    where seeds 0-19 are not all there."""
+def blocks(fresh: dict, earlier_root: str | Path = EARLIER_ROOT) -> dict | None:
+    """The two blocks of seeds apart, never pooled: seeds 0-19 (from earlier_root/runs/), the block in which the
+    difference under test was picked out among many intervals, so that its estimates lean its way, against the
+    fresh seeds 20-59, whose are the unbiased ones. Per arm: Experiment 3 solved and the mean rate in each block,
+    and how well the blocks agree (Fisher's exact p; the permutation p of the rates). None where seeds 0-19 are
+    not all there."""
     old = scores(earlier_root, EARLIER_SEEDS)
     if any(len(v) < len(EARLIER_SEEDS) for v in old.values()):
         return None
-    (na, a), (nb, b) = [(arm, np.array([v[s] for v in (old[arm], fresh[arm]) for s in sorted(v)])) for arm in ARMS]
-    ka, kb, n = int(a[:, 0].sum()), int(b[:, 0].sum()), len(a)
-    d1, lo1, hi1 = stats.solved_diff_ci(ka, n, kb, len(b))
-    lo2, hi2 = boot_mean_diff(a[:, 1], b[:, 1], 0.95)
-    earlier = tuple(f"{int(sum(v[s][0] for s in v))}/{len(v)}" for v in old.values())  # seeds 0-19's, as the plan
-    return {"n": n, "H1": (f"{ka}/{n}", f"{kb}/{len(b)}", d1, lo1, hi1), "earlier": earlier,
-            "H2": (f"{a[:, 1].mean():.3f}", f"{b[:, 1].mean():.3f}", float(a[:, 1].mean() - b[:, 1].mean()),
-                   lo2, hi2)}
+    out = {"n": (len(EARLIER_SEEDS), len(SEEDS))}
+    for arm in ARMS:
+        e, f = (np.array([v[arm][s] for s in sorted(v[arm])]) for v in (old, fresh))
+        (ke, ne), (kf, nf) = (int(e[:, 0].sum()), len(e)), (int(f[:, 0].sum()), len(f))
+        out[arm] = {"H1": (f"{ke}/{ne}", f"{kf}/{nf}", fisher_exact(ke, ne, kf, nf)),
+                    "H2": (f"{e[:, 1].mean():.3f}", f"{f[:, 1].mean():.3f}", permutation_p(e[:, 1], f[:, 1]))}
+    return out
 
 
 def markdown(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -> str:
@@ -248,12 +250,17 @@ def markdown(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -
     lines.append(f"\nPower of H2 at the fresh seeds' own spread (per-run sds {fresh['sds'][0]:.3f} and "
                  f"{fresh['sds'][1]:.3f}, not the plan's {H2_SDS[0]} and {H2_SDS[1]}): "
                  + "; ".join(f"{p:.2f} at {e}" for e, p in fresh["H2"]) + ".")
-    pool = res["pooled"]
-    if pool is not None:
-        lines.append(f"\nEstimates over seeds 0-59 ({pool['n']} runs a side, 95%; they decide nothing):")
-        for h in FAMILY:
-            va, vb, d, lo, hi = pool[h]
-            lines.append(f"- {h}: PRCG(4,20) {va}, RCG best-of-4 {vb}, difference {d:+.3f} [{lo:+.3f}, {hi:+.3f}]")
+    bl = res["blocks"]
+    if bl is not None:
+        (ne, nf), (lo_e, hi_e), (lo_f, hi_f) = bl["n"], EARLIER_SEEDS[::len(EARLIER_SEEDS) - 1], SEEDS[::len(SEEDS) - 1]
+        lines.append(f"\nThe blocks of seeds apart, never pooled: seeds {lo_e}-{hi_e} ({ne} a side) are the block in "
+                     "which this difference was picked out among many intervals, so their estimates lean its way; "
+                     f"seeds {lo_f}-{hi_f} ({nf} a side, the table above) give the unbiased estimates.")
+        for arm in ARMS:
+            (e1, f1, p1), (e2, f2, p2) = bl[arm]["H1"], bl[arm]["H2"]
+            lines.append(f"- {arm}: exp {H1_EXP} seeds solved {e1} (seeds {lo_e}-{hi_e}) against {f1} (seeds "
+                         f"{lo_f}-{hi_f}), Fisher p {p1:.3f}; mean success, exps 5,6 {e2} against {f2}, "
+                         f"permutation p {p2:.3f}")
     return "\n".join(lines)
 
 
