@@ -24,39 +24,31 @@ SampleNearby:
         (walk_through_success: a termination that is a success does not stop the walk)
       return N_new states drawn uniformly from the visited ones
 
-The walks and the rollouts run many side by side (lanes.py): in waves of lanes, each run to its end,
-taken in lane order, so that they draw what the one-at-a-time loop above draws
-(tests/test_lanes.py). An env with batch_step (the kinematic KUKA tasks, the point task) steps all
-lanes in one numpy call; any other env is one lane per copy. This is the one path: the figures' runs
-train through it.
+The walks and the rollouts run many side by side (lanes.py), in waves taken in lane order, so that
+they draw what the one-at-a-time loop above draws (tests/test_lanes.py): in one numpy call where the
+env has batch_step (the kinematic KUKA tasks, the point task), else one lane per copy (copies).
 
 Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
-- Noise. Procedure 1 says a ~ N(0, Sigma); Florensa's code drew uniform random actions. Ours: a
-  Gaussian with std `sigma` times each action dimension's half-range, clipped to the action box.
+- Noise: Procedure 1's a ~ N(0, Sigma) (Florensa's code drew uniform actions) with std `sigma` times
+  each action dimension's half-range, clipped to the action box.
 - R(pi, s0) "is calculated based on the rewards and the values outputted by the critic" (PRCG Sec.
   4.1): the mean, over the episodes that started at s0, of the lambda-return at t = 0 under the
   learner's current critic (before this iteration's update). This is what makes a swapped critic
   change the curriculum. `return_estimate="mc"` uses the discounted Monte Carlo return instead.
 - T_max is the task's horizon: R(pi, s0) = E[sum_{t<=T} gamma^t r_t] (PRCG Sec. 5.1), so RCG runs
   use ppo.PPOConfig(bootstrap_truncation=False): no V(s_T) beyond the time limit.
-- A state where the walk terminates (an attempt, or the goal) is recorded too, then the walk stops.
-  It is a valid start: its episode begins with an action, and near the grasp goal nearly every state
-  is an attempt state (skipping them left SampleNearby only the far states that escaped the attempt
-  region). The kinematic tasks report the state that triggered the attempt; in physics mode
-  get_start() after an attempt describes the state after it, so train SampleNearby in kinematic
-  mode. A lane stepped through step() checks visited states with env.is_feasible (our envs never
-  leave a feasible state; the check guards other envs); batch_step guarantees feasibility itself.
-- Goal regions wider than a step. Where success alone ends an episode and the success region is
-  wider than the walks' steps (the U-maze's disc of radius 0.45), a walk that stopped at a success
-  would stop at its first step from every goal start and the pool would never leave the goal. So a
-  walk goes on through a termination that is a success (info["is_success"]; `walk_through_success`,
-  on by default), as Florensa's Brownian walks pass through the goal; the episodes themselves still
-  end and pay at the first success, so R(pi, s0) stays in [0, 1]. PAPER_FILTER turns it off on the
-  KUKA tasks: a success there comes with an attempt, after which the state is no start to walk from.
+- A state where the walk terminates (an attempt, or the goal) is recorded too, then the walk stops:
+  near the grasp goal nearly every state is an attempt state, and each is a valid start (its episode
+  begins with an action). In physics mode get_start() after an attempt describes the state after
+  it, so SampleNearby trains in kinematic mode. A lane stepped through step() checks its states with
+  env.is_feasible (a guard for other envs); batch_step guarantees feasibility itself.
+- Goal regions wider than a step (the U-maze's disc of radius 0.45): a walk that stopped at a
+  success would never leave the goal, so walks go on through a success (`walk_through_success`, as
+  Florensa's Brownian walks do); episodes still end and pay at the first success, so R stays in
+  [0, 1]. PAPER_FILTER turns it off on the KUKA tasks, where a success comes with an attempt.
 - A stalled curriculum says why: after `stall_iterations` iterations without a new pool start, one
   warning names the likeliest cause (stall_reason).
-- If the filter keeps no start, the next SampleNearby grows from starts drawn from the pool instead
-  (an empty set of starts would end the curriculum).
+- If the filter keeps no start, the next SampleNearby grows from starts drawn from the pool.
 - Starts that no episode used get no estimate and are not kept. The episode the batch end cuts is
   estimated like the others (its lambda-return bootstraps), or dropped with the Monte Carlo one.
 """
@@ -121,15 +113,16 @@ class RCGConfig:
     to the critic, r_0 + gamma V(s_1), 1 the least (the episode's discounted return, bootstrapped
     only where the batch end cuts it)."""
     walk_through_success: bool = True
-    """Whether a SampleNearby walk goes on through a termination that is a success, as Florensa's
-    Brownian walks pass through the goal (see the module docstring; PAPER_FILTER: False on the KUKA
-    tasks, where a success comes with an attempt)."""
+    """Whether a SampleNearby walk goes on through a termination that is a success (see the module
+    docstring; PAPER_FILTER: False on the KUKA tasks, where a success comes with an attempt)."""
+    copies: int = 8
+    """Lanes of an env without batch_step (a MuJoCo task wrapped by envs/start_state.py): this many
+    copies of it run the walks and episodes side by side, so the policy and the bookkeeping are paid
+    once per step of all of them (1: the env alone). Ignored where batch_step steps any number."""
     dedup_decimals: int = 6
-    """Starts equal after rounding to this many decimals count as one in the pool
-    (near-duplicates)."""
+    """Starts equal after rounding to this many decimals count as one in the pool (near-dupes)."""
     stall_iterations: int = 5
-    """After this many iterations in a row without a new start in the pool, a warning says why (0:
-    never)."""
+    """After this many iterations without a new start in the pool, a warning says why (0: never)."""
 
     def __post_init__(self):
         def need(ok, name, rng):
@@ -149,6 +142,7 @@ class RCGConfig:
         need(self.sigma > 0, "sigma", "> 0")
         need(self.return_estimate in ("critic", "mc"), "return_estimate", "'critic' or 'mc'")
         need(self.start_lam is None or 0 <= self.start_lam <= 1, "start_lam", "None or in [0, 1]")
+        need(self.copies >= 1, "copies", ">= 1")
         need(0 <= self.dedup_decimals <= 12, "dedup_decimals", "in [0, 12]")
         need(self.stall_iterations >= 0, "stall_iterations", ">= 0")
 
@@ -354,6 +348,10 @@ class RCGLearner:
         self.rng = np.random.default_rng(ss_np)
         self.env.reset(seed=int(ss_env.generate_state(1)[0]))
         base = self.env.unwrapped
+        n = 1 if lanes.Lanes(self.env).batched else rcg_cfg.copies  # the lanes' envs, this first
+        self.envs = [self.env] + [env_fn() for _ in range(n - 1)]
+        for e, ss in zip(self.envs[1:], ss_env.spawn(n - 1)):
+            e.reset(seed=int(ss.generate_state(1)[0]))
         obs_dim, act_dim = self.env.observation_space.shape[0], self.env.action_space.shape[0]
         self.agent = ppo.make_agent(obs_dim, act_dim, ppo_cfg, self.gen)
         goal = np.asarray(base.goal_starts(), dtype=np.float64)      # Alg. 1, l. 2-3
@@ -410,13 +408,14 @@ class RCGLearner:
     def sample_nearby(self, starts: np.ndarray) -> np.ndarray:
         """Alg. 1, l. 6: Procedure 1 from these starts."""
         self.walk_stats = {}
-        return sample_nearby(self.env.unwrapped, starts, self.cfg, self.rng, self.walk_stats)
+        return sample_nearby([e.unwrapped for e in self.envs], starts, self.cfg, self.rng,
+                             self.walk_stats)
 
     def rollouts(self, starts: np.ndarray) -> ppo.Batch:
         """Alg. 1, l. 8-9: exactly batch_steps env steps from starts ~ Unif(starts); the episode the
         batch end cuts is bootstrapped (lanes.collect_from_starts). Equal batch lengths let
         update_learners update the m models in one pass."""
-        return lanes.collect_from_starts(self.agent, self.env, self.ppo_cfg.batch_steps, self.rng,
+        return lanes.collect_from_starts(self.agent, self.envs, self.ppo_cfg.batch_steps, self.rng,
                                          starts)
 
     def update(self, lr_frac: float) -> dict:
@@ -429,7 +428,7 @@ class RCGLearner:
         return {"agent": self.agent.state_dict(), "pool": self.pool.state_dict(),
                 "starts": torch.as_tensor(self.starts), "gen": self.gen.get_state(),
                 "rng": self.rng.bit_generator.state,
-                "env_rng": self.env.unwrapped.np_random.bit_generator.state}
+                "env_rng": [e.unwrapped.np_random.bit_generator.state for e in self.envs]}
 
     def load_state_dict(self, sd: dict) -> None:
         self.agent.load_state_dict(sd["agent"])
@@ -437,7 +436,8 @@ class RCGLearner:
         self.starts = sd["starts"].numpy().copy()
         self.gen.set_state(sd["gen"])
         self.rng.bit_generator.state = sd["rng"]
-        self.env.unwrapped.np_random.bit_generator.state = sd["env_rng"]
+        for e, st in zip(self.envs, sd["env_rng"]):
+            e.unwrapped.np_random.bit_generator.state = st
 
 
 def update_learners(learners: list, lr_frac: float) -> list:
