@@ -9,14 +9,19 @@
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
-import sys
-import sysconfig
-from pathlib import Path
 
-import pytest
-import torch
+# One BLAS thread, set before numpy loads (prcg_minimal/__init__.py says why); the notebooks' kernels inherit it
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import sysconfig  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+import torch  # noqa: E402
 
 # One torch thread: the fast layout for these small networks on 2 cores (intra-op threads fight with
 # the other process for the second core and can slow small kernels down many times).
