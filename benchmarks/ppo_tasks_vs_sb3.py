@@ -34,7 +34,7 @@ difference of two arms' IQMs (stats.diff_ci) worded by the project's rule (stats
 steps per CPU-second of the training process (evaluation excluded), which load on a shared machine changes less
 than wall time.
 
-    python benchmarks/ppo_tasks_vs_sb3.py [--tasks ...] [--arms ...] [--seeds 0 1 2 3 4] [--steps 100000]
+    python benchmarks/ppo_tasks_vs_sb3.py [--tasks ...] [--arms ...] [--seeds ...] [--steps 100000]
                                           [--out results/ppo_vs_sb3_tasks] [--summarize-only]
 
 Each run writes OUT/runs/TASK_ARM_sSEED.json as it ends (its score, its evaluations, its speed and the host); a run
@@ -62,6 +62,8 @@ from prcg_minimal.experiments import csvio, stats  # noqa: E402
 
 TASKS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5", "HalfCheetah-v5")
 ARMS = ("ours", "ours-sb3", "sb3")
+# the seeds of the committed table: 5 per task and arm, 10 where 5 left a comparison open
+SEEDS = {"InvertedPendulum-v5": range(5), "InvertedDoublePendulum-v5": range(10), "HalfCheetah-v5": range(10)}
 SB3_SETTINGS = ppo.PPOConfig(hidden=(64, 64), activations=("tanh", "tanh"), batch_steps=2048, lr_schedule="constant",
                              max_grad_norm=0.5, obs_norm=False)
 COMPARISONS = (("ours-sb3", "sb3"), ("ours", "sb3"), ("ours", "ours-sb3"))
@@ -89,7 +91,7 @@ def run_all(tasks, arms, seeds, steps: int, out: Path) -> None:
     on the machine hits every arm alike)."""
     (out / "runs").mkdir(parents=True, exist_ok=True)
     for task in tasks:
-        for seed in seeds:
+        for seed in seeds if seeds is not None else SEEDS[task]:
             for arm in arms:
                 f = out / "runs" / f"{task}_{arm}_s{seed}.json"
                 if f.exists():
@@ -141,7 +143,9 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
     ap.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--seeds", type=int, nargs="+", default=None,
+                    help="default: the committed table's (SEEDS: 5 per task and arm, 10 on the double pendulum "
+                         "and the cheetah)")
     ap.add_argument("--steps", type=int, default=100_000, help="env steps per run (rounded up to whole batches)")
     ap.add_argument("--out", default=str(ROOT / "results" / "ppo_vs_sb3_tasks"))
     ap.add_argument("--summarize-only", action="store_true", help="train nothing; summarize the row files")

@@ -1,17 +1,17 @@
 """Wall time of PRCG iterations on the kinematic grasp task, broken into its parts: the one path against the pinned
 commit's fast path, side by side in one run, and against the floor of the update's arithmetic.
 
-For PRCG(4, 20) and RCG (m = 1), each in one process with one torch thread, it trains a few iterations with the
-paper's settings (PPO batch 2056, N_new 200, N_old 100, M = 10,000 Brownian steps) from this checkout (the one
-path: swap.py, rcg.py, lanes.py, ppo.py) and, with --pinned DIR, from a worktree of the pinned commit (its
+For PRCG(4, 20) and RCG (m = 1), each in one process with one torch and one BLAS thread, it trains a few iterations
+with the paper's settings (PPO batch 2056, N_new 200, N_old 100, M = 10,000 Brownian steps) from this checkout (the
+one path: swap.py, rcg.py, lanes.py, ppo.py) and, with --pinned DIR, from a worktree of the pinned commit (its
 prcg_minimal/fast/: lockstep walks and rollouts, the hand-written stacked update), each in a fresh subprocess. Per
 iteration and summed over the models it reports SampleNearby (Procedure 1), the rollouts, the start evaluation and
-filter (critic pass + Alg. 1 l. 10-12) and the PPO update (Alg. 1 l. 13-14). For the one path it also times
-PRCG(4, 20) with its learners in two worker processes (workers.py) and RCG with two torch threads (both cores for
-one model: the fair baseline of the two-worker m=4 / m=1 ratio); with workers the parts are summed over both
-processes, so they add up to more than the wall time. The first iteration is a warm-up and is left out of the
-means when there are at least three. The configurations run round-robin, `--repeats` times, and each reports the
-median of its repeats (a busy or throttled host moves single runs by a third).
+filter (critic pass + Alg. 1 l. 10-12) and the PPO update (Alg. 1 l. 13-14). For the one path it also times PRCG(4,
+20) with its learners in two worker processes (workers.py) and RCG with two torch threads (both cores for one model:
+the fair baseline of the two-worker m=4 / m=1 ratio); with workers the parts are summed over both processes, so they
+add up to more than the wall time. The first iteration is a warm-up and is left out of the means when there are at
+least three. The configurations run round-robin, `--repeats` times, and each reports the median of its repeats (a
+busy or throttled host moves single runs by a third).
 
     python benchmarks/prcg_walltime.py --pinned ../pinned [--task grasp] [--iterations 6] [--repeats 3]
                                        [--out results/prcg_walltime.csv]
@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import subprocess
 import sys
 import time
@@ -63,7 +64,8 @@ def measure(checkout: Path, pinned: bool, task: str, method: str, m: int, iterat
     code = _TRAIN.format(threads=threads, imports=spec["imports"], task=task, method=method, m=m,
                          iterations=iterations, path=spec["path"].format(workers=workers))
     t0 = time.time()
-    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, capture_output=True, text=True)
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, capture_output=True, text=True, env=env)
     if out.returncode:
         raise RuntimeError(f"the timed run in {checkout} failed:\n{out.stderr[-3000:]}")
     total = time.time() - t0
