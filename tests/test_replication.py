@@ -99,3 +99,15 @@ def test_import_copies_and_stamps_the_start(tmp_path):
     export, run = _export(tmp_path, "key_prcg-m4-K20_it200_s3")
     dest = replication.import_run(export, run, tmp_path / "root")
     assert json.loads((dest / provenance.FILE).read_text())["started_at"] == confirm.started_at(run)
+
+
+def test_every_imported_run_is_of_the_one_path_and_started_after_the_plan():
+    """A guard on the committed runs (none before the replication trains): each on the one path, at one clean commit,
+    started after the commit that holds the plan."""
+    import datetime
+
+    plan = confirm.plan_commit_date(ROOT, replication.PLAN_HEADING)
+    for prov_path in sorted((ROOT / replication.ROOT / "runs").glob(f"*/{provenance.FILE}")):
+        prov = json.loads(prov_path.read_text())
+        assert prov["path"] == replication.PATH and len({c["commit"] for c in prov["trained_at"]}) == 1
+        assert datetime.datetime.fromisoformat(prov["started_at"]) > plan, prov_path.parent.name
