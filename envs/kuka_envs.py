@@ -37,7 +37,7 @@ every reset (uniform in the paper's 10 cm square, uniform yaw; KukaConfig.random
 the arm, not the cube: a curriculum start's return is its success rate over cube poses. reset(options={"start":
 s, "keep_object": True}) plays exactly the cube that s carries (tests, plots, and the test episodes, whose cubes
 eval_start draws from the evaluation's own generator); draw_objects(starts, rng) is the same draw for the
-lockstep path, which never calls reset(). A kinematic step never leaves a
+batched lanes (prcg_minimal/lanes.py), which never call reset(). A kinematic step never leaves a
 state that reset() would refuse (colliding moves are shortened or rejected, joints clipped), so SampleNearby
 can walk with step() and record get_start(). In physics mode contacts can leave the gripper inside the
 collision spheres plus their 5 mm margin, and reset() refuses such a start as infeasible (docs/design.md gives
