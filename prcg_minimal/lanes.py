@@ -9,7 +9,7 @@ SampleNearby's walks (rcg.sample_nearby, Procedure 1) and RCG's rollouts (collec
     while the budget (M visited states, or n_steps env steps) is not reached:
       W <- enough runs for what is left, at the mean length so far           (wave_size)
       reset W lanes at W starts drawn uniformly                               (Lanes.reset)
-      step every lane still running, all in one call, until each ends        (Lanes.step)
+      step every lane still running (one call where the env has batch_step)  (Lanes.step)
         (a lane stops early once its steps lie past the budget: budget_left)
       append the W runs in lane order
     cut the sequence at the budget

@@ -220,7 +220,7 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
     ln = lanes.Lanes(env)
     space = ln.envs[0].action_space
     scale, T, M = walk_scale(space, cfg.sigma), cfg.horizon, cfg.n_visited
-    visited, count, walks, first, steps, infeasible = [], 0, 0, 0, 0, 0
+    visited, count, walks, walked, first, steps, infeasible = [], 0, 0, 0, 0, 0, 0
     while count < M:
         if steps > MAX_WALK_STEPS * M:
             raise RuntimeError(f"SampleNearby: {steps} walk steps found only {count} feasible "
@@ -239,21 +239,21 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
                         space.high)
             _, _, term, _, success = ln.step(rows, a.astype(space.dtype), read_states=True)
             s = ln.states[rows]
-            # batch_step reaches feasible states only; a stepped lane is checked (our envs never
-            # fail it)
+            # batch_step reaches feasible states only; a stepped lane is checked (a guard)
             feasible = (np.ones(len(rows), bool) if ln.batched
                         else np.array([ln.base.is_feasible(x) for x in s]))
             path[rows, t], ok[rows, t] = s, feasible             # terminating states too (above)
             kept[rows] += feasible
             stop = term & ~(cfg.walk_through_success & success)  # Proc. 1: walk until terminated
             walking[rows] &= ~stop
-            first += int(np.sum(stop)) if t == 0 else 0
+            if t == 0:  # the lanes that walk at all: the budget may leave a wave's last ones idle
+                first, walked = first + int(np.sum(stop)), walked + len(rows)
             steps, infeasible = steps + len(rows), infeasible + int(np.sum(~feasible))
         walks += W
         visited += [path[i][ok[i]] for i in range(W)]           # in lane order: the walks' sequence
         count += int(kept.sum())
     if stats is not None:
-        stats.update(walks=walks, first_step_ends=first, steps=steps, infeasible=infeasible)
+        stats.update(walks=walked, first_step_ends=first, steps=steps, infeasible=infeasible)
     visited = np.concatenate(visited)[:M]
     return visited[rng.choice(len(visited), size=cfg.n_new, replace=False)]
 
