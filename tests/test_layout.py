@@ -109,3 +109,15 @@ def test_module_sizes():
     sizes = {str(p.relative_to(ROOT)): len(p.read_text().splitlines()) for p in modules().values()}
     over = {k: v for k, v in sizes.items() if v > STANDALONE_LIMITS.get(k, 450)}
     assert not over, over
+
+
+def test_the_packages_pyproject_installs_are_the_packages_on_disk():
+    """`pip install -e .` (what `make venv` runs on a clean clone) fails on a listed package that is gone,
+    and a package on disk that is not listed is left out of a non-editable install."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    # a folder of modules is a package whether or not it has an __init__.py (experiments/ has none)
+    on_disk = {".".join(p.parent.relative_to(ROOT).parts) for d in ("prcg_minimal", "envs")
+               for p in (ROOT / d).rglob("*.py") if "__pycache__" not in p.parts}
+    assert listed == on_disk
