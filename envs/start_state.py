@@ -1,6 +1,6 @@
 """The start-state API of RCG for any Gymnasium MuJoCo env: reset to a given state, read it back, sparse reward.
 
-Project dependencies: none (gymnasium and numpy; copy this file alone into another project).
+Project dependencies: none (gymnasium, numpy and mujoco; copy this file alone into another project).
 
 RCG (rcg.py) and the six experiments (evaluate.py) need from an env: reset(options={"start": s}), get_start(),
 goal_starts(), is_feasible(s), info["is_success"], and for the experiments eval_start(level, variable, rng). A
@@ -48,6 +48,14 @@ through env.unwrapped. Decisions, each a parameter a user can change:
   warns (once): a baseline trained so succeeds at once and learns nothing.
 - eval_start(level, variable, rng) needs eval_starts={"near": s, "mid": s, "far": s}: the fixed experiments start
   there, the variable ones add a uniform perturbation of +-perturb_scale to qpos.
+- Many states at once: given `is_terminal`, the inner env's own termination as a function env -> bool (its
+  step() computes it inline, so the wrapper cannot read it off a state), the env offers batch_step(states,
+  actions) and batch_obs(states): one mujoco.rollout call moves every lane frame_skip physics steps, then the
+  termination, the success and the observation are read at each returned state. RCG's walks and rollouts
+  (lanes.py) then step hundreds of states per call instead of one copy of the env per lane. It holds only where
+  the inner step() is MuJoCo's physics and nothing more, so construction compares batch_step with step() on
+  random walks from the goal states and refuses a mismatch in one line (a velocity clip in step(), actuator
+  activations the start vector does not carry, an is_terminal unlike the env's own). extra_dim must be 0 there.
 """
 from __future__ import annotations
 
@@ -56,8 +64,10 @@ import warnings
 from collections.abc import Callable
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 from gymnasium import spaces
+from mujoco import rollout
 
 LEVELS = ("near", "mid", "far")  # the distances of the six experiments' starts (eval_starts' keys)
 
@@ -69,7 +79,7 @@ class StartStateEnv(gym.Env):
                  perturb_scale: float = 0.05, eval_starts: dict | None = None, terminate_on_success: bool = True,
                  extra_dim: int = 0, get_extra: Callable | None = None,
                  set_extra: Callable | None = None, sim=None, observe: Callable | None = None,
-                 start_sampler: Callable | None = None):
+                 start_sampler: Callable | None = None, is_terminal: Callable | None = None):
         if not isinstance(getattr(env, "unwrapped", None), gym.Env):
             raise ValueError(f"env must be a Gymnasium env (gym.make(...)); got {type(env).__name__}")
         base = env.unwrapped if sim is None else sim
@@ -78,7 +88,8 @@ class StartStateEnv(gym.Env):
                              f"{type(base).__name__} has none")
         if not callable(is_success):
             raise ValueError(f"is_success must be a function env -> bool (your success predicate); got {is_success!r}")
-        for name, fn in (("is_feasible", is_feasible), ("start_sampler", start_sampler), ("observe", observe)):
+        for name, fn in (("is_feasible", is_feasible), ("start_sampler", start_sampler), ("observe", observe),
+                         ("is_terminal", is_terminal)):
             if fn is not None and not callable(fn):
                 raise ValueError(f"{name} must be a function or None; got {fn!r}")
         # one row per goal state, each checked on its own (a ragged list gets its row named, not numpy's error)
@@ -97,6 +108,9 @@ class StartStateEnv(gym.Env):
                              f"{eval_starts!r}")
         if extra_dim and (get_extra is None or set_extra is None):
             raise ValueError("extra_dim > 0 needs both get_extra(env) and set_extra(env, values)")
+        if extra_dim and is_terminal is not None:
+            raise ValueError("is_terminal (batched stepping) needs extra_dim 0: mujoco.rollout carries qpos and qvel "
+                             "only")
         self.inner, self.sim = env, base
         self.nq, self.nv, self.extra_dim = base.model.nq, base.model.nv, int(extra_dim)
         self.start_dim = self.nq + self.nv + self.extra_dim
@@ -127,6 +141,9 @@ class StartStateEnv(gym.Env):
             if not ok:
                 raise ValueError(f"goal_states[{i}] does not satisfy is_success: RCG grows its curriculum from the "
                                  "goal states, so each must count as a success (check the predicate, or the state)")
+        self._is_terminal, self.batched = is_terminal, is_terminal is not None  # lanes.py reads `batched`
+        if self.batched:
+            self._check_batching()
 
     # --- the start vector ---------------------------------------------------------------------------------
     def state(self) -> np.ndarray:
@@ -174,9 +191,22 @@ class StartStateEnv(gym.Env):
     def is_feasible(self, s) -> bool:
         """Finite, the right length, every limited joint inside its range, and is_feasible(s) where one is given."""
         s = np.asarray(s, dtype=np.float64).reshape(-1)
-        if len(s) != self.start_dim or not np.isfinite(s).all() or self._outside_joint_range(s):
-            return False
-        return bool(self._is_feasible(s)) if self._is_feasible is not None else True
+        return len(s) == self.start_dim and bool(self.batch_feasible(s[None])[0])
+
+    def batch_feasible(self, states: np.ndarray) -> np.ndarray:
+        """(k,) is_feasible of each of k states (k, start_dim), the joint ranges checked for all rows at once
+        (a MuJoCo step can leave a joint's range: its limits are soft)."""
+        states = np.asarray(states, dtype=np.float64)
+        if not hasattr(self, "_limits"):  # the limited slide and hinge joints: qpos address, range
+            model = self.sim.model
+            j = [j for j in np.flatnonzero(model.jnt_limited.astype(bool)) if model.jnt_type[j] in (2, 3)]
+            self._limits = (model.jnt_qposadr[j], model.jnt_range[j, 0], model.jnt_range[j, 1])
+        addr, lo, hi = self._limits
+        q = states[:, addr]
+        ok = np.isfinite(states).all(axis=1) & ((q >= lo) & (q <= hi)).all(axis=1)
+        if self._is_feasible is not None:
+            ok &= np.array([bool(ok_i) and bool(self._is_feasible(s)) for ok_i, s in zip(ok, states)], dtype=bool)
+        return ok
 
     def eval_start(self, level: str, variable: bool, rng: np.random.Generator) -> np.ndarray:
         if not self.eval_starts or level not in self.eval_starts:
@@ -222,6 +252,73 @@ class StartStateEnv(gym.Env):
             terminated = True
         info = {k: v for k, v in info.items() if not k.startswith("reward")}  # the inner env's dense reward terms
         return self._obs(obs), float(success), bool(terminated), bool(truncated), {**info, "is_success": success}
+
+    # --- many states at once (lanes.py): batch_obs, batch_step (batch_feasible: above) -------------------------
+    def _observe_now(self) -> np.ndarray:
+        obs = self._observe(self) if self._observe is not None else self.sim._get_obs()
+        return self._obs(obs)
+
+    def batch_obs(self, starts: np.ndarray) -> np.ndarray:
+        """(k, obs_dim) the observation at each of the starts (k, start_dim), as reset() gives it."""
+        out = []
+        for s in np.asarray(starts, dtype=np.float64):
+            self._put(s)
+            out.append(self._observe_now())
+        return np.stack(out)
+
+    def batch_step(self, starts: np.ndarray, actions: np.ndarray):
+        """One step of each of k states (k, start_dim) under actions (k, act_dim), in one mujoco.rollout call:
+        -> (states, obs, reward, terminated, success), each with k rows, as step() gives them from there.
+        Needs is_terminal (construction checked it against step())."""
+        if not self.batched:
+            raise RuntimeError("batch_step needs is_terminal (the inner env's own termination), given at construction")
+        model, n_frames = self.sim.model, self.sim.frame_skip
+        if not hasattr(self, "_scratch"):  # rollout's own MjData: the sim's stays where the last lane left it
+            self._scratch = mujoco.MjData(model)
+            spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+            self._template = np.zeros(mujoco.mj_stateSize(model, spec))
+            mujoco.mj_getState(model, self.sim.data, self._template, spec)  # time, act, mocap: as the sim has them
+            self._q0 = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)  # qpos, then qvel, after time
+        starts = np.asarray(starts, dtype=np.float64)
+        q0, qv = self._q0, self.nq + self.nv
+        init = np.tile(self._template, (len(starts), 1))
+        init[:, q0:q0 + qv] = starts[:, :qv]
+        # Gymnasium's step holds the action for frame_skip physics steps (do_simulation): (k, frame_skip, nu)
+        ctrl = np.repeat(np.asarray(actions, dtype=np.float64).reshape(len(starts), 1, -1), n_frames, axis=1)
+        state, _ = rollout.rollout(model, self._scratch, init, ctrl)       # (k, frame_skip, nstate)
+        new = state[:, -1, q0:q0 + qv].copy()
+        obs, term, succ = [], np.zeros(len(starts), bool), np.zeros(len(starts), bool)
+        for i, s in enumerate(new):  # the predicates read the simulator: put it at each returned state
+            self._put(s)
+            obs.append(self._observe_now())
+            term[i], succ[i] = bool(self._is_terminal(self)), bool(self._is_success(self))
+        term |= succ & self.terminate_on_success
+        return new, np.stack(obs), succ.astype(np.float64), term, succ
+
+    def _check_batching(self, walks: int = 4, steps: int = 50) -> None:
+        """batch_step against step() on random walks from the goal states (a generator of its own, seed 0, so the
+        check draws nothing from the env's streams); a mismatch is refused in one line."""
+        rng, low, high = np.random.default_rng(0), self.action_space.low, self.action_space.high
+        self.inner.reset()  # a wrapped inner env refuses step() before its first reset
+        for w in range(walks):
+            s = self.goal[w % len(self.goal)]
+            for t in range(steps):
+                a = rng.uniform(low, high).astype(self.action_space.dtype)
+                b_state, b_obs, _, b_term, b_succ = (x[0] for x in self.batch_step(s[None], a[None]))
+                self._put(s)
+                obs, _, term, _, info = self.step(a)
+                state, where = self.state(), f"on a random walk from goal_states[{w % len(self.goal)}], step {t}"
+                if not np.allclose(b_state, state, rtol=1e-7, atol=1e-9) or not np.allclose(
+                        b_obs, obs, rtol=1e-6, atol=1e-8):
+                    raise ValueError(f"is_terminal given, but batch_step (mujoco.rollout) reached another state or "
+                                     f"observation than step() {where}: the inner step() does more than MuJoCo's "
+                                     "physics, or the state holds more than qpos and qvel; leave is_terminal out")
+                if (b_term, b_succ) != (term, info["is_success"]):
+                    raise ValueError(f"is_terminal given, but it says terminated={b_term} where step() says "
+                                     f"{term} {where}: is_terminal must be the inner env's own termination")
+                if term and not info["is_success"]:  # through a success (the goal region), as RCG's walks go
+                    break
+                s = state
 
     def render(self):
         return self.inner.render()

@@ -20,8 +20,9 @@ lane it is that loop. Taking runs in the order they END would not: short runs en
 long ones still running at the budget would be dropped (a bias toward states near the goal, and
 toward short episodes).
 
-An env with batch_step (the kinematic KUKA tasks, the point task) steps any number of lanes in one
-numpy call; any other env steps one lane per copy of it (Lanes).
+An env with batch_step (the kinematic KUKA tasks, the point task, a MuJoCo task wrapped by
+envs/start_state.py with is_terminal) steps any number of lanes in one call; any other env steps one
+lane per copy of it (Lanes).
 """
 from __future__ import annotations
 
@@ -50,10 +51,11 @@ class Lanes:
 
     An env that offers batch_step(states (k, d), actions (k, a)) -> (states, obs, reward,
     terminated, success) and batch_obs(states) -> obs, pure functions of the states (the kinematic
-    KUKA tasks, the point task), moves any number of lanes in one numpy call. Any other env gives
-    one lane per copy (`env` a list of copies; one env, one lane), each stepped through its own
-    step(). A lane is reset at a start as reset(options={"start": s}) does; step() reports the
-    states the lanes reach (get_start()) where asked.
+    KUKA tasks, the point task, a wrapped MuJoCo task through mujoco.rollout), moves any number of
+    lanes in one call, and may offer batch_feasible(states) where a step can leave the feasible
+    set. Any other env gives one lane per copy (`env` a list of copies; one env, one lane), each
+    stepped through its own step(). A lane is reset at a start as reset(options={"start": s})
+    does; step() reports the states the lanes reach (get_start()) where asked.
 
     Trap: batch_step never resets, so where the task draws its object anew at every reset (the grasp
     cube, env.random_object), reset() draws it here with env.draw_objects, from the caller's
@@ -101,13 +103,27 @@ class Lanes:
         obs, r, term, trunc, succ = zip(*out)
         return np.stack(obs), np.array(r), np.array(term), np.array(trunc), np.array(succ)
 
+    def feasible(self, rows: np.ndarray) -> np.ndarray:
+        """(len(rows),) whether the states lanes `rows` reached are feasible starts: the env's
+        batch_feasible where it has one (a MuJoCo step can leave a joint's range), else True where
+        batch_step steps them (the kinematic steps never leave the feasible set), else
+        env.is_feasible per state (a guard)."""
+        check = getattr(self.base, "batch_feasible", None)
+        if check is not None:
+            return np.asarray(check(self.states[rows]), dtype=bool)
+        if self.batched:
+            return np.ones(len(rows), bool)
+        return np.array([self.base.is_feasible(x) for x in self.states[rows]], dtype=bool)
+
 
 def wave_size(remaining: int, done: int, per_item: float, longest: int, capacity: float) -> int:
     """How many walks or episodes the next wave runs side by side: enough for the `remaining` budget
     at the mean length so far (`done` items of `per_item` on average; none yet: all as long as
-    `longest`), 10% over, so that a last short wave is rare; at least 1, at most `capacity`."""
+    `longest`); at least 1, at most `capacity`. Not more: the runs of a wave step side by side, so a
+    run past the budget is stepped before the cut drops it (a wave 10% too large wasted about 10% of
+    the walks' steps), while a short last wave costs only its few lanes' steps."""
     n = math.ceil(remaining / max(per_item if done else longest, 1e-9))
-    return int(max(1, min(capacity, n + n // 10)))
+    return int(max(1, min(capacity, n)))
 
 
 def budget_left(filled: int, length: np.ndarray, budget: int) -> np.ndarray:

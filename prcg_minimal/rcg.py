@@ -25,8 +25,9 @@ SampleNearby:
       return N_new states drawn uniformly from the visited ones
 
 The walks and the rollouts run many side by side (lanes.py), in waves taken in lane order, so that
-they draw what the one-at-a-time loop above draws (tests/test_lanes.py): in one numpy call where the
-env has batch_step (the kinematic KUKA tasks, the point task), else one lane per copy (copies).
+they draw what the one-at-a-time loop above draws (tests/test_lanes.py): in one call where the env
+has batch_step (the kinematic KUKA tasks, the point task, a wrapped MuJoCo task given is_terminal),
+else one lane per copy (copies).
 
 Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
 - Noise: Procedure 1's a ~ N(0, Sigma) (Florensa's code drew uniform actions) with std `sigma` times
@@ -40,8 +41,8 @@ Decisions where the papers are loose (docs/design.md, "Decided ambiguities"):
 - A state where the walk terminates (an attempt, or the goal) is recorded too, then the walk stops:
   near the grasp goal nearly every state is an attempt state, and each is a valid start (its episode
   begins with an action). In physics mode get_start() after an attempt describes the state after
-  it, so SampleNearby trains in kinematic mode. A lane stepped through step() checks its states with
-  env.is_feasible (a guard for other envs); batch_step guarantees feasibility itself.
+  it, so SampleNearby trains in kinematic mode. A walk keeps only the feasible states it reaches
+  (Lanes.feasible: env.is_feasible, or the batched env's own check).
 - Goal regions wider than a step (the U-maze's disc of radius 0.45): a walk that stopped at a
   success would never leave the goal, so walks go on through a success (`walk_through_success`, as
   Florensa's Brownian walks do); episodes still end and pay at the first success, so R stays in
@@ -116,9 +117,10 @@ class RCGConfig:
     """Whether a SampleNearby walk goes on through a termination that is a success (see the module
     docstring; PAPER_FILTER: False on the KUKA tasks, where a success comes with an attempt)."""
     copies: int = 8
-    """Lanes of an env without batch_step (a MuJoCo task wrapped by envs/start_state.py): this many
-    copies of it run the walks and episodes side by side, so the policy and the bookkeeping are paid
-    once per step of all of them (1: the env alone). Ignored where batch_step steps any number."""
+    """Lanes of an env without batch_step (a MuJoCo task wrapped by envs/start_state.py without
+    is_terminal): this many copies of it run the walks and episodes side by side, so the policy and
+    the bookkeeping are paid once per step of all (1: the env alone). Ignored where batch_step
+    steps any number."""
     dedup_decimals: int = 6
     """Starts equal after rounding to this many decimals count as one in the pool (near-dupes)."""
     stall_iterations: int = 5
@@ -239,9 +241,7 @@ def sample_nearby(env, starts: np.ndarray, cfg: RCGConfig, rng: np.random.Genera
                         space.high)
             _, _, term, _, success = ln.step(rows, a.astype(space.dtype), read_states=True)
             s = ln.states[rows]
-            # batch_step reaches feasible states only; a stepped lane is checked (a guard)
-            feasible = (np.ones(len(rows), bool) if ln.batched
-                        else np.array([ln.base.is_feasible(x) for x in s]))
+            feasible = ln.feasible(rows)  # batch_feasible, or env.is_feasible per stepped lane
             path[rows, t], ok[rows, t] = s, feasible             # terminating states too (above)
             kept[rows] += feasible
             stop = term & ~(cfg.walk_through_success & success)  # Proc. 1: walk until terminated

@@ -93,8 +93,8 @@ def test_a_wave_stops_each_lane_at_the_budget():
     assert lanes.budget_left(0, np.array([3, 3, 3]), 7).tolist() == [True, True, False]
     assert lanes.budget_left(5, np.array([1, 0, 0]), 7).tolist() == [True, True, True]
     assert lanes.budget_left(6, np.array([1, 0]), 7).tolist() == [False, False]
-    assert lanes.wave_size(100, 0, 0.0, 10, np.inf) == 11           # none done yet: all as long as T_max
-    assert lanes.wave_size(100, 4, 2.0, 10, np.inf) == 55           # at the mean length so far, 10% over
+    assert lanes.wave_size(100, 0, 0.0, 10, np.inf) == 10           # none done yet: all as long as T_max
+    assert lanes.wave_size(100, 4, 2.0, 10, np.inf) == 50           # at the mean length so far
     assert lanes.wave_size(100, 4, 2.0, 10, 1) == 1                 # one lane: one at a time
 
 
@@ -135,6 +135,15 @@ def _same_rate(a: np.ndarray, b: np.ndarray, z: float = 5.0) -> bool:
     pa, pb = a.mean(), b.mean()
     se = np.sqrt(pa * (1 - pa) / len(a) + pb * (1 - pb) / len(b))
     return bool(abs(pa - pb) <= z * se + 0.01)
+
+
+def _same_lengths(a: np.ndarray, b: np.ndarray, alpha: float = 1e-4) -> bool:
+    """Two samples of episode lengths: the two-sample Kolmogorov-Smirnov statistic under its large-sample
+    critical value at `alpha` (lengths are mostly at the time limit, so a mean and a std say little)."""
+    x = np.union1d(a, b)
+    cdf = lambda v: np.searchsorted(np.sort(v), x, side="right") / len(v)  # noqa: E731
+    critical = np.sqrt(-np.log(alpha / 2) / 2 * (len(a) + len(b)) / (len(a) * len(b)))
+    return bool(np.abs(cdf(a) - cdf(b)).max() <= critical)
 
 
 class HalfStepEnv:
@@ -224,8 +233,14 @@ def test_many_lanes_give_the_one_lane_success_rates_and_lengths_per_start(task, 
     assert _same_rate(np.concatenate(p), np.concatenate(f))
     assert not _same_rate(np.concatenate(p), np.concatenate(x))  # the broken path's rate is told apart
     # the episode lengths follow the same distribution too (returns per start are gamma^(length - 1) on success)
-    lens = lambda b: np.array(b.ep_len, float)[np.array(b.ep_complete)][:, None]  # noqa: E731
-    assert _same_distribution(lens(plain), lens(fast), floor=0.05)
+    lens = lambda b: np.array(b.ep_len)[np.array(b.ep_complete)]  # noqa: E731
+    assert _same_lengths(lens(plain), lens(fast))
+    # ... a check that sees the bias it guards against where it is gross: three in four of the longest episodes
+    # dropped (joining the episodes in the order they end drops the long ones); at about 1,200 episodes (point) a
+    # shift of the length CDF under about 0.09 passes, so this is a coarse check, the rates above the fine one
+    longest = lens(plain) == lens(plain).max()
+    drop = np.flatnonzero(longest)[np.arange(longest.sum()) % 4 != 0]
+    assert not _same_lengths(lens(plain), np.delete(lens(plain), drop))
     env.close()
 
 
@@ -241,3 +256,30 @@ def test_walks_pass_through_a_success_only_where_the_config_says():
         # stopping at the first success, only the rare walk whose first step leaves the region gets out
         assert np.mean(np.abs(stopped) > 0.05) < 0.15
         assert np.mean(np.abs(through) > 0.05) > 0.25  # passing through, walks leave it and come back
+
+
+def test_a_wrapped_mujoco_task_batched_is_its_copies_draw_for_draw():
+    """A MuJoCo task wrapped by envs/start_state.py with is_terminal steps its lanes in mujoco.rollout; with as
+    many copies as the largest wave, the copies path runs the same waves, so walks and rollouts are equal number
+    for number (the physics of one rollout step is the physics of one step())."""
+    from envs.start_state import StartStateEnv
+
+    def make(batched):
+        base = gym.make("InvertedPendulum-v5").unwrapped
+        more = {"is_terminal": lambda env: abs(env.state()[1]) > 0.2} if batched else {}
+        return gym.wrappers.TimeLimit(StartStateEnv(base, goal_states=[np.zeros(4)], is_success=lambda e: abs(
+            e.state()[1]) < 0.05, **more), max_episode_steps=20)
+
+    cfg = rcg.RCGConfig.tiny(n_new=40, n_visited=120, horizon=15, r_min=0.1, r_max=0.9)
+    batched, copies = make(True), [make(False) for _ in range(48)]  # more than any wave here
+    assert lanes.Lanes(batched).batched and lanes.Lanes(copies).capacity == 48
+    seeds = np.zeros((1, 4))
+    walks = rcg.sample_nearby(batched.unwrapped, seeds, cfg, np.random.default_rng(5))
+    ref = rcg.sample_nearby([c.unwrapped for c in copies], seeds, cfg, np.random.default_rng(5))
+    np.testing.assert_allclose(walks, ref, rtol=1e-12, atol=1e-12)
+    agent = ppo.make_agent(4, 1, ppo.PPOConfig.tiny(), torch.Generator().manual_seed(0))
+    b = lanes.collect_from_starts(agent, batched, 100, np.random.default_rng(6), walks)
+    r = lanes.collect_from_starts(agent, copies, 100, np.random.default_rng(6), walks)
+    np.testing.assert_allclose(b.obs.numpy(), r.obs.numpy(), rtol=1e-6, atol=1e-6)
+    assert (b.ep_len, b.ep_success, b.ep_start) == (r.ep_len, r.ep_success, r.ep_start)
+    assert len(b.ep_len) > 5 and 0 < sum(b.ep_success) < len(b.ep_len)  # episodes of both outcomes

@@ -10,15 +10,35 @@ from prcg_minimal.experiments import provenance, registry, reproduce
 def test_run_names_parse_back_to_their_spec():
     for spec in (registry.RunSpec("key", "prcg", 4, 20, 200, 7), registry.RunSpec("grasp", "rcg", 1, None, 500, 0),
                  registry.RunSpec("door", "rcg-best", 4, None, 200, 3, tiny=True),
-                 registry.RunSpec("key", "prcg-ci", 4, 20, 200, 1)):
+                 registry.RunSpec("key", "prcg-ci", 4, 20, 200, 1),
+                 registry.RunSpec("key", "prcg", 4, 20, 200, 60, variant="lam0"),
+                 registry.RunSpec("key", "rcg-best", 4, None, 200, 61, tiny=True, variant="lam0wide")):
         assert registry.RunSpec.parse(spec.name) == spec
+    named = registry.RunSpec("key", "prcg", 4, 20, 200, 60, variant="lam0wide").name
+    assert named == "key_prcg-m4-K20_it200_s60_lam0wide"
 
 
 @pytest.mark.parametrize("name", ["key_prcg_s0", "moon_rcg-m1_it200_s0", "key_sac-m1_it200_s0",
-                                  "key_rcg-m1_it200_s0_big"])
+                                  "key_rcg-m1_it200_s0_big", "key_rcg-m1_it200_s0_tiny_lam0"])
 def test_bad_run_names_raise(name):
-    with pytest.raises(ValueError, match=r"not a run name \(TASK_METHOD-mM\[-KK\]_itI_sS\)"):
+    with pytest.raises(ValueError, match=r"not a run name \(TASK_METHOD-mM\[-KK\]_itI_sS\[_VARIANT\]\)"):
         registry.RunSpec.parse(name)
+
+
+def test_an_unknown_variant_is_refused():
+    with pytest.raises(ValueError, match=r"variant must be one of \['', 'lam0', 'lam0wide'\]; got 'lam1'"):
+        registry.RunSpec("key", "prcg", 4, 20, 200, 60, variant="lam1")
+
+
+def test_a_variant_run_trains_with_its_rcg_fields_and_records_them(tmp_path):
+    name = "door_prcg-m2-K2_it3_s0_lam0wide_tiny"
+    reproduce.queue([name], runs_root=tmp_path / "runs", results_root=tmp_path / "res", verbose=False)
+    rcg_cfg = provenance.read(tmp_path / "res" / "runs" / name)["configs"]["rcg"]
+    assert (rcg_cfg["start_lam"], rcg_cfg["r_min"], rcg_cfg["r_max"]) == (0.0, 0.1, 0.9)
+    plain = reproduce.queue(["door_prcg-m2-K2_it3_s0_tiny"], runs_root=tmp_path / "runs",
+                            results_root=tmp_path / "res", verbose=False)
+    default = provenance.read(tmp_path / "res" / "runs" / plain[0]["name"])["configs"]["rcg"]
+    assert default["start_lam"] is None and default["r_min"] == rcg.PAPER_FILTER["r_min"]
 
 
 def test_training_record_appends_a_commit_only_when_it_changes():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 from gymnasium import spaces
+from gymnasium.envs.mujoco.inverted_pendulum_v5 import InvertedPendulumEnv
 
 from envs.start_state import StartStateEnv
 from prcg_minimal import ppo, rcg
@@ -155,18 +156,19 @@ def test_start_state_runs_alone_in_an_empty_folder(standalone):
 
 def test_the_readme_use_grows_its_curriculum_and_acts_with_the_copied_files_alone(standalone):
     readme = (ROOT / "README.md").read_text()
-    start = readme.index("import gymnasium as gym, numpy as np, torch\nimport evaluate")
+    start = readme.index("import os\nos.environ.setdefault(\"OPENBLAS_NUM_THREADS\"")
     code = readme[start: readme.index("```", start)]
     assert "iterations=10" in code
     code = code.replace("iterations=10", "iterations=6")
     check = ("far = evaluate.run_experiment(policies[best], env_fn(), 6, 20)\n"
              "goal = {tuple(g) for g in env.unwrapped.goal_starts()}\n"
              "outside = [s for s in pool if abs(s[1]) >= 0.05 and tuple(s) not in goal]\n"
-             "print('CHECK', len(outside), far)\n")
+             "print('CHECK', len(outside), far, env_fn().unwrapped.batched)\n")
     out = standalone(["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/lanes.py", "prcg_minimal/ppo.py",
                       "prcg_minimal/evaluate.py", "envs/start_state.py"], code + check)
     assert "it 6/6 pool " in out  # the progress lines
-    n_outside, far = out.split("CHECK ")[1].split()
+    n_outside, far, batched = out.split("CHECK ")[1].split()
+    assert batched == "True", out  # the README's env steps its lanes through mujoco.rollout
     assert int(n_outside) >= 50, out  # the pool left the success region
     # the reported model succeeds from tilted starts the goal states do not hold (an untrained actor: 0 of 20)
     assert float(far) >= 0.5, out
@@ -244,3 +246,68 @@ def test_an_episode_at_an_unasked_goal_warns_once_that_a_baseline_learns_nothing
         warnings.simplefilter("error")
         env.reset(seed=3)
         env.step(a)  # once
+
+
+# --- many states at once: batch_step through mujoco.rollout -------------------------------------------------
+PENDULUM_FALLS = lambda env: abs(env.state()[1]) > 0.2  # noqa: E731  (InvertedPendulum-v5's own termination)
+
+
+def test_batch_step_is_step_for_every_lane():
+    """Each row of batch_step is what reset-then-step gives from that state: state, observation, reward,
+    termination (the pole falling, or a success) and success, on states near and far from the goal."""
+    env, ref = _pendulum(is_terminal=PENDULUM_FALLS), _pendulum()
+    rng = np.random.default_rng(3)
+    states = rng.uniform([-0.5, -0.25, -1, -1], [0.5, 0.25, 1, 1], (64, 4))
+    actions = rng.uniform(-3, 3, (64, 1)).astype(np.float32)
+    new, obs, rew, term, succ = env.batch_step(states, actions)
+    np.testing.assert_allclose(env.batch_obs(states), [ref.reset(options={"start": s})[0] for s in states])
+    for i, (s, a) in enumerate(zip(states, actions)):
+        ref.reset(options={"start": s})
+        o, r, te, _, info = ref.step(a)
+        np.testing.assert_allclose(new[i], ref.get_start(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(obs[i], o, rtol=1e-12, atol=1e-12)
+        assert (rew[i], term[i], succ[i]) == (r, te, info["is_success"])
+    assert term.any() and (~term).any() and succ.any()  # the sample holds every case
+
+
+def test_batch_feasible_is_is_feasible_row_by_row():
+    env = _pendulum(is_feasible=lambda s: s[0] < 0.3)
+    rows = np.array([[0.0, 0.0, 0, 0], [0.0, 2.0, 0, 0], [0.0, np.nan, 0, 0], [0.5, 0.0, 0, 0], [-0.5, -1.5, 1, 1]])
+    assert env.batch_feasible(rows).tolist() == [env.is_feasible(s) for s in rows] == [True, False, False, False,
+                                                                                         True]
+
+
+def test_a_wrong_is_terminal_is_refused_at_construction():
+    with pytest.raises(ValueError, match=r"is_terminal given, but it says terminated=False where step\(\) says "
+                                         r"True on a random walk from goal_states\[0\], step \d+: is_terminal must "
+                                         r"be the inner env's own termination"):
+        _pendulum(is_terminal=lambda env: False)
+
+
+class _ClippedPendulum(InvertedPendulumEnv):
+    """A step that does more than MuJoCo's physics: it clips the velocities afterwards (as a maze's point does)."""
+
+    def step(self, action):
+        out = super().step(action)
+        self.set_state(self.data.qpos.copy(), np.clip(self.data.qvel, -0.05, 0.05))
+        return out
+
+
+def test_a_step_that_is_more_than_physics_cannot_be_batched():
+    base = _ClippedPendulum()
+    with pytest.raises(ValueError, match=r"batch_step \(mujoco.rollout\) reached another state or observation than "
+                                         r"step\(\) on a random walk from goal_states\[0\], step 0: the inner "
+                                         r"step\(\) does more than MuJoCo's physics"):
+        StartStateEnv(base, goal_states=[np.zeros(4)], is_success=lambda e: abs(e.state()[1]) < 0.05,
+                      is_terminal=PENDULUM_FALLS)
+    assert not StartStateEnv(base, goal_states=[np.zeros(4)], is_success=lambda e: True).batched  # unbatched: fine
+
+
+def test_batching_is_opt_in_and_refused_with_extra_numbers():
+    assert not _pendulum().batched and _pendulum(is_terminal=PENDULUM_FALLS).batched
+    with pytest.raises(RuntimeError, match=r"batch_step needs is_terminal"):
+        _pendulum().batch_step(np.zeros((1, 4)), np.zeros((1, 1)))
+    with pytest.raises(ValueError, match=r"is_terminal \(batched stepping\) needs extra_dim 0"):
+        _pendulum(is_terminal=PENDULUM_FALLS, extra_dim=1, get_extra=lambda e: [0.0], set_extra=lambda e, v: None)
+    with pytest.raises(ValueError, match=r"is_terminal must be a function or None; got 1"):
+        _pendulum(is_terminal=1)

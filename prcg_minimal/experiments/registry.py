@@ -177,6 +177,11 @@ COMPARE = {
 }
 
 
+# Runs that set RCG fields over the task's, named by a suffix (docs/design.md, section 5c, "What carries R"): the
+# start estimate R(pi, s0) with lambda 0, at the task's band and at the defaults' band (0.1, 0.9)
+VARIANTS = {"": {}, "lam0": {"start_lam": 0.0}, "lam0wide": {"start_lam": 0.0, "r_min": 0.1, "r_max": 0.9}}
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One training run: a method on a task with one seed. Its name is the folder it lives in."""
@@ -188,6 +193,16 @@ class RunSpec:
     iterations: int
     seed: int
     tiny: bool = False  # tiny networks and curriculum (tests)
+    variant: str = ""   # a VARIANTS key: RCG fields over the task's
+
+    def __post_init__(self):
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {sorted(VARIANTS)}; got {self.variant!r}")
+
+    @property
+    def rcg_overrides(self) -> dict:
+        """The RCGConfig fields this run sets over its task's (runs.train_run's rcg_overrides)."""
+        return dict(VARIANTS[self.variant])
 
     @property
     def label(self) -> str:
@@ -197,17 +212,20 @@ class RunSpec:
     @property
     def name(self) -> str:
         k = f"-K{self.K}" if self.K is not None else ""
-        tiny = "_tiny" if self.tiny else ""
-        return f"{self.task}_{self.method}-m{self.m}{k}_it{self.iterations}_s{self.seed}{tiny}"
+        tiny, variant = "_tiny" if self.tiny else "", f"_{self.variant}" if self.variant else ""
+        return f"{self.task}_{self.method}-m{self.m}{k}_it{self.iterations}_s{self.seed}{variant}{tiny}"
 
     @classmethod
     def parse(cls, name: str) -> RunSpec:
-        """The RunSpec of a run name (TASK_METHOD-mM[-KK]_itI_sS[_tiny]); ValueError naming it otherwise."""
-        match = re.fullmatch(r"([a-z]+)_([a-z-]+?)-m(\d+)(?:-K(\d+))?_it(\d+)_s(\d+)(_tiny)?", name)
+        """The RunSpec of a run name (TASK_METHOD-mM[-KK]_itI_sS[_VARIANT][_tiny]); ValueError naming it
+        otherwise."""
+        variants = "|".join(sorted((v for v in VARIANTS if v), key=len, reverse=True))
+        match = re.fullmatch(rf"([a-z]+)_([a-z-]+?)-m(\d+)(?:-K(\d+))?_it(\d+)_s(\d+)(?:_({variants}))?(_tiny)?",
+                             name)
         spec = None
         if match is not None and match[1] in TASKS and match[2] in METHODS:
             spec = cls(match[1], match[2], int(match[3]), int(match[4]) if match[4] else None, int(match[5]),
-                       int(match[6]), bool(match[7]))
+                       int(match[6]), bool(match[8]), match[7] or "")
         if spec is None or spec.name != name:
-            raise ValueError(f"not a run name (TASK_METHOD-mM[-KK]_itI_sS): {name!r}")
+            raise ValueError(f"not a run name (TASK_METHOD-mM[-KK]_itI_sS[_VARIANT]): {name!r}")
         return spec

@@ -139,7 +139,8 @@ def train(spec: RunSpec, runs_root: Path, eval_episodes: int = 10, verbose: bool
                   flush=True)
         runs.train_run(spec.task, spec.method, run_dir, seed=spec.seed, m=spec.m, K=spec.K,
                        iterations=spec.iterations, resume=resume, eval_every=min(10, spec.iterations),
-                       eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, tiny=spec.tiny, verbose=verbose)
+                       eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, tiny=spec.tiny, verbose=verbose,
+                       rcg_overrides=spec.rcg_overrides)
     finally:
         (run_dir / ".lock").unlink(missing_ok=True)
     return True
