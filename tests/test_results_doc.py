@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from conftest import ROOT
 
-from prcg_minimal.experiments import results_doc
+from prcg_minimal.experiments import r_check, results_doc
 
 
 def _learning_curves_file(root, name: str, text: str) -> None:
@@ -43,9 +43,16 @@ def test_a_compare_marker_may_name_several_measures_separated_by_semicolons(tmp_
         "success, exps 2,3,5,6", "success, exps 5,6", "seeds solved, exp 3 (11/20 vs 3/20)"]
 
 
+def test_a_plans_marker_says_how_many_runs_are_in_until_all_are(tmp_path):
+    assert results_doc.render("claims", tmp_path).startswith("Waiting for the planned runs (PRCG(4,5) 0/22, ")
+    assert results_doc.render("r_check", tmp_path) == r_check.markdown(tmp_path / "r_check")
+    assert results_doc.render("replication", tmp_path).startswith("Waiting for the planned runs (0/20 exported)")
+
+
 def test_unknown_marker_kind_raises():
     with pytest.raises(ValueError, match="a marker's kind must be final, compare, fidelity, headline, confirm, "
-                                         "halfwidths, walltime, table or maze; got 'plot x"):
+                                         "claims, r_check, replication, halfwidths, walltime, table or maze; got "
+                                         "'plot x"):
         results_doc.render("plot x")
 
 

@@ -1,6 +1,7 @@
 """docs/results.md and docs/design.md: the prose is written by hand, every marked table is generated from results/.
 
-Project dependencies: prcg_minimal.experiments.report_md, .agreement, .headline, .confirm.
+Project dependencies: prcg_minimal.experiments.report_md, .agreement, .headline, .confirm, .claims, .replication,
+.r_check.
 
 A table lives between two markers; `refresh` regenerates what is between them and leaves the rest alone:
 
@@ -11,6 +12,9 @@ A table lives between two markers; `refresh` regenerates what is between them an
     <!-- report: walltime FIGURE -->                  report_md.markdown_walltime(FIGURE)
     <!-- report: headline -->                         headline.markdown(): the nine bold verdicts, Holm
     <!-- report: confirm -->                          confirm.markdown(): design.md 5b's replication, or how many are in
+    <!-- report: claims -->                           claims.markdown(): design.md 5c's families, or how many are in
+    <!-- report: r_check -->                          r_check.markdown(): 5c's R check (exploratory), or how many are in
+    <!-- report: replication -->                      replication.markdown(): section 7's one path against the pinned
     <!-- report: table PATH -->                       the CSV results/PATH as it is, one row per line (a benchmark's)
     <!-- report: maze TASK -->                        maze_arms(): results/TASK/arms.csv (`prcg_minimal maze`)
                                                       (maze_compare() renders its compare.csv, for notebook 09)
@@ -26,7 +30,7 @@ import re
 import sys
 from pathlib import Path
 
-from prcg_minimal.experiments import agreement, confirm, headline, report_md
+from prcg_minimal.experiments import agreement, claims, confirm, headline, r_check, replication, report_md
 
 _BLOCK = re.compile(r"(<!-- report: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- /report -->)", re.S)
 
@@ -40,6 +44,12 @@ def render(spec: str, results_root="results") -> str:
         return headline.markdown(results_root)
     if kind == "confirm":
         return confirm.markdown(Path(results_root) / "confirm")
+    if kind == "claims":
+        return claims.markdown(Path(results_root) / "claims", Path(results_root) / "confirm")
+    if kind == "r_check":
+        return r_check.markdown(Path(results_root) / "r_check")
+    if kind == "replication":
+        return replication.markdown(Path(results_root) / "replication", results_root)
     if kind == "table":
         return csv_table(Path(results_root) / rest.strip())
     if kind == "maze":
@@ -55,8 +65,8 @@ def render(spec: str, results_root="results") -> str:
         return report_md.markdown_halfwidths(figure, results_root, min_seeds=int(arg) if arg else 10)
     if kind == "walltime":
         return report_md.markdown_walltime(figure, results_root)
-    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, halfwidths, "
-                     f"walltime, table or maze; got {spec!r}")
+    raise ValueError("results_doc: a marker's kind must be final, compare, fidelity, headline, confirm, claims, "
+                     f"r_check, replication, halfwidths, walltime, table or maze; got {spec!r}")
 
 
 def maze_arms(path: Path) -> str:
