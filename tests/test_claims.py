@@ -128,3 +128,19 @@ def test_every_planned_run_started_after_the_plan_was_committed():
         assert path.parent.name in claims.planned_names(), path.parent.name
         assert all(c["commit"] == confirm.PINNED_COMMIT and not c["dirty"] for c in prov["trained_at"])
         assert datetime.datetime.fromisoformat(prov["started_at"]) > plan, (path.parent.name, prov["started_at"])
+
+
+def test_the_plans_figure_draws_every_hypothesis_and_the_exploratory_rows_of_its_arms(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from prcg_minimal.experiments import plots
+
+    _fill(tmp_path)
+    res = claims.analyse(tmp_path / "new", tmp_path / "ref")
+    fig = plots.plan_figure(res, ("K",), claims.K_ARMS, "K on key")
+    family, explore = fig.axes
+    assert len(family.get_yticklabels()) == 7 and family.get_yticklabels()[0].get_text().startswith("K1 ")
+    assert len(explore.get_yticklabels()) == sum(r["a"] in claims.K_ARMS for r in res["exploratory"]) == 8
+    fig = plots.plan_figure(res, ("Q3",), claims.Q3_ARMS, "Q3 on key")
+    assert [len(ax.get_yticklabels()) for ax in fig.axes] == [2, 10]

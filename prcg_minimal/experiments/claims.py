@@ -169,13 +169,15 @@ def analyse(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT
                       "Q3": power_row(len(Q3_SEEDS), len(FAMILIES["Q3"]))}}
 
 
-def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT) -> str:
+def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT, families: tuple = ("K", "Q3"),
+             arms: tuple = K_ARMS + Q3_ARMS) -> str:
+    """The families named and the exploratory rows whose arm a is in `arms`; or how many runs are in."""
     res = analyse(root, reference_root)
     if not res["complete"]:
         ins = ", ".join(f"{arm} {res['in'][arm]}/{res['of'][arm]}" for arm in ARMS if ARMS[arm][2] == "new")
         return f"Waiting for the planned runs ({ins} exported); nothing is tested before all are in."
     lines = []
-    for fam, f in res["families"].items():
+    for fam, f in ((fam, res["families"][fam]) for fam in families):
         lines += [f"Family {fam} (Holm over {len(f['rows'])}; intervals at {100 * f['level']:.2f}%):", "",
                   "| hypothesis | measure | a - b | a | b | difference [interval] | p | p (Holm) | called |",
                   "|---|---|---|---|---|---|---|---|---|"]
@@ -186,7 +188,7 @@ def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROO
         lines.append("")
     lines += ["Exploratory (95% intervals, no test):", "", "| measure | a - b | a | b | difference [95%] | words |",
               "|---|---|---|---|---|---|"]
-    for r in res["exploratory"]:
+    for r in (r for r in res["exploratory"] if r["a"] in arms):
         lines.append(f"| {r['measure']} | {r['a']} - {r['b']} | {r['a_value']} | {r['b_value']} | "
                      f"{r['diff']:+.3f} [{r['ci_low']:+.3f}, {r['ci_high']:+.3f}] | exploratory: {r['called']} |")
     return "\n".join(lines)

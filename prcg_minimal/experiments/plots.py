@@ -112,3 +112,31 @@ def pool_growth_gif(positions, found, gif, frames: int = 20, title: str = "", ta
     anim.save(str(gif), writer=PillowWriter(fps=fps))
     plt.close(fig)
     return gif
+
+
+def plan_figure(res: dict, families: tuple, arms: tuple, title: str):
+    """A plan's differences a - b as points with their intervals (design.md 5c; `res` is claims.analyse's, complete):
+    one panel per family in `families` (its Holm-level intervals, the band of 'level' shaded), and one of the
+    exploratory rows whose arm a is in `arms` (95%). -> the matplotlib Figure."""
+    import matplotlib.pyplot as plt
+
+    panels = [(f"family {f} (intervals at {100 * res['families'][f]['level']:.2f}%)", res["families"][f]["rows"])
+              for f in families]
+    panels.append(("exploratory (95%, no test)", [r for r in res["exploratory"] if r["a"] in arms]))
+    heights = [max(1.5, 0.32 * len(rows) + 0.9) for _, rows in panels]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, sum(heights)), squeeze=False,
+                             gridspec_kw={"height_ratios": heights})
+    for ax, (name, rows) in zip(axes[:, 0], panels):
+        y = np.arange(len(rows))[::-1]
+        for yi, r in zip(y, rows):
+            lo, hi = r["ci_low"], r["ci_high"]
+            ax.errorbar(r["diff"], yi, xerr=[[r["diff"] - lo], [hi - r["diff"]]], fmt="o", color="C0", capsize=3)
+        ax.axvline(0, color="grey", lw=0.8)
+        ax.set_yticks(y, [f"{r.get('hypothesis', '')} {r['measure']}: {r['a']} - {r['b']}".strip() for r in rows],
+                      fontsize=8)
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3, axis="x")
+    axes[-1, 0].set_xlabel("difference a - b (rate, share of seeds solved, or drawdown)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
