@@ -20,13 +20,14 @@ reports its median repeat by CPU seconds per env step.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from prcg_minimal.experiments import csvio
 
 ROOT = Path(__file__).resolve().parents[1]
 FILES = ["prcg_minimal/swap.py", "prcg_minimal/rcg.py", "prcg_minimal/ppo.py", "prcg_minimal/evaluate.py",
@@ -135,13 +136,8 @@ def main() -> None:
     print(f"seconds per env step, {args.baseline} / this checkout: CPU "
           f"{base['us_per_step_cpu'] / this['us_per_step_cpu']:.2f}x, wall "
           f"{base['us_per_step_wall'] / this['us_per_step_wall']:.2f}x")
-    out = ROOT / args.out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(res[0]))
-        w.writeheader()
-        w.writerows(res)
-    print(f"wrote {out.relative_to(ROOT)}")
+    csvio.write_rows(ROOT / args.out, res)
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

@@ -28,7 +28,6 @@ makes rollouts and SampleNearby walks cheaper or dearer), so the projection to 5
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import subprocess
@@ -38,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
+from prcg_minimal.experiments import csvio
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -161,13 +162,8 @@ def main() -> None:
           f"{w2['iteration_s'] / t2['iteration_s']:.2f}\n"
           f"PRCG(4,20) 500 iterations projected: one process {by['one path', 'prcg', 1, 1]['projected_500_min']:.1f} "
           f"min, two worker processes {w2['projected_500_min']:.1f} min")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(res[0]))
-        w.writeheader()
-        w.writerows(res)
-    print(f"wrote {out}")
+    csvio.write_rows(args.out, res)
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

@@ -72,26 +72,46 @@ def started_at(run_dir: str | Path) -> str:
 
 
 def import_run(export_dir: str | Path, run_dir: str | Path, root: str | Path = ROOT, planned=None,
-               plan: str = "the confirmatory plan (design.md 5b)") -> Path:
-    """Copy results/runs/NAME/ of a pinned worktree to root/runs/NAME/, adding `started_at` (from run_dir) to its
-    provenance.json. Refuses a run outside the plan (`planned`: its run names; this module's by default) or one
-    not trained at the pinned commit."""
+               plan: str = "the confirmatory plan (design.md 5b)", check=None, extra: tuple = ()) -> Path:
+    """Copy results/runs/NAME/ of a worktree to root/runs/NAME/, adding `started_at` (from run_dir) to its
+    provenance.json. Refuses a run outside the plan (`planned`: its run names; this module's by default) or one whose
+    training record `check(name, provenance)` refuses (default: trained_at_pinned). extra: files of run_dir copied
+    beside the export (e.g. progress.csv)."""
     export_dir, run_dir = Path(export_dir), Path(run_dir)
     if export_dir.name not in (planned_names() if planned is None else planned):
         raise ValueError(f"{export_dir.name} is not a run of {plan}")
     prov = provenance.read(export_dir)
     if prov is None or prov.get("source") != "recorded":
         raise ValueError(f"{export_dir}: no recorded provenance.json")
-    bad = [c for c in prov["trained_at"] if c["commit"] != PINNED_COMMIT or c["dirty"]]
-    if bad:
-        raise ValueError(f"{export_dir.name}: trained at {bad}, not at the clean pinned commit {PINNED_COMMIT[:7]}")
+    (check or trained_at_pinned)(export_dir.name, prov)
     dest = Path(root) / "runs" / export_dir.name
     if dest.exists():
         shutil.rmtree(dest)
     shutil.copytree(export_dir, dest)
+    for name in extra:
+        shutil.copy(run_dir / name, dest / name)
     prov["started_at"] = started_at(run_dir)
     (dest / provenance.FILE).write_text(json.dumps(prov, indent=1))
     return dest
+
+
+def trained_at_pinned(name: str, prov: dict) -> None:
+    """Refuses a run not trained at the clean pinned commit (the plans of 5b and 5c)."""
+    bad = [c for c in prov["trained_at"] if c["commit"] != PINNED_COMMIT or c["dirty"]]
+    if bad:
+        raise ValueError(f"{name}: trained at {bad}, not at the clean pinned commit {PINNED_COMMIT[:7]}")
+
+
+def trained_at_one_clean_commit(path: str):
+    """The check of a plan trained at a commit of main: on the code path `path` (checkpoints.run_meta), at one
+    commit, not dirty."""
+    def check(name: str, prov: dict) -> None:
+        if prov.get("path") != path:
+            raise ValueError(f"{name}: trained on the path {prov.get('path')!r}, not the one path {path!r}")
+        commits = {(c["commit"], c["dirty"]) for c in prov["trained_at"]}
+        if len(commits) != 1 or next(iter(commits))[1]:
+            raise ValueError(f"{name}: trained at {sorted(commits)}, not at one clean commit")
+    return check
 
 
 # --- the tests -----------------------------------------------------------------------------------------------

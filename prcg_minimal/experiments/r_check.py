@@ -2,8 +2,8 @@
 R(pi, s0) at lambda 0 (r_0 + gamma V(s_1), the critic's largest share), at the paper's band (0.93, 0.96) and at the
 band (0.1, 0.9).
 
-Project dependencies: prcg_minimal.experiments.claims (run_scores), .confirm (started_at, command_line), .csvio,
-.provenance, .registry (VARIANTS), .stats (bootstrap_ci).
+Project dependencies: prcg_minimal.experiments.claims (run_scores), .confirm (import_run, command_line), .csvio,
+.registry (VARIANTS), .stats (diff_ci).
 
     runs      key_prcg-m4-K20_it200_s{60-64}_V and key_rcg-best-m4_it200_s{60-64}_V for V in lam0 (the paper's band)
               and lam0wide (0.1, 0.9): 20 runs, trained with `python -m prcg_minimal queue` from a worktree of main at
@@ -19,12 +19,11 @@ Nothing is reported before all 20 runs are in.
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal.experiments import claims, confirm, csvio, provenance, registry, stats
+from prcg_minimal.experiments import claims, confirm, csvio, registry, stats
 
 ARMS = {"PRCG(4,20)": "key_prcg-m4-K20_it200", "RCG best-of-4": "key_rcg-best-m4_it200"}
 BANDS = {"lam0": "(0.93, 0.96), the paper's", "lam0wide": "(0.1, 0.9), the defaults'"}
@@ -39,31 +38,19 @@ def planned_names() -> list:
 
 def import_run(export_dir: str | Path, run_dir: str | Path, root: str | Path = ROOT) -> Path:
     """Copy an export of a planned run and its progress.csv to root/runs/NAME/, adding `started_at`. Refuses a run
-    outside the plan, one whose RCG fields are not its variant's, or one trained at more than one commit or a dirty
-    one."""
-    export_dir, run_dir = Path(export_dir), Path(run_dir)
-    if export_dir.name not in planned_names():
-        raise ValueError(f"{export_dir.name} is not a run of the R check (design.md section 5c)")
-    prov = provenance.read(export_dir)
-    if prov is None or prov.get("source") != "recorded":
-        raise ValueError(f"{export_dir}: no recorded provenance.json")
-    if prov.get("path") != PATH:
-        raise ValueError(f"{export_dir.name}: trained on the path {prov.get('path')!r}, not {PATH!r}")
-    variant = registry.VARIANTS[export_dir.name.rsplit("_", 1)[1]]
-    got = {k: prov["configs"]["rcg"][k] for k in variant}
-    if got != variant:
-        raise ValueError(f"{export_dir.name}: trained with {got}, not its variant's {variant}")
-    commits = {(c["commit"], c["dirty"]) for c in prov["trained_at"]}
-    if len(commits) != 1 or next(iter(commits))[1]:
-        raise ValueError(f"{export_dir.name}: trained at {sorted(commits)}, not at one clean commit")
-    dest = Path(root) / "runs" / export_dir.name
-    if dest.exists():
-        shutil.rmtree(dest)
-    shutil.copytree(export_dir, dest)
-    shutil.copy(run_dir / "progress.csv", dest / "progress.csv")
-    prov["started_at"] = confirm.started_at(run_dir)
-    (dest / provenance.FILE).write_text(json.dumps(prov, indent=1))
-    return dest
+    outside the plan, one whose RCG fields are not its variant's, or one not trained on the one path at one clean
+    commit."""
+    one_commit = confirm.trained_at_one_clean_commit(PATH)
+
+    def check(name: str, prov: dict) -> None:
+        one_commit(name, prov)
+        variant = registry.VARIANTS[name.rsplit("_", 1)[1]]
+        got = {k: prov["configs"]["rcg"][k] for k in variant}
+        if got != variant:
+            raise ValueError(f"{name}: trained with {got}, not its variant's {variant}")
+
+    return confirm.import_run(export_dir, run_dir, root, planned=planned_names(),
+                              plan="the R check (design.md section 5c)", check=check, extra=("progress.csv",))
 
 
 def run_facts(run: Path) -> dict:

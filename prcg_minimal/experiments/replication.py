@@ -1,8 +1,8 @@
 """The replication on the one path (docs/design.md section 7): key RCG and PRCG(4,20), seeds 0-9, retrained on the
 one path and compared seed by seed with the pinned commit's committed runs.
 
-Project dependencies: prcg_minimal.experiments.confirm (started_at, command_line), .claims (run_scores), .stats
-(holm), .provenance.
+Project dependencies: prcg_minimal.experiments.confirm (import_run, command_line), .claims (run_scores), .stats
+(holm).
 
     runs        key_rcg-m1_it200_s{0-9} and key_prcg-m4-K20_it200_s{0-9}, trained with `python -m prcg_minimal
                 queue` from a worktree of main at one clean commit (path "lanes"), imported to
@@ -19,13 +19,11 @@ Nothing is reported before all 20 runs are in.
 from __future__ import annotations
 
 import itertools
-import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 
-from prcg_minimal.experiments import claims, confirm, provenance, stats
+from prcg_minimal.experiments import claims, confirm, stats
 
 ARMS = {"RCG": "key_rcg-m1_it200", "PRCG(4,20)": "key_prcg-m4-K20_it200"}
 SEEDS = tuple(range(10))
@@ -46,24 +44,8 @@ def planned_names() -> list:
 def import_run(export_dir: str | Path, run_dir: str | Path, root: str | Path = ROOT) -> Path:
     """Copy an export of a planned run to root/runs/NAME/, adding `started_at` (from run_dir). Refuses a run outside
     the plan, one not trained on the one path, or one trained at more than one commit or a dirty one."""
-    export_dir, run_dir = Path(export_dir), Path(run_dir)
-    if export_dir.name not in planned_names():
-        raise ValueError(f"{export_dir.name} is not a run of the replication (design.md section 7)")
-    prov = provenance.read(export_dir)
-    if prov is None or prov.get("source") != "recorded":
-        raise ValueError(f"{export_dir}: no recorded provenance.json")
-    if prov.get("path") != PATH:
-        raise ValueError(f"{export_dir.name}: trained on the path {prov.get('path')!r}, not the one path {PATH!r}")
-    commits = {(c["commit"], c["dirty"]) for c in prov["trained_at"]}
-    if len(commits) != 1 or next(iter(commits))[1]:
-        raise ValueError(f"{export_dir.name}: trained at {sorted(commits)}, not at one clean commit")
-    dest = Path(root) / "runs" / export_dir.name
-    if dest.exists():
-        shutil.rmtree(dest)
-    shutil.copytree(export_dir, dest)
-    prov["started_at"] = confirm.started_at(run_dir)
-    (dest / provenance.FILE).write_text(json.dumps(prov, indent=1))
-    return dest
+    return confirm.import_run(export_dir, run_dir, root, planned=planned_names(), plan="the replication (design.md "
+                              "section 7)", check=confirm.trained_at_one_clean_commit(PATH))
 
 
 def sign_flip_p(d) -> float:
