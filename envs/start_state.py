@@ -296,8 +296,9 @@ class StartStateEnv(gym.Env):
         return new, np.stack(obs), succ.astype(np.float64), term, succ
 
     def _check_batching(self, walks: int = 4, steps: int = 50) -> None:
-        """batch_step against step() on random walks from the goal states (a generator of its own, seed 0, so the
-        check draws nothing from the env's streams); a mismatch is refused in one line."""
+        """batch_step against step() on random walks from the goal states, their actions from a generator of its
+        own (seed 0, not the env's); a mismatch is refused in one line. The inner env's reset here is overwritten by
+        the start, as in every reset()."""
         rng, low, high = np.random.default_rng(0), self.action_space.low, self.action_space.high
         self.inner.reset()  # a wrapped inner env refuses step() before its first reset
         for w in range(walks):
