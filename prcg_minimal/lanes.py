@@ -120,8 +120,8 @@ def wave_size(remaining: int, done: int, per_item: float, longest: int, capacity
     """How many walks or episodes the next wave runs side by side: enough for the `remaining` budget
     at the mean length so far (`done` items of `per_item` on average; none yet: all as long as
     `longest`); at least 1, at most `capacity`. Not more: the runs of a wave step side by side, so a
-    run past the budget is stepped before the cut drops it (a wave 10% too large wasted about 10% of
-    the walks' steps), while a short last wave costs only its few lanes' steps."""
+    run past the budget is stepped before the cut drops it (steps taken for nothing), while a short
+    last wave costs only its few lanes' steps."""
     n = math.ceil(remaining / max(per_item if done else longest, 1e-9))
     return int(max(1, min(capacity, n)))
 
