@@ -144,3 +144,17 @@ def test_the_plans_figure_draws_every_hypothesis_and_the_exploratory_rows_of_its
     assert len(explore.get_yticklabels()) == sum(r["a"] in claims.K_ARMS for r in res["exploratory"]) == 8
     fig = plots.plan_figure(res, ("Q3",), claims.Q3_ARMS, "Q3 on key")
     assert [len(ax.get_yticklabels()) for ax in fig.axes] == [2, 10]
+
+
+def test_the_papers_claims_are_read_off_the_rows_by_the_plans_rule(tmp_path):
+    # K = 5 behind and less steady; K = 10, 50 and both common-pool strategies like the references
+    _fill(tmp_path, shift={"PRCG(4,5)": (-0.2, [0.5, 0.1, 0.1])})
+    read = claims.paper_claims(claims.analyse(tmp_path / "new", tmp_path / "ref"))
+    assert read["K = 20 best"][0] == ["PRCG(4,5)"]  # holds against K = 5 only
+    assert read["K = 20 best"][1].startswith("K1 PRCG(4,5) - PRCG(4,20): behind; K2 PRCG(4,10) - PRCG(4,20): ")
+    assert read["K = 5 unstable"] == (["PRCG(4,5)"], "K7 PRCG(4,5) - PRCG(4,20): less steady")
+    assert read["a common pool is less stable"][0] == []  # holds for neither strategy
+    steady = tmp_path / "steady"
+    _fill(steady, shift={"PRCG(4,20)-ci": (0.0, [0.6, 0.1, 0.1])})  # a common pool with a falling curve
+    read = claims.paper_claims(claims.analyse(steady / "new", steady / "ref"))
+    assert read["a common pool is less stable"][0] == ["PRCG(4,20)-ci"] and read["K = 5 unstable"][0] == []

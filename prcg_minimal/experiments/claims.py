@@ -169,6 +169,19 @@ def analyse(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT
                       "Q3": power_row(len(Q3_SEEDS), len(FAMILIES["Q3"]))}}
 
 
+def paper_claims(res: dict) -> dict:
+    """The paper's three claims read off the families' rows by the plan's rule (design.md 5c), res complete:
+    {claim: (holds for, the rows' words)}: "K = 20 best" holds for each k whose K1-K3 row finds PRCG(4,k) behind;
+    "K = 5 unstable" where K7 finds PRCG(4,5) less steady; "a common pool is less stable" for each common-pool
+    strategy whose Q3a / Q3b row finds it less steady. `holds for` lists the arms; the words, every row's call."""
+    rows = {r["hypothesis"]: r for f in res["families"].values() for r in f["rows"]}
+    read = {"K = 20 best": (("K1", "K2", "K3"), "behind"), "K = 5 unstable": (("K7",), "less steady"),
+            "a common pool is less stable": (("Q3a", "Q3b"), "less steady")}
+    return {claim: ([rows[h]["a"] for h in hyps if rows[h]["called"] == word],
+                    "; ".join(f"{h} {rows[h]['a']} - {rows[h]['b']}: {rows[h]['called']}" for h in hyps))
+            for claim, (hyps, word) in read.items()}
+
+
 def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT, families: tuple = ("K", "Q3"),
              arms: tuple = K_ARMS + Q3_ARMS) -> str:
     """The families named and the exploratory rows whose arm a is in `arms`; or how many runs are in."""
