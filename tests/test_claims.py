@@ -154,6 +154,11 @@ def test_the_papers_claims_are_read_off_the_rows_by_the_plans_rule(tmp_path):
     assert read["K = 20 best"][1].startswith("K1 PRCG(4,5) - PRCG(4,20): behind; K2 PRCG(4,10) - PRCG(4,20): ")
     assert read["K = 5 unstable"] == (["PRCG(4,5)"], "K7 PRCG(4,5) - PRCG(4,20): less steady")
     assert read["a common pool is less stable"][0] == []  # holds for neither strategy
+    md = claims.markdown(tmp_path / "new", tmp_path / "ref")
+    assert ('The paper\'s claim "K = 5 unstable": holds (K7 PRCG(4,5) - PRCG(4,20): less steady).' in md
+            and 'The paper\'s claim "K = 20 best": holds against PRCG(4,5) (K1 PRCG(4,5) - PRCG(4,20): behind;' in md
+            and 'The paper\'s claim "a common pool is less stable": not shown (Q3a ' in md)
+    assert "K = 20 best" not in claims.markdown(tmp_path / "new", tmp_path / "ref", families=("Q3",))
     steady = tmp_path / "steady"
     _fill(steady, shift={"PRCG(4,20)-ci": (0.0, [0.6, 0.1, 0.1])})  # a common pool with a falling curve
     read = claims.paper_claims(claims.analyse(steady / "new", steady / "ref"))

@@ -199,7 +199,13 @@ def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROO
                          f"{r['b_value']} | {r['diff']:+.3f} [{r['ci_low']:+.3f}, {r['ci_high']:+.3f}] | "
                          f"{r['p']:.4f} | {r['p_holm']:.4f} | {r['called']} |")
         lines.append("")
-    lines += ["Exploratory (95% intervals, no test):", "", "| measure | a - b | a | b | difference [95%] | words |",
+    which = {"K": ("K = 20 best", "K = 5 unstable"), "Q3": ("a common pool is less stable",)}
+    how = {"K = 20 best": "holds against ", "K = 5 unstable": "holds", "a common pool is less stable": "holds for "}
+    for claim, (holds, words) in paper_claims(res).items():
+        if any(claim in which[f] for f in families):
+            said = (how[claim] + (", ".join(holds) if how[claim].endswith(" ") else "")) if holds else "not shown"
+            lines.append(f"The paper's claim \"{claim}\": {said} ({words}).")
+    lines += ["", "Exploratory (95% intervals, no test):", "", "| measure | a - b | a | b | difference [95%] | words |",
               "|---|---|---|---|---|---|"]
     for r in (r for r in res["exploratory"] if r["a"] in arms):
         lines.append(f"| {r['measure']} | {r['a']} - {r['b']} | {r['a_value']} | {r['b_value']} | "
