@@ -288,8 +288,11 @@ class StartStateEnv(gym.Env):
         state, _ = rollout.rollout(model, self._scratch, init, ctrl)       # (k, frame_skip, nstate)
         new = state[:, -1, q0:q0 + qv].copy()
         obs, term, succ = [], np.zeros(len(starts), bool), np.zeros(len(starts), bool)
+        data = self.sim.data
         for i, s in enumerate(new):  # the predicates read the simulator: put it at each returned state
-            self._put(s)
+            # what set_state does (qpos, qvel, mj_forward), without its per-call checks
+            data.qpos[:], data.qvel[:] = s[:self.nq], s[self.nq:]
+            mujoco.mj_forward(model, data)
             obs.append(self._observe_now())
             term[i], succ[i] = bool(self._is_terminal(self)), bool(self._is_success(self))
         term |= succ & self.terminate_on_success
