@@ -1,12 +1,14 @@
 """The R check's runs and report (experiments/r_check.py): the planned names and their RCG fields, the import's
 refusals, one tiny run's facts, and no report before all runs are in."""
+import datetime
 import json
 import re
 import shutil
 
 import pytest
+from conftest import ROOT
 
-from prcg_minimal.experiments import provenance, r_check, registry, reproduce
+from prcg_minimal.experiments import confirm, provenance, r_check, registry, reproduce
 
 
 def test_the_planned_runs_are_the_plans_twenty_with_lambda_0_at_both_bands():
@@ -60,3 +62,12 @@ def test_the_import_refuses_what_the_plan_does_not_hold(tiny_run, tmp_path):
 def test_nothing_is_reported_before_all_runs_are_in(tmp_path):
     assert r_check.markdown(tmp_path) == ("Waiting for the planned runs (0/20 exported); nothing is computed before "
                                           "all are in.")
+
+
+def test_every_committed_run_of_the_check_started_after_its_plan_and_at_one_clean_commit():
+    plan = confirm.plan_commit_date(ROOT, r_check.PLAN_HEADING)
+    for path in sorted((ROOT / r_check.ROOT / "runs").glob("*/provenance.json")):
+        prov = json.loads(path.read_text())
+        assert path.parent.name in r_check.planned_names(), path.parent.name
+        assert len({c["commit"] for c in prov["trained_at"]}) == 1 and not prov["trained_at"][0]["dirty"]
+        assert datetime.datetime.fromisoformat(prov["started_at"]) > plan, (path.parent.name, prov["started_at"])

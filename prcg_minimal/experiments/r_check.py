@@ -29,6 +29,7 @@ ARMS = {"PRCG(4,20)": "key_prcg-m4-K20_it200", "RCG best-of-4": "key_rcg-best-m4
 BANDS = {"lam0": "(0.93, 0.96), the paper's", "lam0wide": "(0.1, 0.9), the defaults'"}
 SEEDS = tuple(range(60, 65))
 PATH = "lanes"  # the code path the runs must record (checkpoints.run_meta)
+PLAN_HEADING = "**What carries R (exploratory).**"  # its bullet in design.md 5c; its first commit dates the plan
 ROOT = "results/r_check"
 
 
