@@ -79,7 +79,7 @@ PAPER_FILTER = {"r_min": 0.93, "r_max": 0.96, "walk_through_success": False}
 @dataclass(frozen=True)
 class RCGConfig:
     """Reverse-curriculum settings; defaults are Florensa et al. (2017), which suit a task of your
-    own (README, "Your own task"); PAPER_FILTER holds PRCG's departures for the KUKA tasks.
+    own (docs/own_task.md); PAPER_FILTER holds PRCG's departures for the KUKA tasks.
 
     The unit of R (r_min, r_max): a discounted success probability. With the sparse 0/1 reward of a
     success, R(pi, s0) ~ P(success from s0) * gamma^(t - 1) for a success at step t; while t stays
