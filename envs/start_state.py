@@ -115,6 +115,9 @@ class StartStateEnv(gym.Env):
         self.nq, self.nv, self.extra_dim = base.model.nq, base.model.nv, int(extra_dim)
         self.start_dim = self.nq + self.nv + self.extra_dim
         self.start_layout = f"qpos ({self.nq}), qvel ({self.nv})" + (f", extra ({extra_dim})" if extra_dim else "")
+        model = base.model  # the limited slide and hinge joints (one qpos each): joint ids, qpos addresses, ranges
+        j = np.array([j for j in np.flatnonzero(model.jnt_limited.astype(bool)) if model.jnt_type[j] in (2, 3)], int)
+        self._limits = (j, model.jnt_qposadr[j], model.jnt_range[j, 0], model.jnt_range[j, 1])
         self.goal = np.stack([self._check_start(s, f"goal_states[{i}]") for i, s in enumerate(rows)])
         self._warned_goal_reset, self._unasked_goal = False, False
         self._is_success, self._is_feasible = is_success, is_feasible
@@ -178,15 +181,14 @@ class StartStateEnv(gym.Env):
 
     def _outside_joint_range(self, s) -> str:
         """'' where every limited joint's qpos lies inside its range, else which joint leaves it and where."""
-        model = self.sim.model
-        for j in np.flatnonzero(model.jnt_limited.astype(bool)):
-            if model.jnt_type[j] not in (2, 3):  # slide and hinge joints carry one qpos with a range
-                continue
-            q, (lo, hi) = s[model.jnt_qposadr[j]], model.jnt_range[j]
-            if not lo <= q <= hi:
-                name = model.joint(j).name or f"#{j}"
-                return f"joint {name!r} at {q:.4g}, outside its range [{lo:.4g}, {hi:.4g}]"
-        return ""
+        joints, addr, lo, hi = self._limits
+        q = s[addr]
+        bad = np.flatnonzero((q < lo) | (q > hi))
+        if not len(bad):
+            return ""
+        k = bad[0]
+        name = self.sim.model.joint(int(joints[k])).name or f"#{joints[k]}"
+        return f"joint {name!r} at {q[k]:.4g}, outside its range [{lo[k]:.4g}, {hi[k]:.4g}]"
 
     def is_feasible(self, s) -> bool:
         """Finite, the right length, every limited joint inside its range, and is_feasible(s) where one is given."""
@@ -197,11 +199,7 @@ class StartStateEnv(gym.Env):
         """(k,) is_feasible of each of k states (k, start_dim), the joint ranges checked for all rows at once
         (a MuJoCo step can leave a joint's range: its limits are soft)."""
         states = np.asarray(states, dtype=np.float64)
-        if not hasattr(self, "_limits"):  # the limited slide and hinge joints: qpos address, range
-            model = self.sim.model
-            j = [j for j in np.flatnonzero(model.jnt_limited.astype(bool)) if model.jnt_type[j] in (2, 3)]
-            self._limits = (model.jnt_qposadr[j], model.jnt_range[j, 0], model.jnt_range[j, 1])
-        addr, lo, hi = self._limits
+        _, addr, lo, hi = self._limits
         q = states[:, addr]
         ok = np.isfinite(states).all(axis=1) & ((q >= lo) & (q <= hi)).all(axis=1)
         if self._is_feasible is not None:
@@ -273,7 +271,7 @@ class StartStateEnv(gym.Env):
         if not self.batched:
             raise RuntimeError("batch_step needs is_terminal (the inner env's own termination), given at construction")
         model, n_frames = self.sim.model, self.sim.frame_skip
-        if not hasattr(self, "_scratch"):  # rollout's own MjData: the sim's stays where the last lane left it
+        if not hasattr(self, "_scratch"):  # rollout's scratch MjData (the loop below moves the sim's own)
             self._scratch = mujoco.MjData(model)
             spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
             self._template = np.zeros(mujoco.mj_stateSize(model, spec))

@@ -188,7 +188,7 @@ def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROO
     res = analyse(root, reference_root)
     if not res["complete"]:
         ins = ", ".join(f"{arm} {res['in'][arm]}/{res['of'][arm]}" for arm in ARMS if ARMS[arm][2] == "new")
-        return f"Waiting for the planned runs ({ins} exported); nothing is tested before all are in."
+        return confirm.waiting(ins)
     lines = []
     for fam, f in ((fam, res["families"][fam]) for fam in families):
         lines += [f"Family {fam} (Holm over {len(f['rows'])}; intervals at {100 * f['level']:.2f}%):", "",

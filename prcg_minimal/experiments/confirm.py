@@ -253,11 +253,16 @@ def blocks(fresh: dict, earlier_root: str | Path = EARLIER_ROOT) -> dict | None:
     return out
 
 
+def waiting(ins: str, verb: str = "tested") -> str:
+    """What a plan's report says before every planned run is in (`ins`: how many are, e.g. "3/20")."""
+    return f"Waiting for the planned runs ({ins} exported); nothing is {verb} before all are in."
+
+
 def markdown(root: str | Path = ROOT, earlier_root: str | Path = EARLIER_ROOT) -> str:
     res = analyse(root, earlier_root)
     if not res["complete"]:
         ins = ", ".join(f"{arm} {n}/{res['of']}" for arm, n in res["in"].items())
-        return f"Waiting for the planned runs ({ins} exported); nothing is tested before all are in."
+        return waiting(ins)
     lines = [f"| hypothesis | measure | PRCG(4,20) | RCG best-of-4 | difference [{100 * res['level']:.1f}%] | p | "
              "p (Holm) | called |", "|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:

@@ -2,15 +2,16 @@
 R(pi, s0) at lambda 0 (r_0 + gamma V(s_1), the critic's largest share), at the paper's band (0.93, 0.96) and at the
 band (0.1, 0.9).
 
-Project dependencies: prcg_minimal.experiments.claims (run_scores), .confirm (import_run, command_line), .csvio,
+Project dependencies: prcg_minimal.experiments.claims (run_scores), .confirm (import_run, waiting, command_line), .csvio,
 .registry (VARIANTS), .stats (diff_ci).
 
     runs      key_prcg-m4-K20_it200_s{60-64}_V and key_rcg-best-m4_it200_s{60-64}_V for V in lam0 (the paper's band)
               and lam0wide (0.1, 0.9): 20 runs, trained with `python -m prcg_minimal queue` from a worktree of main at
               one clean commit, imported to results/r_check/runs/NAME/ with their progress.csv and `started_at`
     reported  per band and arm: how many learners' pools grew past the goal states (counts); the share of the
-              candidate starts whose R lies in the band under lambda 0 and under PPO's lambda, from the same batches
-              (progress.csv's good_frac_N and good_frac_ppo_lam_N, mean over the iterations, learners and runs);
+              evaluated candidate starts (those an episode began at) whose R lies in the band under lambda 0 and
+              under PPO's lambda, from the same batches (progress.csv's good_frac_N and good_frac_ppo_lam_N, mean
+              over the iterations, learners and runs);
               where every pool of both arms grew, the Experiments 5-6 rate PRCG(4,20) - RCG best-of-4 (IQMs) with
               its 95% bootstrap interval over the runs. Exploratory: no test, no decision.
 
@@ -94,9 +95,9 @@ def analyse(root: str | Path = ROOT) -> dict:
 def markdown(root: str | Path = ROOT) -> str:
     res = analyse(root)
     if not res["complete"]:
-        return (f"Waiting for the planned runs ({res['in']}/{res['of']} exported); nothing is computed before all "
-                "are in.")
-    lines = ["| band | arm | learners whose pool grew | candidates in the band, lambda 0 | the same, PPO's lambda |",
+        return confirm.waiting(f"{res['in']}/{res['of']}", "computed")
+    lines = ["| band | arm | learners whose pool grew | evaluated candidates in the band, lambda 0 | the same, PPO's "
+             "lambda |",
              "|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(f"| {BANDS[r['band']]} | {r['arm']} | {r['grew']} of {r['learners']} | {r['share_lam0']:.3f} | "

@@ -1,7 +1,7 @@
 """The replication on the one path (docs/design.md section 7): key RCG and PRCG(4,20), seeds 0-9, retrained on the
 one path and compared seed by seed with the pinned commit's committed runs.
 
-Project dependencies: prcg_minimal.experiments.confirm (import_run, command_line), .claims (run_scores), .stats
+Project dependencies: prcg_minimal.experiments.confirm (import_run, waiting, command_line), .claims (run_scores), .stats
 (holm).
 
     runs        key_rcg-m1_it200_s{0-9} and key_prcg-m4-K20_it200_s{0-9}, trained with `python -m prcg_minimal
@@ -94,7 +94,7 @@ def analyse(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT
 def markdown(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT) -> str:
     res = analyse(root, reference_root)
     if not res["complete"]:
-        return f"Waiting for the planned runs ({res['in']}/{res['of']} exported); nothing is tested before all are in."
+        return confirm.waiting(f"{res['in']}/{res['of']}")
     lines = [f"| arm | measure | one path | pinned | paired difference [{100 * res['level']:.2f}%] | p | p (Holm) | "
              "called |", "|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
