@@ -2,8 +2,8 @@
 R(pi, s0) at lambda 0 (r_0 + gamma V(s_1), the critic's largest share), at the paper's band (0.93, 0.96) and at the
 band (0.1, 0.9).
 
-Project dependencies: prcg_minimal.experiments.claims (run_scores), .confirm (import_run, waiting, command_line), .csvio,
-.registry (VARIANTS), .stats (diff_ci).
+Project dependencies: prcg_minimal.experiments.claims (run_scores), .confirm (import_run, waiting, command_line),
+.csvio, .registry (VARIANTS), .stats (diff_ci).
 
     runs      key_prcg-m4-K20_it200_s{60-64}_V and key_rcg-best-m4_it200_s{60-64}_V for V in lam0 (the paper's band)
               and lam0wide (0.1, 0.9): 20 runs, trained with `python -m prcg_minimal queue` from a worktree of main at
