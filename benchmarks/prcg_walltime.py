@@ -20,7 +20,10 @@ The floor: the update's unavoidable arithmetic alone, the forward and backward m
 critics for one iteration's 10 epochs x 33 minibatches of 64, as bare batched matmuls in the chosen update's
 formulation (ppo.ppo_update: nn.Linear's (out, in) layout, the linear second hidden layer folded into the output
 layer; no loss, optimizer or data movement). The floor of an iteration is its measured non-update parts plus
-that: the fastest this iteration could run in float32 on this core with this update.
+that: the fastest this iteration could run in float32 on this core with this update. A second floor adds the
+elementwise work no update with these networks and this optimizer avoids: one fused Adam step over the m models'
+stacked parameters per minibatch and the tanh hidden layer's forward and backward (bare aten ops); it shows how
+much of the 1.3x allowance over the first floor they use up.
 
 Caveat: early iterations only. Later iterations differ (episodes get shorter as the policy succeeds sooner, which
 makes rollouts and SampleNearby walks cheaper or dearer), so the projection to 500 iterations is a rough guide.
@@ -112,6 +115,38 @@ def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, o
     return best
 
 
+def elementwise_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, obs: int = 19, act: int = 7,
+                      hidden: int = 256, repeats: int = 3) -> float:
+    """Seconds per iteration of the update's unavoidable elementwise work: torch.optim.Adam(fused=True) over the m
+    actors' and critics' stacked parameters once per minibatch step, and tanh forward + backward of both networks'
+    hidden layer (m, minibatch, hidden)."""
+    g = torch.Generator().manual_seed(0)
+    shapes = [(hidden, obs), (hidden,), (hidden, hidden), (hidden,), (act, hidden), (act,), (act,),
+              (hidden, obs), (hidden,), (hidden, hidden), (hidden,), (1, hidden), (1,)]
+    leaves = [torch.randn(m, *s, generator=g).requires_grad_() for s in shapes]
+    for leaf in leaves:
+        leaf.grad = 1e-3 * torch.randn(leaf.shape, generator=g)
+    adam = torch.optim.Adam(leaves, lr=3e-4, fused=True)
+    x = torch.randn(m, minibatch, hidden, generator=g)
+    steps = epochs * -(-T // minibatch)
+
+    def one_step():
+        adam.step()
+        for _ in range(2):  # actor and critic
+            y = torch.tanh(x)
+            torch.ops.aten.tanh_backward(x, y)
+
+    for _ in range(20):
+        one_step()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            one_step()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--pinned", default=None,
@@ -141,16 +176,22 @@ def main() -> None:
     for r in res:
         r["update_matmul_floor_s"] = matmul_floor(r["m"] // r["workers"])  # each worker updates m / W models
         r["floor_iteration_s"] = r["iteration_s"] - r["update_s"] + r["update_matmul_floor_s"]
+        r["update_elementwise_floor_s"] = elementwise_floor(r["m"] // r["workers"])
+        r["floor_with_elementwise_iteration_s"] = r["floor_iteration_s"] + r["update_elementwise_floor_s"]
     print(f"\n{'checkout':17s} {'method':6s} {'m':>2s} {'W':>2s} {'thr':>3s} {'nearby':>7s} {'rollouts':>8s} "
-          f"{'filter':>6s} {'update':>6s} {'iter':>6s} {'500 its':>8s} {'floor':>6s}")
+          f"{'filter':>6s} {'update':>6s} {'iter':>6s} {'500 its':>8s} {'floor':>6s} {'+elem':>6s}")
     for r in res:
         print(f"{r['checkout']:17s} {r['method']:6s} {r['m']:2d} {r['workers']:2d} {r['threads']:3d} "
               f"{r['sample_nearby_s']:7.2f} {r['rollouts_s']:8.2f} {r['start_filter_s']:6.2f} {r['update_s']:6.2f} "
-              f"{r['iteration_s']:6.2f} {r['projected_500_min']:5.1f}min {r['floor_iteration_s']:6.2f}")
+              f"{r['iteration_s']:6.2f} {r['projected_500_min']:5.1f}min {r['floor_iteration_s']:6.2f} "
+              f"{r['floor_with_elementwise_iteration_s']:6.2f}")
     by = {(r["checkout"], r["method"], r["workers"], r["threads"]): r for r in res}
     for method in ("prcg", "rcg"):
         o = by["one path", method, 1, 1]
-        line = f"{method.upper()} one path: iteration / floor {o['iteration_s'] / o['floor_iteration_s']:.2f}"
+        line = (f"{method.upper()} one path: iteration / floor {o['iteration_s'] / o['floor_iteration_s']:.2f}; "
+                f"1.3 x floor leaves {0.3 * o['floor_iteration_s']:.2f} s over the matmuls, Adam and tanh take "
+                f"{o['update_elementwise_floor_s']:.2f} s of it; iteration / (floor + Adam, tanh) "
+                f"{o['iteration_s'] / o['floor_with_elementwise_iteration_s']:.2f}")
         if args.pinned:
             p = by["pinned fast path", method, 1, 1]
             line += f"; iteration / the pinned fast path's {o['iteration_s'] / p['iteration_s']:.2f}"
