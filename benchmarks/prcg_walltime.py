@@ -84,6 +84,19 @@ def measure(checkout: Path, pinned: bool, task: str, method: str, m: int, iterat
             "projected_500_min": it * 500 / 60, "run_total_s": total}
 
 
+def _best_seconds(one_step, steps: int, repeats: int) -> float:
+    """The fastest of `repeats` timings of `steps` calls of one_step, after 20 warm-up calls."""
+    for _ in range(20):
+        one_step()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            one_step()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, obs: int = 19, act: int = 7,
                  hidden: int = 256, repeats: int = 3) -> float:
     """Seconds per iteration of the update's matrix products alone (both networks, forward + backward, m models),
@@ -104,15 +117,7 @@ def matmul_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, o
             torch.bmm(w3.transpose(1, 2), dv)
             torch.bmm(torch.bmm(out, v).transpose(1, 2), x)
 
-    for _ in range(20):
-        one_step()
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            one_step()
-        best = min(best, time.perf_counter() - t0)
-    return best
+    return _best_seconds(one_step, steps, repeats)
 
 
 def elementwise_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 64, obs: int = 19, act: int = 7,
@@ -136,15 +141,7 @@ def elementwise_floor(m: int, T: int = 2056, epochs: int = 10, minibatch: int = 
             y = torch.tanh(x)
             torch.ops.aten.tanh_backward(x, y)
 
-    for _ in range(20):
-        one_step()
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            one_step()
-        best = min(best, time.perf_counter() - t0)
-    return best
+    return _best_seconds(one_step, steps, repeats)
 
 
 def main() -> None:

@@ -11,15 +11,11 @@ import json
 import re
 
 import pytest
+from test_prose_confirm import INTERVAL, POWER, unquoted
 from test_prose_numbers import ROOT
 
 from prcg_minimal.experiments import claims
 
-INTERVAL = re.compile(r"[+-]\d\.\d{3} \[[+-]\d\.\d{3}, [+-]\d\.\d{3}\]")
-THREE = re.compile(r"(?<![\d.])[+-]?\d\.\d{3}(?!\d)")
-FOUR = re.compile(r"(?<![\d.])\d\.\d{4}(?!\d)")
-SOLVED = re.compile(r"(\d+/\d+) against (\d+/\d+)")
-POWER = re.compile(r"\bpower (\d\.\d\d)")
 HYPOTHESES = tuple(h for rows in claims.FAMILIES.values() for h, *_ in rows)
 WORDS = ("not decided at this power", "less steady", "steadier", "ahead", "behind", "level")
 NEGATED = re.compile(r"\bnot (?:called |be called )?(?:level|ahead|behind|less steady|steadier)\b")
@@ -75,12 +71,8 @@ def wrong(text: str, res: dict) -> list:
     """What a text quotes that the analysis does not give, hypotheses called by another word than their row's, and
     paper's claims said to hold (or not) against paper_claims."""
     text = re.sub(r"<!-- report: claims -->.*?<!-- /report -->", " ", text, flags=re.S)  # right by making
-    ok, t, bad = allowed(res), " ".join(text.split()), []
-    bad += [f"interval {m.group(0)!r}" for m in INTERVAL.finditer(t) if m.group(0) not in ok["intervals"]]
-    bad += [f"number {m.group(0)!r}" for m in THREE.finditer(t) if m.group(0) not in ok["three"]]
-    bad += [f"p-value {m.group(0)!r}" for m in FOUR.finditer(t) if m.group(0) not in ok["four"]]
-    bad += [f"seeds solved {m.group(0)!r}" for m in SOLVED.finditer(t) if m.groups() not in ok["pairs"]]
-    bad += [f"power {m.group(1)!r}" for m in POWER.finditer(t) if m.group(1) not in ok["power"]]
+    ok, t = allowed(res), " ".join(text.split())
+    bad = unquoted(t, ok)
     bad += [f"the claim {m.group(1)!r} {m.group(2)}, the rows say {ok['claims'][m.group(1)]}"
             for m in CLAIM.finditer(t) if ok["claims"][m.group(1)] != m.group(2)]
     # each sentence calls the hypotheses it names, or else those its bullet's lead names, by their rows' words; a

@@ -73,15 +73,21 @@ def called_in(chunk: str) -> set:
     return used
 
 
+def unquoted(t: str, ok: dict) -> list:
+    """What a text (its whitespace collapsed) quotes that ok's allowed sets do not hold: intervals, three- and
+    four-decimal numbers, "k/n against k/n" counts and powers."""
+    return ([f"interval {m.group(0)!r}" for m in INTERVAL.finditer(t) if m.group(0) not in ok["intervals"]]
+            + [f"number {m.group(0)!r}" for m in THREE.finditer(t) if m.group(0) not in ok["three"]]
+            + [f"p-value {m.group(0)!r}" for m in FOUR.finditer(t) if m.group(0) not in ok["four"]]
+            + [f"seeds solved {m.group(0)!r}" for m in SOLVED.finditer(t) if m.groups() not in ok["pairs"]]
+            + [f"power {m.group(1)!r}" for m in POWER.finditer(t) if m.group(1) not in ok["power"]])
+
+
 def wrong(text: str, res: dict) -> list:
     """What a text quotes that the analysis does not give, and hypotheses called by another word than their row's."""
     text = re.sub(r"<!-- report: confirm -->.*?<!-- /report -->", " ", text, flags=re.S)  # right by making
-    ok, t, bad = allowed(res), " ".join(text.split()), []
-    bad += [f"interval {m.group(0)!r}" for m in INTERVAL.finditer(t) if m.group(0) not in ok["intervals"]]
-    bad += [f"number {m.group(0)!r}" for m in THREE.finditer(t) if m.group(0) not in ok["three"]]
-    bad += [f"p-value {m.group(0)!r}" for m in FOUR.finditer(t) if m.group(0) not in ok["four"]]
-    bad += [f"seeds solved {m.group(0)!r}" for m in SOLVED.finditer(t) if m.groups() not in ok["pairs"]]
-    bad += [f"power {m.group(1)!r}" for m in POWER.finditer(t) if m.group(1) not in ok["power"]]
+    ok, t = allowed(res), " ".join(text.split())
+    bad = unquoted(t, ok)
     bad += [f"power {m.group(1)} at {m.group(2)}" for m in POWER_AT.finditer(t)
             if (m.group(1), m.group(2).replace(" vs ", " against ")) not in ok["power_at"]]
     bad += [f"effect {m.group(0)!r}" for m in EFFECT.finditer(t) if m.groups() not in ok["effects"]]
