@@ -134,6 +134,8 @@ def test_the_plans_figure_draws_every_hypothesis_and_the_exploratory_rows_of_its
     import matplotlib
 
     matplotlib.use("Agg")
+    from matplotlib.collections import PolyCollection
+
     from prcg_minimal.experiments import plots
 
     _fill(tmp_path)
@@ -142,6 +144,12 @@ def test_the_plans_figure_draws_every_hypothesis_and_the_exploratory_rows_of_its
     family, explore = fig.axes
     assert len(family.get_yticklabels()) == 7 and family.get_yticklabels()[0].get_text().startswith("K1 ")
     assert len(explore.get_yticklabels()) == sum(r["a"] in claims.K_ARMS for r in res["exploratory"]) == 8
+    # each hypothesis's band of "level": +/-0.10 for the six rates, +/-0.03 for K7's drawdown; none where no test
+    def bands(ax):
+        return sorted(round(float(np.ptp(c.get_paths()[0].vertices[:, 0])), 6) for c in ax.collections
+                      if isinstance(c, PolyCollection))
+
+    assert bands(family) == [0.06] + [0.2] * 6 and bands(explore) == []
     fig = plots.plan_figure(res, ("Q3",), claims.Q3_ARMS, "Q3 on key")
     assert [len(ax.get_yticklabels()) for ax in fig.axes] == [2, 10]
 

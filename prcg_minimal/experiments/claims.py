@@ -157,7 +157,7 @@ def analyse(root: str | Path = ROOT, reference_root: str | Path = REFERENCE_ROOT
         level = 1 - ALPHA / len(hyps)
         rows = [dict(_diff(sc, measure, a, b, level), hypothesis=h) for h, measure, a, b in hyps]
         for r, p_adj, (_, measure, _, _) in zip(rows, stats.holm([r["p"] for r in rows]), hyps):
-            r.update(p_holm=p_adj, called=called(measure, p_adj, r["ci_low"], r["ci_high"]))
+            r.update(p_holm=p_adj, called=called(measure, p_adj, r["ci_low"], r["ci_high"]), band=LEVEL[measure])
         families[fam] = {"level": level, "rows": rows}
     explore = []
     for measure, a, b in EXPLORATORY:

@@ -116,8 +116,8 @@ def pool_growth_gif(positions, found, gif, frames: int = 20, title: str = "", ta
 
 def plan_figure(res: dict, families: tuple, arms: tuple, title: str):
     """A plan's differences a - b as points with their intervals (design.md 5c; `res` is claims.analyse's, complete):
-    one panel per family in `families` (its Holm-level intervals, the band of 'level' shaded), and one of the
-    exploratory rows whose arm a is in `arms` (95%). -> the matplotlib Figure."""
+    one panel per family in `families` (its Holm-level intervals, each row's band of 'level', +/- its `band`,
+    shaded), and one of the exploratory rows whose arm a is in `arms` (95%). -> the matplotlib Figure."""
     import matplotlib.pyplot as plt
 
     panels = [(f"family {f} (intervals at {100 * res['families'][f]['level']:.2f}%)", res["families"][f]["rows"])
@@ -130,13 +130,15 @@ def plan_figure(res: dict, families: tuple, arms: tuple, title: str):
         y = np.arange(len(rows))[::-1]
         for yi, r in zip(y, rows):
             lo, hi = r["ci_low"], r["ci_high"]
+            if "band" in r:  # an interval inside the shaded band is called level (unless the test rejects)
+                ax.fill_betweenx([yi - 0.35, yi + 0.35], -r["band"], r["band"], color="C2", alpha=0.2, lw=0)
             ax.errorbar(r["diff"], yi, xerr=[[r["diff"] - lo], [hi - r["diff"]]], fmt="o", color="C0", capsize=3)
         ax.axvline(0, color="grey", lw=0.8)
         ax.set_yticks(y, [f"{r.get('hypothesis', '')} {r['measure']}: {r['a']} - {r['b']}".strip() for r in rows],
                       fontsize=8)
         ax.set_title(name, fontsize=9)
         ax.grid(alpha=0.3, axis="x")
-    axes[-1, 0].set_xlabel("difference a - b (rate, share of seeds solved, or drawdown)")
+    axes[-1, 0].set_xlabel("difference a - b (rate, share of seeds solved, or drawdown); shaded: the band of 'level'")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig
