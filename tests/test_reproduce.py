@@ -190,3 +190,27 @@ def test_export_evaluate_and_render_choose_on_as_many_selection_episodes(tmp_pat
     assert seen == [evaluate.SELECT_EPISODES]
     assert replay._policies_of.__defaults__[-1] == evaluate.SELECT_EPISODES  # render's and evaluate's choice
     assert runs.evaluate_run.__kwdefaults__ is None and runs.evaluate_run.__defaults__[-1] == evaluate.SELECT_EPISODES
+
+
+def test_an_export_of_another_training_is_refused_not_kept(tmp_path):
+    """A results folder that holds an export of the same name from another training (another commit, say) is not
+    taken for this run's: export raises, and queue refuses the name before training anything."""
+    spec = reproduce.specs("initial_positions", 1, ["point"], 2, tiny=True)[0]
+    run_a = tmp_path / "runs" / spec.name
+    runs.train_run("point", spec.method, run_a, seed=0, m=spec.m, K=spec.K, iterations=2, eval_every=0, tiny=True,
+                   verbose=False)
+    reproduce.export(spec, run_a, tmp_path / "res", episodes=3, physics_episodes=0, verbose=False)
+    reproduce.export(spec, run_a, tmp_path / "res", episodes=3, physics_episodes=0, verbose=False)  # its own: kept
+    run_b = tmp_path / "other" / spec.name
+    shutil.copytree(run_a, run_b)
+    info = json.loads((run_b / "run.json").read_text())
+    info["code"] = [{"commit": "0" * 40, "dirty": False, "iteration": 0}]
+    (run_b / "run.json").write_text(json.dumps(info))
+    with pytest.raises(ValueError, match=f"is the export of another training of {spec.name}"):
+        reproduce.export(spec, run_b, tmp_path / "res", episodes=3, physics_episodes=0, verbose=False)
+    with pytest.raises(ValueError, match=f"already exported to .* from other run folders: {spec.name}; give the "
+                                         f"queue another --results folder"):
+        reproduce.queue([spec.name], runs_root=tmp_path / "fresh", results_root=tmp_path / "res", verbose=False)
+    assert not (tmp_path / "fresh").exists()  # nothing trained
+    assert reproduce.queue([spec.name], runs_root=tmp_path / "runs", results_root=tmp_path / "res",
+                           verbose=False)[0]["name"] == spec.name  # its own run folder: finished, export kept

@@ -6,9 +6,9 @@ Project dependencies: prcg_minimal.experiments.confirm (import_run, waiting, com
 
     runs        key_rcg-m1_it200_s{0-9} and key_prcg-m4-K20_it200_s{0-9}, trained with `python -m prcg_minimal
                 queue --results FRESH` from a worktree of main at one clean commit (path "lanes"), imported to
-                results/replication/runs/NAME/, each provenance.json stamped with `started_at`. FRESH is an empty
-                folder: the worktree's results/runs/ holds the pinned exports of these names, which an export keeps
-                as they are (the import then refuses them for their path)
+                results/replication/runs/NAME/, each provenance.json stamped with `started_at`. FRESH is another
+                folder than the worktree's results/, whose runs/ holds the pinned exports of these names (the queue
+                refuses names exported there from other run folders)
     references  the same names in results/runs/, the pinned commit's (path "lockstep+stacked")
     measures    rate (mean success of Experiments 5 and 6) and exp3 (Experiment 3 solved, 0/1), of the reported
                 policy, kinematic (claims.run_scores)

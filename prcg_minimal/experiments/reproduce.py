@@ -223,8 +223,10 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
     the summary. final.csv holds every policy of the run in both fidelities (physics: physics_episodes per
     experiment, the first episodes of the kinematic ones), each with its selection score and its outcomes
     episode by episode. A current summary is returned as is; a missing piece is written again from the
-    checkpoint (final.csv, the expensive part, is kept when it is in the current format)."""
+    checkpoint (final.csv, the expensive part, is kept when it is in the current format). An export made from
+    another training of the same name (another run folder's training record) is refused, not kept or mixed."""
     out = Path(results_root) / "runs" / spec.name
+    _check_same_training(out, run_dir)
     old = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else None
     if (old is not None and old.get("version") == SUMMARY_VERSION and (out / "policies.npz").exists()
             and (out / provenance.FILE).exists()):
@@ -258,6 +260,19 @@ def export(spec: RunSpec, run_dir: Path, results_root: Path, episodes: int = 100
     info = json.loads((run_dir / "run.json").read_text())
     (out / provenance.FILE).write_text(json.dumps(provenance.export_record(ck["meta"], info), indent=1))
     return summary
+
+
+def _check_same_training(out: Path, run_dir: Path) -> None:
+    """Raise ValueError where the export `out` records another training than run_dir's run.json (its commits and
+    iterations): re-exporting would keep the other run's summary, or mix its final.csv with this checkpoint."""
+    made = provenance.read(out)
+    if made is None or not (run_dir / "run.json").exists():
+        return
+    this = json.loads((run_dir / "run.json").read_text()).get("code")
+    if made.get("trained_at") != this:
+        raise ValueError(f"{out} is the export of another training of {out.name} (trained at "
+                         f"{made.get('trained_at')}), not of {run_dir} (trained at {this}): export to another "
+                         f"results folder, or delete {out} to replace it")
 
 
 def _exported_beyond(figure: str, seeds: int, tasks, iterations, tiny: bool, results_root: Path) -> list:
@@ -318,8 +333,15 @@ def reproduce(figure: str, seeds: int = 3, tasks=None, train_runs: bool = True, 
 
 def queue(names: list, runs_root="runs/full", results_root="results", verbose: bool = True) -> list:
     """Train (or resume) and export a list of runs by name, one after the other. The long queues of a table run this
-    from a git worktree of one pinned commit (docs/design.md, "Provenance"). Returns {name, s} per run."""
+    from a git worktree of one pinned commit (docs/design.md, "Provenance"). Returns {name, s} per run. Refuses,
+    before training anything, a name exported to results_root/runs/ already whose run folder does not exist: its
+    export would be another training's."""
     specs_ = [RunSpec.parse(n) for n in names]
+    taken = [s.name for s in specs_ if (Path(results_root) / "runs" / s.name / "summary.json").exists()
+             and not (Path(runs_root) / s.name / "run.json").exists()]
+    if taken:
+        raise ValueError(f"already exported to {Path(results_root) / 'runs'} from other run folders: "
+                         f"{', '.join(taken)}; give the queue another --results folder, or delete those exports")
     done = []
     for n, spec in enumerate(specs_, 1):
         t0 = time.time()
