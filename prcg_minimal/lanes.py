@@ -188,10 +188,13 @@ def _cut_batch(agent: ppo.Agent, eps: list, n_steps: int) -> ppo.Batch:
                                            "ep_complete")}, 0
     for o, a, r, nx, term, ended, succ, k in eps:
         n = min(len(o), n_steps - t0)
-        complete = ended and n == len(o)
+        # Trap: plain Python bools here; `~True` is the int -2, which would turn the flags into
+        # integer arrays that torch then reads as row indices, not masks
+        complete = bool(ended) and n == len(o)
         end = np.zeros(n, bool)
         end[-1] = True
-        parts.append((o[:n], a[:n], r[:n], end & term & complete, end, nx[:n], end & ~complete))
+        parts.append((o[:n], a[:n], r[:n], end & bool(term) & complete, end, nx[:n],
+                      end & (not complete)))
         values = (t0, n, float(r[:n].sum()), bool(succ and complete), int(k), bool(complete))
         for key, v in zip(info, values):
             info[key].append(v)

@@ -282,13 +282,14 @@ def numpy_policy(actor: Actor, layers: tuple | None = None):
 
 def batch_of(agent: Agent, obs, act, rew, term, ends, next_obs, cut, **episodes) -> Batch:
     """A Batch of these (T, ...) arrays; log pi_old in one torch pass (epoch 1 sees ratio == 1)."""
-    obs_t, act_t = (torch.as_tensor(x, dtype=torch.float32) for x in (obs, act))
+    obs_t, act_t, rew_t, nxt_t = (torch.as_tensor(x, dtype=torch.float32)
+                                  for x in (obs, act, rew, next_obs))
     with torch.no_grad():
         logp = agent.actor.log_prob(obs_t, act_t)
-    return Batch(obs_t, act_t, logp, torch.as_tensor(rew, dtype=torch.float32),
-                 torch.as_tensor(term), torch.as_tensor(ends),
-                 torch.as_tensor(next_obs, dtype=torch.float32), torch.as_tensor(cut),
-                 **episodes)
+    term, ends, cut = (torch.as_tensor(np.asarray(x)) for x in (term, ends, cut))
+    if {term.dtype, ends.dtype, cut.dtype} != {torch.bool}:  # Trap: an int "mask" indexes rows
+        raise TypeError(f"term, ends and cut must be bool, got {term.dtype, ends.dtype, cut.dtype}")
+    return Batch(obs_t, act_t, logp, rew_t, term, ends, nxt_t, cut, **episodes)
 
 
 @torch.no_grad()
@@ -297,8 +298,7 @@ def evaluate_values(critic: Critic, batch: Batch, bootstrap_truncation: bool = T
     v = critic(batch.obs)
     nv = torch.cat([v[1:], v[-1:]])          # along an episode, V(s_{t+1}) is the next row's value
     cut = batch.cut if batch.cut is not None else torch.zeros_like(batch.ends)
-    # truncated (if bootstrapping) or cut: bootstrap from the final observation; other ends are
-    # worth 0
+    # truncated (if bootstrapping) or cut: bootstrap from the last observation; other ends are 0
     boot = (batch.ends & ~batch.terminated) if bootstrap_truncation else cut
     if boot.any():
         nv[boot] = critic(batch.next_obs[boot])

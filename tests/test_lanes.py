@@ -77,6 +77,31 @@ def test_collect_from_starts_builds_exact_contiguous_episodes():
         assert b.cut.tolist() == [False] * 299 + [not b.ep_complete[-1]] and all(b.ep_complete[:-1])
 
 
+@pytest.mark.parametrize("batched", [True, False])
+def test_every_complete_episode_end_is_worth_zero_at_the_time_limit_as_horizon(batched):
+    """With bootstrap_truncation=False (every PRCG run) V(s_T) is 0 at terminations and at the time
+    limit, and only the episode the batch end cuts is bootstrapped, from its own last observation:
+    the flags are bool masks (integer flags index rows 0 and 1 instead, and the next episode's
+    first value leaks into the last step of every episode)."""
+    env = gym.make(registry.TASKS["key"], fidelity="kinematic")
+    if not batched:
+        one_lane(env)
+    agent = ppo.make_agent(19, 7, ppo.PPOConfig.tiny(), torch.Generator().manual_seed(0))
+    starts = np.asarray(env.unwrapped.goal_starts())
+    for seed in range(3):
+        b = lanes.collect_from_starts(agent, env, 301, np.random.default_rng(seed), starts)
+        assert {b.terminated.dtype, b.ends.dtype, b.cut.dtype} == {torch.bool}
+        ppo.evaluate_values(agent.critic, b, bootstrap_truncation=False)
+        done = b.ends & ~b.cut
+        assert b.terminated.any() and (done & ~b.terminated).any()  # both kinds of ending occur
+        assert torch.all(b.next_values[done] == 0)
+        assert torch.equal(b.next_values[~b.ends], b.values[1:][~b.ends[:-1]])
+        if b.cut.any():
+            torch.testing.assert_close(b.next_values[b.cut], agent.critic(b.next_obs[b.cut]).detach())
+    with pytest.raises(TypeError, match="term, ends and cut must be bool"):
+        ppo.batch_of(agent, b.obs, b.actions, b.rewards, b.terminated, b.ends, b.next_obs, b.cut.long())
+
+
 def test_collect_from_starts_records_each_episodes_start():
     cfg = ppo.PPOConfig.tiny()
     agent = ppo.make_agent(1, 1, cfg, torch.Generator().manual_seed(0))
