@@ -31,7 +31,11 @@ def texts(root=ROOT) -> dict:
     verdicts of notebooks 04 and 05."""
     md = (root / "docs" / "results.md").read_text()
     start = md.index("### The confirmatory replication")
-    out = {"results.md": md[start: md.index("\n### ", start + 1)]}
+    end = md.index("\n### ", start + 1)
+    # the R check's paragraph closes the section; tests/test_prose_replication.py binds it to its own analysis
+    r_check = md.find("**What carries R", start)
+    end = r_check if 0 <= r_check < end else end
+    out = {"results.md": md[start:end]}
     says = md[md.index("### What this says"):]
     says = says[: says.index("\n### ", 1)] if "\n### " in says[1:] else says
     out["results.md, What this says"] = "\n".join(b for b in says.split("\n- ")[1:] if "confirmatory replication" in b)
